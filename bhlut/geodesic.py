@@ -1,0 +1,113 @@
+"""Schwarzschild null geodesics in the orbital plane, units a = 1 (Schwarzschild radius).
+
+Parameterisation (and why). A ray is integrated in the *Binet form*: the inverse radius
+u = 1/r as a function of the swept angle phi,
+
+    u'' = -u + 3/2 u^2,        (' = d/dphi)
+
+with first integral u'^2 + u^2 (1 - u) = 1/b^2 (b the impact parameter). This choice is
+stable over the whole domain of the table:
+
+- the right-hand side is a polynomial: no singularity at the horizon (u = 1 is an ordinary
+  point, u' -> +-1/b there), at turning points (no square roots, no sign switches) or at
+  large distances (u -> 0 is ordinary; r = 1000 is u = 1e-3 with full relative precision);
+- in flat space the equation is the harmonic oscillator, which RK4 integrates with a
+  phase error of only dphi h^4 / 120, so the error budget goes to the bending;
+- the step is h = (swept angle) / n, so near-radial rays (tiny sweep) get proportionally tiny
+  steps and grazing rays near the photon sphere r = 1.5 get the full resolution of n steps per
+  sweep; their exponential sensitivity (Lyapunov exponent 1 per radian) is matched by the
+  exponential sensitivity of the end point to the shooting angle, so the psi error stays flat;
+- true rays never leave 0 < u < 1 between viewer and vertex (the largest u on a path is the
+  end points' or a periapsis' <= 2/3). Trial rays of a root finder may: the force is
+  continued C^1-linearly beyond the horizon (u > 1, exponential growth instead of a
+  blow-up at r = 0) and set to zero for u < 0 (a ray that passed infinity stays there), so every
+  trial ray stays finite and the end point stays monotone in the shooting angle.
+
+The shooting unknown is q = cot(psi): the initial slope is u'(0) = u_v sqrt(1 - u_v) q, which
+is linear in q, so Newton's method converges from far on short, near-radial rays too.
+
+The coordinate time is split exactly, using the first integral, as
+
+    dt/dphi = 1 / (b u^2 (1 - u)) = |u'| / (u^2 (1 - u)) + b / (1 + |b u'|),
+
+whose first term integrates to the total variation of the tortoise coordinate
+r* = r + ln(r - 1) along the ray (computed in closed form from the end points and the turning
+point), and whose second term is bounded by b and integrated by the same RK4 pass. This
+avoids the 1/u^2 and 1/(1 - u) integrands that uniform steps in phi cannot resolve.
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+
+from .rk4 import rk4
+
+B_CRIT = 1.5 * jnp.sqrt(3.0)  # critical impact parameter 3 sqrt(3) / 2 (photon sphere r = 1.5)
+
+
+def binet_force(u):
+    """u'' of the Binet equation, continued for trial rays outside 0 <= u <= 1 (see module doc)."""
+    inside = -u + 1.5 * u * u
+    beyond = 0.5 + 2.0 * (u - 1.0)  # C^1 continuation past the horizon
+    return jnp.where(u > 1.0, beyond, jnp.where(u < 0.0, jnp.zeros_like(u), inside))
+
+
+def _rhs_uw(y, u0):
+    du, w = y
+    return (w, binet_force(u0 + du))
+
+
+def _rhs_uwt(y, args):
+    u0, b = args
+    du, w, _t = y
+    return (w, binet_force(u0 + du), b / (1.0 + jnp.abs(b * w)))
+
+
+def shoot(u0, w0, sweep, n: int):
+    """Integrate from (u0, u'(0) = w0) over the swept angle `sweep` with `n` RK4 steps.
+
+    The state carries the change u - u0 rather than u, so that short rays (where u changes
+    little) keep full relative precision in float32.
+
+    **Returns:** (u - u0, u') at the end.
+    """
+    return rk4(_rhs_uw, (jnp.zeros_like(u0), w0), sweep / n, n, u0)
+
+
+def shoot_with_time(u0, w0, b, sweep, n: int):
+    """As `shoot`, also integrating the bounded part of the coordinate time.
+
+    **Returns:** (u - u0, u', t_bounded) at the end.
+    """
+    z = jnp.zeros_like(u0)
+    return rk4(_rhs_uwt, (z, w0, z), sweep / n, n, (u0, b))
+
+
+def tortoise(u):
+    """Tortoise coordinate r* = r + ln(r - 1) as a function of u = 1/r (0 < u < 1)."""
+    r = 1.0 / u
+    return r + jnp.log((1.0 - u) * r)
+
+
+def turning_point(c, periapsis):
+    """Root u of u^2 (1 - u) = c, c = 1/b^2 in (0, 4/27].
+
+    **Arguments:**
+    - `c`: 1 / b^2.
+    - `periapsis`: True for the root below the photon sphere (u <= 2/3, a periapsis outside
+      r = 1.5), False for the root above it (an apoapsis inside r = 1.5).
+
+    **Returns:** the root, from the trigonometric solution of the cubic, polished by two Newton
+    steps (which restore full relative precision when c is tiny).
+    """
+    arg = jnp.clip(1.0 - 13.5 * c, -1.0, 1.0)
+    a = jnp.arccos(arg) / 3.0
+    k = jnp.where(periapsis, 2.0 * jnp.pi / 3.0, 0.0)
+    u = 1.0 / 3.0 + (2.0 / 3.0) * jnp.cos(a - k)
+    u = jnp.where(periapsis & (c < 1e-3), jnp.sqrt(c) * (1.0 + 0.5 * jnp.sqrt(c)), u)
+    for _ in range(2):
+        g = u * u * (1.0 - u) - c
+        dg = 2.0 * u - 3.0 * u * u
+        step = jnp.where(jnp.abs(dg) > 1e-3, g / jnp.where(dg == 0, 1.0, dg), 0.0)
+        u = u - step
+    return u

@@ -1,0 +1,89 @@
+"""An element-wise safeguarded Newton root finder, as an `optimistix` solver.
+
+Every element of the unknown array is an independent scalar problem f_i(y_i) = 0 with f_i
+monotone decreasing on a known bracket [lower_i, upper_i]. One forward-mode JVP with a vector
+of ones gives all derivatives at once (the Jacobian is diagonal). Each step shrinks the
+bracket with the sign of f; the Newton step is taken in a user-chosen coordinate
+z = to_newton(y) (for the ray solver: z = cot(psi), in which the end point is nearly linear),
+and replaced by bisection in y whenever it leaves the bracket or is not finite. So the method
+converges quadratically near a root and can never leave the bracket ("rtsafe"), and one slow
+element does not disturb the others (each keeps its own bracket and convergence flag).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, ClassVar
+
+import equinox as eqx
+import jax
+import jax.numpy as jnp
+import optimistix as optx
+from optimistix._root_find import AbstractRootFinder  # the documented base class
+from optimistix._solution import RESULTS
+
+
+class _State(eqx.Module):
+    lower: jax.Array
+    upper: jax.Array
+    done: jax.Array
+    f: jax.Array
+
+
+def _identity(y):
+    return y
+
+
+class SafeguardedNewton(AbstractRootFinder):
+    """Bracketed Newton for independent scalar problems with decreasing f.
+
+    **Arguments:**
+    - `rtol`, `atol`: an element has converged when a Newton step is below `atol + rtol * |y|`
+      (in y; the result is then that step's end point, accurate to about the square of it)
+      or its bracket is that narrow; the solve stops when every element has.
+    - `to_newton`, `from_newton`: the coordinate in which Newton steps are taken and its
+      inverse (element-wise, monotone increasing or decreasing).
+
+    **Options:** `lower`, `upper`: the bracket (arrays like `y`), f(lower) > 0 > f(upper).
+    """
+
+    rtol: float
+    atol: float
+    to_newton: Callable = _identity
+    from_newton: Callable = _identity
+    norm: ClassVar[Callable] = optx.max_norm
+
+    def init(self, fn, y, args, options, f_struct, aux_struct, tags):
+        lower = jnp.broadcast_to(jnp.asarray(options["lower"], y.dtype), y.shape)
+        upper = jnp.broadcast_to(jnp.asarray(options["upper"], y.dtype), y.shape)
+        inf = jnp.full_like(y, jnp.inf)
+        return _State(lower=lower, upper=upper, done=jnp.zeros(y.shape, bool), f=inf)
+
+    def step(self, fn, y, args, options, state, tags):
+        def f_only(yy):
+            out, _aux = fn(yy, args)
+            return out
+
+        f, df = jax.jvp(f_only, (y,), (jnp.ones_like(y),))
+        _, aux = fn(y, args)
+        lower = jnp.where(f > 0, y, state.lower)
+        upper = jnp.where(f > 0, state.upper, y)
+        z = self.to_newton(y)
+        dz = jax.jvp(self.to_newton, (y,), (jnp.ones_like(y),))[1]
+        dfdz = df / dz
+        z_new = z - f / jnp.where(dfdz == 0, 1.0, dfdz)
+        y_newton = self.from_newton(z_new)
+        ok = (jnp.isfinite(y_newton) & (dfdz != 0) & (y_newton >= lower) & (y_newton <= upper))
+        y_new = jnp.where(ok, y_newton, 0.5 * (lower + upper))
+        # An element has converged when a Newton step (not a bisection) was small, or the
+        # bracket has closed; it is then frozen, since further steps only add rounding noise.
+        scale = self.atol + self.rtol * jnp.abs(y)
+        done = (state.done | (f == 0) | (ok & (jnp.abs(y_newton - y) <= scale))
+                | (upper - lower <= scale))
+        y_new = jnp.where(state.done | (f == 0), y, y_new)
+        return y_new, _State(lower, upper, done, f), aux
+
+    def terminate(self, fn, y, args, options, state, tags):
+        return jnp.all(state.done), RESULTS.successful
+
+    def postprocess(self, fn, y, aux, args, options, state, tags, result):
+        return y, aux, {"converged": state.done}
