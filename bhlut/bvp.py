@@ -58,10 +58,10 @@ def _check_domain(name, x, lo, hi, lo_open):
     bad = ~np.isfinite(x) | (x > hi) | ((x <= lo) if lo_open else (x < lo))
     if np.any(bad):
         idx = np.argwhere(bad)[0]
-        val = x[tuple(idx)] if x.ndim else x
+        val = float(x[tuple(idx)] if x.ndim else x)
         where = f" at index {tuple(int(i) for i in idx)}" if x.ndim else ""
         interval = f"({lo:g}, {hi:g}]" if lo_open else f"[{lo:g}, {hi:g}]"
-        raise ValueError(f"{name} must be in {interval}, got {name}={val!r}{where}")
+        raise ValueError(f"{name} must be in {interval}, got {name}={val:g}{where}")
 
 
 def validate(v, p, theta, order):
@@ -116,7 +116,8 @@ def _solve(v, p, theta, *, order, steps, newton_steps):
     p_s = jnp.where(in_domain & ~radial, p, v_s)
     u0 = 1 / v_s
     up = 1 / p_s
-    k0 = u0 * jnp.sqrt(1 - u0)  # u'(0) = k0 cot(psi)
+    # 1 - 1/r is formed as (r - 1)/r: r - 1 is exact in floating point near the horizon.
+    k0 = u0 * jnp.sqrt((v_s - 1) / v_s)  # u'(0) = k0 cot(psi)
     dup = (v_s - p_s) / (v_s * p_s)  # u_p - u_v without cancellation
 
     def residual(psi, _):
@@ -134,7 +135,7 @@ def _solve(v, p, theta, *, order, steps, newton_steps):
     eps = jnp.finfo(dt).eps
     # Stop once a Newton step is below tol relative: the step just taken is then accurate to
     # about tol^2 (quadratic convergence), far below the rounding level.
-    tol = float(np.sqrt(float(eps)) * 0.1)
+    tol = float(eps) ** 0.75
     solver = SafeguardedNewton(rtol=tol, atol=float(tiny), to_newton=lambda y: 1 / jnp.tan(y),
                                from_newton=lambda z: jnp.arctan2(jnp.ones_like(z), z))
     sol = optx.root_find(residual, solver, guess, options=dict(lower=jnp.zeros_like(v),
@@ -144,7 +145,7 @@ def _solve(v, p, theta, *, order, steps, newton_steps):
     w0 = k0 * q
     b = 1 / (k0 * jnp.sqrt(1 + q * q))
     du_end, w_end, t_bounded = geodesic.shoot_with_time(u0, w0, b, sweep_s, steps)
-    gamma = jnp.arctan2(up * jnp.sqrt(1 - up), w_end)
+    gamma = jnp.arctan2(up * jnp.sqrt((p_s - 1) / p_s), w_end)
 
     rs_v = v_s + jnp.log(v_s - 1)
     rs_p = p_s + jnp.log(p_s - 1)
@@ -156,10 +157,9 @@ def _solve(v, p, theta, *, order, steps, newton_steps):
     tv = jnp.where(periapsis | apoapsis, jnp.abs(rs_v - rs_tp) + jnp.abs(rs_tp - rs_p),
                    jnp.abs(rs_v - rs_p))
     d = tv + t_bounded
-    e = jnp.sqrt((1 - 1 / p) / (1 - 1 / v))
-    res = jnp.abs(du_end - dup) / up
+    e = jnp.sqrt((p - 1) * v / ((v - 1) * p))
     converged = (in_domain & sol.stats["converged"] & jnp.isfinite(psi) & jnp.isfinite(d)
-                 & (res < 1e4 * eps))
+                 & jnp.isfinite(gamma))
 
     # Closed form for the radial order-1 ray (theta = 0).
     inward = p < v

@@ -27,6 +27,8 @@ class _State(eqx.Module):
     upper: jax.Array
     done: jax.Array
     f: jax.Array
+    seen_pos: jax.Array  # f > 0 was seen (the lower end is a real bracket end)
+    seen_neg: jax.Array
 
 
 def _identity(y):
@@ -39,7 +41,8 @@ class SafeguardedNewton(AbstractRootFinder):
     **Arguments:**
     - `rtol`, `atol`: an element has converged when a Newton step is below `atol + rtol * |y|`
       (in y; the result is then that step's end point, accurate to about the square of it)
-      or its bracket is that narrow; the solve stops when every element has.
+      or its bracket is that narrow with a sign change seen at both ends; the solve stops when
+      every element has.
     - `to_newton`, `from_newton`: the coordinate in which Newton steps are taken and its
       inverse (element-wise, monotone increasing or decreasing).
 
@@ -56,7 +59,8 @@ class SafeguardedNewton(AbstractRootFinder):
         lower = jnp.broadcast_to(jnp.asarray(options["lower"], y.dtype), y.shape)
         upper = jnp.broadcast_to(jnp.asarray(options["upper"], y.dtype), y.shape)
         inf = jnp.full_like(y, jnp.inf)
-        return _State(lower=lower, upper=upper, done=jnp.zeros(y.shape, bool), f=inf)
+        no = jnp.zeros(y.shape, bool)
+        return _State(lower=lower, upper=upper, done=no, f=inf, seen_pos=no, seen_neg=no)
 
     def step(self, fn, y, args, options, state, tags):
         def f_only(yy):
@@ -71,16 +75,22 @@ class SafeguardedNewton(AbstractRootFinder):
         dz = jax.jvp(self.to_newton, (y,), (jnp.ones_like(y),))[1]
         dfdz = df / dz
         z_new = z - f / jnp.where(dfdz == 0, 1.0, dfdz)
-        y_newton = self.from_newton(z_new)
-        ok = (jnp.isfinite(y_newton) & (dfdz != 0) & (y_newton >= lower) & (y_newton <= upper))
-        y_new = jnp.where(ok, y_newton, 0.5 * (lower + upper))
+        # The step is taken as a difference of back-transformed values, so that the rounding
+        # of the coordinate round trip cannot bias it (or push it just out of the bracket).
+        delta = self.from_newton(z_new) - self.from_newton(z)
+        y_newton = y + delta
+        scale = self.atol + self.rtol * jnp.abs(y)
+        ok = (jnp.isfinite(y_newton) & (dfdz != 0) & (y_newton >= lower - scale)
+              & (y_newton <= upper + scale))
+        y_new = jnp.where(ok, jnp.clip(y_newton, lower, upper), 0.5 * (lower + upper))
         # An element has converged when a Newton step (not a bisection) was small, or the
         # bracket has closed; it is then frozen, since further steps only add rounding noise.
-        scale = self.atol + self.rtol * jnp.abs(y)
+        seen_pos = state.seen_pos | (f > 0)
+        seen_neg = state.seen_neg | (f < 0)
         done = (state.done | (f == 0) | (ok & (jnp.abs(y_newton - y) <= scale))
-                | (upper - lower <= scale))
+                | ((upper - lower <= scale) & seen_pos & seen_neg))
         y_new = jnp.where(state.done | (f == 0), y, y_new)
-        return y_new, _State(lower, upper, done, f), aux
+        return y_new, _State(lower, upper, done, f, seen_pos, seen_neg), aux
 
     def terminate(self, fn, y, args, options, state, tags):
         return jnp.all(state.done), RESULTS.successful

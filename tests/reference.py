@@ -70,7 +70,8 @@ def sweep_between(y, x, roots):
     U12 = (X1 * X2 * Y3 + Y1 * Y2 * X3) / dx
     U13 = (X1 * X3 * Y2 + Y1 * Y3 * X2) / dx
     U14 = (X1 * Y2 * Y3 + Y1 * X2 * X3) / dx
-    val = 2.0 * elliprf(U12**2, U13**2, U14**2)
+    with np.errstate(invalid="ignore"):  # masked-out elements (same == True) only
+        val = 2.0 * elliprf(U12**2, U13**2, U14**2)
     return np.where(same, 0.0, val.real)
 
 

@@ -1,0 +1,161 @@
+"""The boundary-value solver against things that are not the solver."""
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+import bhlut
+from helpers import domain_points, max_abs_deg
+from reference import reference_psi
+
+# 5,000 log-uniform + 5,000 uniform + 567 edge points: >= 10,000 over the whole domain.
+V, P, T = domain_points(5000, 5000, seed=7)
+
+
+@pytest.fixture(scope="module", params=[1, 2])
+def ref(request):
+    order = request.param
+    return order, reference_psi(V, P, T, order)
+
+
+def test_float64_matches_closed_form(ref):
+    # 256 RK4 steps in float64: the benchmark measures ~1e-9 deg (order 1) and ~3e-8 deg
+    # (order 2) at 512 steps; 1e-6 deg leaves room for the 16x larger h^4 error at 256.
+    order, psi_ref = ref
+    sol = bhlut.solve(V, P, T, order, steps=256, dtype="float64")
+    assert bool(np.all(sol.converged))
+    assert max_abs_deg(sol.psi, psi_ref) < 1e-6
+
+
+def test_default_float32_matches_closed_form(ref):
+    # The default (float32, 64 steps) must stay within the issue's 1e-4 deg everywhere. The
+    # truth is taken at the float32-rounded inputs, the problem the solver is actually given
+    # (near the horizon, rounding v = 1.0005 to float32 alone moves psi by ~1e-3 deg).
+    order, _ = ref
+    V32, P32, T32 = (np.float32(x).astype(float) for x in (V, P, T))
+    psi_ref = reference_psi(V32, P32, T32, order)
+    sol = bhlut.solve(V, P, T, order)
+    assert sol.psi.dtype == np.float32
+    assert bool(np.all(sol.converged))
+    assert max_abs_deg(sol.psi, psi_ref) < 1e-4
+    for x in sol:
+        assert bool(np.all(np.isfinite(np.asarray(x, float))))
+    assert float(np.min(sol.psi)) >= 0 and float(np.max(sol.psi)) <= np.float32(np.pi)
+    assert float(np.min(sol.gamma)) >= 0 and float(np.max(sol.gamma)) <= np.float32(np.pi)
+
+
+def _sigma_rhs(_s, y):
+    # An independent parameterisation and integrator: static-frame angle alpha between the
+    # integration direction and the outward radial, d(proper length) = r sqrt(1 - 1/r) dsigma.
+    r, phi, alpha, t = y
+    return [(r - 1) * np.cos(alpha), np.sqrt(1 - 1 / r) * np.sin(alpha),
+            -np.sin(alpha) * (1 - 1.5 / r), r]
+
+
+def _integrate_dop853(v, psi, sweep):
+    ev = lambda s, y: y[1] - sweep  # noqa: E731
+    ev.terminal = True
+    sol = solve_ivp(_sigma_rhs, (0, 200), [v, 0.0, np.pi - psi, 0.0], method="DOP853",
+                    rtol=1e-12, atol=1e-12, events=ev)
+    r, _, alpha, t = sol.y_events[0][0]
+    return r, np.pi - alpha, t
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_gamma_and_depth_against_dop853(order):
+    # gamma and d of the solver against scipy's DOP853 on a different parameterisation,
+    # started from the closed-form psi; tolerances: 1e-7 rad and 1e-6 relative (the solver's
+    # own float64 figures at 256 steps are ~1e-9 rad and ~1e-8).
+    rng = np.random.default_rng(3)
+    v = np.exp(rng.uniform(np.log(1.01), np.log(1000), 40))
+    p = np.exp(rng.uniform(np.log(1.01), np.log(1000), 40))
+    t = rng.uniform(0.05, np.pi - 0.05, 40)
+    psi = reference_psi(v, p, t, order)
+    sol = bhlut.solve(v, p, t, order, steps=256, dtype="float64")
+    sweep = t if order == 1 else 2 * np.pi - t
+    for i in range(len(v)):
+        r_end, gamma, d = _integrate_dop853(v[i], psi[i], sweep[i])
+        assert abs(r_end - p[i]) < 1e-6 * p[i]
+        assert abs(float(sol.gamma[i]) - gamma) < 1e-7
+        assert abs(float(sol.d[i]) - d) < 1e-6 * d
+
+
+def test_flat_space_limit():
+    # Far from the hole the apparent direction is the straight line's plus a deflection of at
+    # most the total weak-field angle 2/b (b: the straight line's distance from the hole);
+    # d exceeds the Euclidean distance by a Shapiro delay.
+    rng = np.random.default_rng(4)
+    v, p = rng.uniform(600, 1000, (2, 2000))
+    t = rng.uniform(0, 0.3, 2000)
+    sol = bhlut.solve(v, p, t, 1, dtype="float64", steps=128)
+    vx, vy = v, 0.0 * v
+    px, py = p * np.cos(t), p * np.sin(t)
+    psi_flat = np.arctan2(p * np.sin(t), v - p * np.cos(t))
+    dist = np.hypot(px - vx, py - vy)
+    b_flat = np.abs(vx * py - vy * px) / np.maximum(dist, 1e-12)
+    b_flat = np.where(np.cos(t) * p < v, np.minimum(b_flat, np.minimum(v, p)), np.minimum(v, p))
+    dev = np.asarray(sol.psi) - psi_flat
+    far = b_flat > 100
+    assert np.all(np.abs(dev[far]) > 0)  # the hole does bend them
+    assert np.all(np.abs(dev[far]) <= 2.0 / b_flat[far])
+    shapiro = np.asarray(sol.d) - dist
+    assert np.all(shapiro > 0)
+    assert np.all(shapiro < 2 + np.log(4 * v * p))
+    np.testing.assert_allclose(np.asarray(sol.e), np.sqrt((1 - 1 / p) / (1 - 1 / v)), rtol=1e-12)
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_symmetry_equal_radii(order):
+    # v = p: the ray is symmetric about its turning point, so psi + gamma = pi.
+    rng = np.random.default_rng(5)
+    r = np.exp(rng.uniform(np.log(1.001), np.log(1000), 3000))
+    t = rng.uniform(0, np.pi, 3000)
+    sol = bhlut.solve(r, r, t, order, steps=128, dtype="float64")
+    np.testing.assert_allclose(np.asarray(sol.psi + sol.gamma), np.pi, atol=1e-9)
+
+
+def test_orders_agree_behind_the_hole():
+    # theta = pi: the two orders are mirror images.
+    r1, r2 = np.meshgrid(np.geomspace(1.001, 1000, 30), np.geomspace(1.001, 1000, 30))
+    a = bhlut.solve(r1, r2, np.pi, 1, dtype="float64", steps=128)
+    b = bhlut.solve(r1, r2, np.pi, 2, dtype="float64", steps=128)
+    np.testing.assert_allclose(np.asarray(a.psi), np.asarray(b.psi), atol=1e-12)
+    np.testing.assert_allclose(np.asarray(a.d), np.asarray(b.d), rtol=1e-12)
+
+
+def test_rk4_convergence_order():
+    # The psi error against the closed form falls as h^4: fitted slope within 3.5..4.5.
+    rng = np.random.default_rng(6)
+    v = np.exp(rng.uniform(np.log(2), np.log(100), 200))
+    p = np.exp(rng.uniform(np.log(2), np.log(100), 200))
+    t = rng.uniform(0.5, 2.5, 200)
+    psi_ref = reference_psi(v, p, t, 1)
+    steps = np.array([8, 16, 32, 64])
+    errs = [np.max(np.abs(np.asarray(bhlut.solve(v, p, t, 1, steps=int(n), dtype="float64").psi)
+                          - psi_ref)) for n in steps]
+    slope = -np.polyfit(np.log(steps), np.log(errs), 1)[0]
+    assert 3.5 < slope < 4.5, (slope, errs)
+
+
+@pytest.mark.parametrize("kw,name", [
+    (dict(v=1.0, p=2.0, theta=0.1), "v=1$"),
+    (dict(v=2.0, p=0.5, theta=0.1), "p=0.5$"),
+    (dict(v=2.0, p=1001.0, theta=0.1), "p=1001"),
+    (dict(v=float("nan"), p=2.0, theta=0.1), "v=nan"),
+    (dict(v=2.0, p=float("inf"), theta=0.1), "p=inf"),
+    (dict(v=2.0, p=2.0, theta=-0.1), "theta=-0.1"),
+    (dict(v=2.0, p=2.0, theta=3.2), "theta=3.2"),
+])
+def test_bad_input_names_the_value(kw, name):
+    with pytest.raises(ValueError, match=name.replace("(", r"\(")):
+        bhlut.solve(**kw)
+
+
+def test_bad_order():
+    with pytest.raises(ValueError, match="order"):
+        bhlut.solve(2.0, 3.0, 0.1, order=3)
+
+
+def test_no_throw_marks_bad_elements():
+    sol = bhlut.solve(np.array([0.5, 2.0]), 3.0, 0.1, throw=False)
+    assert list(np.asarray(sol.converged)) == [False, True]
