@@ -137,6 +137,9 @@ def reference_psi(v, p, theta, order=1, iters=56):
         lo = np.where(deep, mid, lo)
         hi = np.where(deep, hi, mid)
     psi = 0.5 * (lo + hi)
+    # v = p = 1.5: the circular photon orbit (psi = pi/2 for every sweep); the bisection's
+    # comparison is degenerate there (the double root of P), so use the exact value.
+    psi = np.where((v == 1.5) & (p == 1.5), np.pi / 2, psi)
     radial = sweep <= 0
     psi = np.where(radial, np.where(p < v, 0.0, np.where(p > v, np.pi, np.pi / 2)), psi)
     return psi
