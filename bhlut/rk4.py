@@ -10,7 +10,6 @@ from __future__ import annotations
 from typing import Any, Callable
 
 import jax
-import jax.numpy as jnp
 
 PyTree = Any
 
@@ -55,14 +54,3 @@ def rk4(f: Callable[[PyTree, Any], PyTree], y0: PyTree, h: jax.Array, n: int, ar
     """
     return jax.lax.fori_loop(0, n, lambda _, y: rk4_step(f, y, h, args), y0,
                              unroll=max(1, min(unroll, n)))
-
-
-def rk4_trajectory(f, y0, h, n, args=None):
-    """As `rk4`, but returns every state, stacked along a new leading axis of length n + 1."""
-
-    def body(y, _):
-        y1 = rk4_step(f, y, h, args)
-        return y1, y1
-
-    _, ys = jax.lax.scan(body, y0, None, length=n)
-    return jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), y0, ys)
