@@ -99,11 +99,37 @@ def solve(v, p, theta, order: int = 1, *, steps: int = 64, dtype="float32",
         raise ValueError(f"dtype must be float32 or float64, got dtype={dtype!r}")
     v, p, theta = jnp.broadcast_arrays(jnp.asarray(v, dt), jnp.asarray(p, dt),
                                        jnp.asarray(theta, dt))
-    return _solve(v, p, theta, order=order, steps=int(steps), newton_steps=int(newton_steps))
+    kw = dict(order=order, steps=int(steps))
+    traced = any(isinstance(x, jax.core.Tracer) for x in (v, p, theta))
+    if traced or v.size < 4 * _MIN_SECOND_PASS:
+        return _solve(v, p, theta, newton_steps=int(newton_steps), **kw)
+    return _solve_two_pass(v, p, theta, int(newton_steps), kw)
+
+
+# Newton iterations of the first pass over all elements; the few elements that need more
+# (rays that graze the photon sphere) are gathered and finished in a second, small batch, so
+# the whole batch no longer waits for its slowest element. Measured on 200,000 uniform points:
+# after 3 iterations 8% of primary rays remain, after 8 iterations 0.3% of secondary rays.
+_FIRST_PASS = {1: 3, 2: 8}
+_MIN_SECOND_PASS = 256
+
+
+def _solve_two_pass(v, p, theta, newton_steps, kw):
+    shape = v.shape
+    v, p, theta = v.ravel(), p.ravel(), theta.ravel()
+    sol = _solve(v, p, theta, newton_steps=_FIRST_PASS[kw["order"]], **kw)
+    bad = np.flatnonzero(~np.asarray(sol.converged))
+    if bad.size:
+        n = max(_MIN_SECOND_PASS, 1 << int(np.ceil(np.log2(bad.size))))  # few distinct shapes
+        idx = jnp.asarray(np.concatenate([bad, np.full(n - bad.size, bad[0])]))
+        sub = _solve(v[idx], p[idx], theta[idx], sol.psi[idx], newton_steps=newton_steps, **kw)
+        at = jnp.asarray(bad)
+        sol = Solution(*(a.at[at].set(b[: bad.size]) for a, b in zip(sol, sub)))
+    return Solution(*(a.reshape(shape) for a in sol))
 
 
 @partial(jax.jit, static_argnames=("order", "steps", "newton_steps"))
-def _solve(v, p, theta, *, order, steps, newton_steps):
+def _solve(v, p, theta, guess=None, *, order, steps, newton_steps):
     dt = v.dtype
     pi = jnp.asarray(np.pi, dt)
     in_domain = (v > 1) & (v <= R_MAX) & (p > 1) & (p <= R_MAX) & (theta >= 0) & (theta <= pi)
@@ -120,26 +146,40 @@ def _solve(v, p, theta, *, order, steps, newton_steps):
     k0 = u0 * jnp.sqrt((v_s - 1) / v_s)  # u'(0) = k0 cot(psi)
     dup = (v_s - p_s) / (v_s * p_s)  # u_p - u_v without cancellation
 
-    def residual(psi, _):
+    def residual(psi, _args):
         du, _w = geodesic.shoot(u0, k0 / jnp.tan(psi), sweep_s, steps)
         return (du - dup) / up
 
-    # Start from the flat-space direction (order 1) or the critical angle (order 2).
-    if order == 1:
-        guess = jnp.arctan2(p_s * jnp.sin(sweep_s), v_s - p_s * jnp.cos(sweep_s))
-    else:
-        sin_c = jnp.clip(geodesic.B_CRIT * jnp.sqrt(1 - u0) * u0, 0.0, 1.0)
-        guess = jnp.where(v_s > 1.5, jnp.arcsin(sin_c), pi - jnp.arcsin(sin_c))
     tiny = jnp.finfo(dt).tiny
-    guess = jnp.clip(guess, tiny, pi * (1 - jnp.finfo(dt).eps))
     eps = jnp.finfo(dt).eps
+    zeros = jnp.zeros_like(v)
+    if order == 1:
+        # Start from the flat-space direction.
+        if guess is None:
+            guess = jnp.arctan2(p_s * jnp.sin(sweep_s), v_s - p_s * jnp.cos(sweep_s))
+    else:
+        # Secondary rays pass close to the photon sphere: start from its critical angle psi_c
+        # (Newton in q again; the bracket [0, pi] takes care of the logarithmic winding).
+        if guess is None:
+            sin_c = jnp.clip(geodesic.B_CRIT * k0, 0.0, 1.0)
+            guess = jnp.where(v_s > 1.5, jnp.arcsin(sin_c), pi - jnp.arcsin(sin_c))
+    lower, upper = zeros, jnp.full_like(v, pi)
+
+    def to_newton(y, _args):
+        return 1 / jnp.tan(y)
+
+    def from_newton(z, _args):
+        return jnp.arctan2(jnp.ones_like(z), z)
+
+    guess = jnp.clip(guess, jnp.maximum(lower, tiny), jnp.minimum(upper, pi * (1 - eps)))
     # Stop once a Newton step is below tol relative: the step just taken is then accurate to
     # about tol^2 (quadratic convergence), far below the rounding level.
     tol = float(eps) ** 0.75
-    solver = SafeguardedNewton(rtol=tol, atol=float(tiny), to_newton=lambda y: 1 / jnp.tan(y),
-                               from_newton=lambda z: jnp.arctan2(jnp.ones_like(z), z))
-    sol = optx.root_find(residual, solver, guess, options=dict(lower=jnp.zeros_like(v),
-                         upper=jnp.full_like(v, pi)), max_steps=newton_steps, throw=False)
+    solver = SafeguardedNewton(rtol=tol, atol=float(tiny), to_newton=to_newton,
+                               from_newton=from_newton)
+    sol = optx.root_find(residual, solver, guess,
+                         options=dict(lower=lower, upper=upper), max_steps=newton_steps,
+                         throw=False)
     psi = sol.value
     q = 1 / jnp.tan(psi)
     w0 = k0 * q

@@ -31,7 +31,7 @@ class _State(eqx.Module):
     seen_neg: jax.Array
 
 
-def _identity(y):
+def _identity(y, args):
     return y
 
 
@@ -44,7 +44,8 @@ class SafeguardedNewton(AbstractRootFinder):
       or its bracket is that narrow with a sign change seen at both ends; the solve stops when
       every element has.
     - `to_newton`, `from_newton`: the coordinate in which Newton steps are taken and its
-      inverse (element-wise, monotone increasing or decreasing).
+      inverse (element-wise, monotone), called as `to_newton(y, args)`, `from_newton(z, args)`
+      with the problem's `args`.
 
     **Options:** `lower`, `upper`: the bracket (arrays like `y`), f(lower) > 0 > f(upper).
     """
@@ -71,13 +72,12 @@ class SafeguardedNewton(AbstractRootFinder):
         _, aux = fn(y, args)
         lower = jnp.where(f > 0, y, state.lower)
         upper = jnp.where(f > 0, state.upper, y)
-        z = self.to_newton(y)
-        dz = jax.jvp(self.to_newton, (y,), (jnp.ones_like(y),))[1]
+        z, dz = jax.jvp(lambda yy: self.to_newton(yy, args), (y,), (jnp.ones_like(y),))
         dfdz = df / dz
         z_new = z - f / jnp.where(dfdz == 0, 1.0, dfdz)
         # The step is taken as a difference of back-transformed values, so that the rounding
         # of the coordinate round trip cannot bias it (or push it just out of the bracket).
-        delta = self.from_newton(z_new) - self.from_newton(z)
+        delta = self.from_newton(z_new, args) - self.from_newton(z, args)
         y_newton = y + delta
         scale = self.atol + self.rtol * jnp.abs(y)
         ok = (jnp.isfinite(y_newton) & (dfdz != 0) & (y_newton >= lower - scale)

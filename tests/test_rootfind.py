@@ -24,8 +24,8 @@ def test_step_in_other_coordinate():
     # Newton in z = cot(y) on f(y) = c cot(y) - 1, exactly linear in z: one Newton step lands.
     c = jnp.asarray([1e-6, 1e-3, 1.0, 1e3])
     fn = lambda y, args: args / jnp.tan(y) - 1  # noqa: E731
-    solver = SafeguardedNewton(rtol=1e-14, atol=0.0, to_newton=lambda y: 1 / jnp.tan(y),
-                               from_newton=lambda z: jnp.arctan2(jnp.ones_like(z), z))
+    solver = SafeguardedNewton(rtol=1e-14, atol=0.0, to_newton=lambda y, _: 1 / jnp.tan(y),
+                               from_newton=lambda z, _: jnp.arctan2(jnp.ones_like(z), z))
     sol = optx.root_find(fn, solver, jnp.full_like(c, 1.0), c,
                          options=dict(lower=0.0, upper=np.pi), max_steps=10, throw=False)
     np.testing.assert_allclose(np.asarray(sol.value), np.arctan(np.asarray(c)), rtol=1e-12)
