@@ -128,11 +128,20 @@ def _solve_two_pass(v, p, theta, newton_steps, kw):
     return Solution(*(a.reshape(shape) for a in sol))
 
 
-@partial(jax.jit, static_argnames=("order", "steps", "newton_steps"))
-def _solve(v, p, theta, guess=None, *, order, steps, newton_steps):
+def solve_nodes(v, p, theta, order: int, *, steps: int = 64, dtype="float32",
+                r_max: float = 1e8) -> Solution:
+    """As `solve(throw=False)`, for table nodes: vertex radii up to `r_max` are allowed."""
+    dt = jnp.dtype(dtype)
+    v, p, theta = (jnp.asarray(x, dt) for x in (v, p, theta))
+    return _solve_two_pass(v, p, theta, 40, dict(order=order, steps=int(steps),
+                                                 r_max=float(r_max)))
+
+
+@partial(jax.jit, static_argnames=("order", "steps", "newton_steps", "r_max"))
+def _solve(v, p, theta, guess=None, *, order, steps, newton_steps, r_max=R_MAX):
     dt = v.dtype
     pi = jnp.asarray(np.pi, dt)
-    in_domain = (v > 1) & (v <= R_MAX) & (p > 1) & (p <= R_MAX) & (theta >= 0) & (theta <= pi)
+    in_domain = (v > 1) & (v <= R_MAX) & (p > 1) & (p <= r_max) & (theta >= 0) & (theta <= pi)
     sweep = theta if order == 1 else 2 * pi - theta
     # Order 1 at theta = 0 is the radial ray (no sweep): solved in closed form below. Such
     # elements get a harmless stand-in problem so that they cannot disturb the batch.

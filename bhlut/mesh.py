@@ -1,0 +1,206 @@
+"""The table's mesh: viewer-distance axis plus the Appendix A.1 mapping of the vertex plane.
+
+Texture axes (x, y, z) = (viewer distance, A.1 u, A.1 theta_c / pi):
+
+- viewer axis: l = log(v - 1), linear between log(V_LO - 1) and log(R_MAX - 1), so that the
+  region next to the horizon (where the DIGEST found a log(v) axis empty) has texels;
+- A.1 u (Appendix A.1): the unique u in [0, 1] with the vertex on the circle
+  (x - x_u)^2 + y^2 = r_u^2, x_u = r_u + a, a = u r_bh + (1 - u) r_v,
+  r_u = u a / (1 - 2u): u = 0 is the viewer, u = 1 the hole's boundary r = r_bh, u = 1/2 the
+  points at infinity. It is a root of A u^2 + B u + C = 0 with (X = x - r_v, D^2 = X^2 + y^2,
+  Delta = r_v - r_bh) A = Delta (Delta - 2x), B = -2 (r_bh X + D^2), C = D^2;
+- A.1 theta_c = atan2(r_v y, x^2 - r_v x + y^2) in [0, pi], the angle at which the circle
+  through the hole's centre, the viewer and the vertex meets the axis (also the angle OPV).
+
+Each axis has a density warp w(x) = (asinh(k (x - c)) - asinh(-k c)) /
+(asinh(k (1 - c)) - asinh(-k c)) on [0, 1], densest at x = c with strength k (k -> 0: uniform),
+held in a pytree (`MeshParams`) that an optimiser can differentiate.
+
+Texel-centre convention: node i of an axis of n texels sits at warped coordinate
+s_i = i / (n - 1); its texture coordinate is (i + 0.5) / n, i.e. tc = (0.5 + s (n - 1)) / n,
+so s = 0 and s = 1 are exactly the first and last texel centres and the lookup never
+extrapolates (coordinates outside are clamped to the edge texel, as GL's CLAMP_TO_EDGE).
+The same formulas are written once in GLSL in `renderer/shaders/bhlut_mapping.glsl`.
+"""
+
+from __future__ import annotations
+
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+R_MAX = 1000.0
+R_BH = 1.0 + 1e-5  # the hole boundary of the mapping (p closer to the horizon is clamped)
+V_LO = 1.0 + 1e-4  # lowest viewer distance with a texel
+L_LO = float(np.log(V_LO - 1.0))
+L_HI = float(np.log(R_MAX - 1.0))
+
+
+class MeshParams(NamedTuple):
+    """Density warp of each axis: centre c in [0, 1] and strength k >= 0 (0: uniform)."""
+
+    v_c: float = 0.5
+    v_k: float = 0.0
+    u_c: float = 0.5
+    u_k: float = 0.0
+    t_c: float = 0.0
+    t_k: float = 0.0
+
+
+def _log1p(x):
+    # Goldberg's log1p: log(u) x / (u - 1) with u = 1 + x, a few ulps; the GLSL twin is
+    # bhlut_log1p, so both languages round alike.
+    u = 1.0 + x
+    return jnp.where(u == 1.0, x, jnp.log(u) * x / jnp.where(u == 1.0, 1.0, u - 1.0))
+
+
+def _asinh(x):
+    a = jnp.abs(x)
+    return jnp.sign(x) * _log1p(a + a * a / (1.0 + jnp.sqrt(1.0 + a * a)))
+
+
+K_MIN = 1e-3  # below this strength the warp is the identity (its O(k^2) deviation is < 1e-7)
+
+
+def warp(x, c, k):
+    """Density warp of [0, 1] onto itself (monotone, densest near c; identity for k < K_MIN)."""
+    kk = jnp.maximum(k, K_MIN)
+    a0 = _asinh(-kk * c)
+    a1 = _asinh(kk * (1.0 - c))
+    return jnp.where(k < K_MIN, x, (_asinh(kk * (x - c)) - a0) / (a1 - a0))
+
+
+def unwarp(s, c, k):
+    """Inverse of `warp`."""
+    kk = jnp.maximum(k, K_MIN)
+    a0 = _asinh(-kk * c)
+    a1 = _asinh(kk * (1.0 - c))
+    return jnp.where(k < K_MIN, s, c + jnp.sinh(a0 + s * (a1 - a0)) / kk)
+
+
+def _unit_root(A, B, C):
+    """The root in [0, 1] of A t^2 + B t + C (stable pair of roots q / A and C / q)."""
+    disc = jnp.sqrt(jnp.maximum(B * B - 4.0 * A * C, 0.0))
+    q = -0.5 * (B + jnp.where(B >= 0, disc, -disc))
+    r1 = C / jnp.where(q == 0, 1.0, q)
+    r2 = jnp.where(A == 0, r1, q / jnp.where(A == 0, 1.0, A))
+    ok1 = (r1 >= 0.0) & (r1 <= 1.0)
+    return jnp.clip(jnp.where(ok1, r1, r2), 0.0, 1.0)
+
+
+def plane_u(p, theta, rv, rbh=R_BH):
+    """A.1 u of the vertex at polar (p, theta), viewer at (rv, 0), hole boundary rbh.
+
+    The quadratic A u^2 + B u + C = 0 is formed without cancellation: C = D^2 =
+    (p - rv)^2 + 4 p rv sin^2(theta/2), X = x - rv = (p - rv) - 2 p sin^2(theta/2). Past u = 1/2
+    it is solved for w = 1 - u instead, A w^2 + B' w + C' = 0 with B' = 2 p^2 + 2 rbh (Delta - x)
+    and C' = -(p - rbh)(p + rbh) (the identity A + B + C = rbh^2 - p^2), so that points next to
+    the hole keep their distance to the boundary in float32.
+    """
+    s2 = jnp.sin(0.5 * theta) ** 2
+    x = p * jnp.cos(theta)
+    X = (p - rv) - 2.0 * p * s2
+    D2 = (p - rv) ** 2 + 4.0 * p * rv * s2
+    delta = rv - rbh
+    A = delta * (delta - 2.0 * x)
+    u = _unit_root(A, -2.0 * (rbh * X + D2), D2)
+    w = _unit_root(A, 2.0 * p * p + 2.0 * rbh * (delta - x), -(p - rbh) * (p + rbh))
+    return jnp.where(u > 0.5, 1.0 - w, u)
+
+
+def plane_theta_c(p, theta, rv):
+    """A.1 theta_c in [0, pi] of the vertex at polar (p, theta): atan2(rv y, x^2 - rv x + y^2)."""
+    return jnp.arctan2(rv * p * jnp.sin(theta), p * (p - rv * jnp.cos(theta)))
+
+
+class Grid(NamedTuple):
+    """Table sizes (viewer axis, u axis, theta_c axis); each a power of two."""
+
+    nv: int
+    nu: int
+    nt: int
+
+    @property
+    def nodes(self) -> int:
+        return self.nv * self.nu * self.nt
+
+
+def to_unit(v, p, theta, params: MeshParams):
+    """(v, p, theta) -> unwarped unit coordinates (l01, u, theta_c / pi), clamped to [0, 1]."""
+    l01 = (jnp.log(jnp.maximum(v - 1.0, V_LO - 1.0)) - L_LO) / (L_HI - L_LO)
+    u = plane_u(p, theta, v)
+    t01 = plane_theta_c(p, theta, v) / jnp.pi
+    return jnp.clip(l01, 0.0, 1.0), u, jnp.clip(t01, 0.0, 1.0)
+
+
+def texcoord(v, p, theta, params: MeshParams, grid: Grid):
+    """Forward map (v, p, theta) -> texture coordinates in [0, 1]^3 (texel-centred)."""
+    a, b, c = to_unit(v, p, theta, params)
+    s = (warp(a, params.v_c, params.v_k), warp(b, params.u_c, params.u_k),
+         warp(c, params.t_c, params.t_k))
+    return tuple((0.5 + jnp.clip(si, 0.0, 1.0) * (n - 1)) / n
+                 for si, n in zip(s, (grid.nv, grid.nu, grid.nt)))
+
+
+def _arc_point(u, tc, rv, rbh, iters=60):
+    """Plane point (p, theta) with A.1 coordinates (u, theta_c) for 0 < theta_c < pi.
+
+    On the circle through O and V meeting the axis at theta_c, the angle OPV is theta_c, so
+    p = rv sin(theta + theta_c) / sin(theta_c) for theta in [0, pi - theta_c]; u grows
+    monotonically from 0 (at V) to 1 (at p = rbh) along it: bisection on theta.
+    """
+    st = jnp.sin(tc)
+    hi_theta = jnp.pi - tc - jnp.arcsin(jnp.clip(rbh * st / rv, 0.0, 1.0))
+    lo = jnp.zeros_like(u)
+    hi = hi_theta
+
+    def body(_, lohi):
+        lo, hi = lohi
+        mid = 0.5 * (lo + hi)
+        pm = rv * jnp.sin(mid + tc) / st
+        um = plane_u(pm, mid, rv, rbh)
+        below = um < u
+        return jnp.where(below, mid, lo), jnp.where(below, hi, mid)
+
+    lo, hi = jax.lax.fori_loop(0, iters, body, (lo, hi))
+    th = 0.5 * (lo + hi)
+    return rv * jnp.sin(th + tc) / st, th
+
+
+def from_unit(l01, u, t01, rbh=R_BH, far=1e7):
+    """Inverse map: unwarped unit coordinates -> (v, p, theta); float64 recommended.
+
+    theta_c = 0 lies on the axis outside the segment OV (p = |a + 2 r_u|, at infinity for
+    u = 1/2, where `far` stands in); theta_c = pi on the segment (p = a).
+    """
+    v = 1.0 + jnp.exp(L_LO + l01 * (L_HI - L_LO))
+    tc = t01 * jnp.pi
+    interior = (tc > 0) & (tc < jnp.pi)
+    tc_i = jnp.where(interior, tc, 0.5 * jnp.pi)
+    p_i, th_i = _arc_point(u, tc_i, v, rbh)
+    a = u * rbh + (1.0 - u) * v
+    half = jnp.abs(1.0 - 2.0 * u) < 1e-12
+    ru = u * a / jnp.where(half, 1.0, 1.0 - 2.0 * u)
+    x_far = jnp.where(half, far, a + 2.0 * ru)
+    p0 = jnp.minimum(jnp.abs(x_far), far)
+    th0 = jnp.where(x_far >= 0, 0.0, jnp.pi)
+    p = jnp.where(interior, p_i, jnp.where(tc <= 0, p0, a))
+    theta = jnp.where(interior, th_i, jnp.where(tc <= 0, th0, 0.0))
+    return v, jnp.maximum(p, rbh), jnp.clip(theta, 0.0, jnp.pi)
+
+
+def node_coords(grid: Grid, params: MeshParams, iv):
+    """(v, p, theta, u, theta_c) of every node in viewer slice(s) `iv` (float64 arrays)."""
+    iv = jnp.atleast_1d(jnp.asarray(iv))
+    s_v = iv / max(grid.nv - 1, 1)
+    s_u = jnp.arange(grid.nu) / max(grid.nu - 1, 1)
+    s_t = jnp.arange(grid.nt) / max(grid.nt - 1, 1)
+    a = unwarp(s_v, params.v_c, params.v_k)
+    b = unwarp(s_u, params.u_c, params.u_k)
+    c = unwarp(s_t, params.t_c, params.t_k)
+    A, B, C = jnp.meshgrid(jnp.clip(a, 0, 1), jnp.clip(b, 0, 1), jnp.clip(c, 0, 1),
+                           indexing="ij")
+    v, p, theta = from_unit(A, B, C)
+    return v, p, theta, B, C * jnp.pi

@@ -1,0 +1,160 @@
+"""The lookup table: build (chunked, sharded over JAX devices) and the renderer's lookup path.
+
+A table holds, per ray order, float32 RGBA nodes (psi, gamma, d, e) on the mesh of
+`bhlut.mesh`, array shape (nv, nu, nt, 4): in OpenGL terms a 3D texture of width nt
+(theta_c axis), height nu (u axis) and depth nv (viewer axis), 16 bytes a node.
+
+`Table.sample` is exactly what the shader in `renderer/shaders/bhlut_lookup.glsl` does: the same
+float32 forward map, texel-centred coordinates clamped to the edge texels, and trilinear
+interpolation from the eight neighbouring texels with float32 weights (texelFetch, not the
+fixed-function filter, whose weights are quantised to 8 bits on many GPUs and on llvmpipe; see
+`benchmarks/results/filtering.md`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import time
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from . import mesh
+from .bvp import solve_nodes
+from .mesh import Grid, MeshParams
+
+ENCODING = "raw"  # psi, gamma in radians, d coordinate time, e frequency ratio
+
+
+@dataclasses.dataclass
+class Table:
+    grid: Grid
+    params: MeshParams
+    data: dict  # order -> np.ndarray float32 (nv, nu, nt, 4)
+    encoding: str = ENCODING
+    info: dict = dataclasses.field(default_factory=dict)
+
+    @property
+    def orders(self) -> tuple:
+        return tuple(sorted(self.data))
+
+    def sample(self, v, p, theta, order: int):
+        """Look up (psi, gamma, d, e) as the renderer does; float32 arrays."""
+        if order not in self.data:
+            raise ValueError(f"this table has no order {order} (it has {self.orders})")
+        tex = jnp.asarray(self.data[order])
+        f32 = jnp.float32
+        return _sample(tex, jnp.asarray(v, f32), jnp.asarray(p, f32), jnp.asarray(theta, f32),
+                       tuple(float(x) for x in self.params), self.grid)
+
+
+@jax.jit
+def _trilinear(tex, tx, ty, tz):
+    """GL_LINEAR + CLAMP_TO_EDGE semantics with float32 weights, from texelFetch values."""
+    nv, nu, nt, _ = tex.shape
+
+    def axis(tc, n):
+        c = tc * n - 0.5
+        i0 = jnp.floor(c)
+        f = c - i0
+        i0 = i0.astype(jnp.int32)
+        return jnp.clip(i0, 0, n - 1), jnp.clip(i0 + 1, 0, n - 1), f
+
+    x0, x1, fx = axis(tx, nt)
+    y0, y1, fy = axis(ty, nu)
+    z0, z1, fz = axis(tz, nv)
+
+    def at(z, y, x):
+        return tex[z, y, x]
+
+    c00 = at(z0, y0, x0) * (1 - fx)[..., None] + at(z0, y0, x1) * fx[..., None]
+    c01 = at(z0, y1, x0) * (1 - fx)[..., None] + at(z0, y1, x1) * fx[..., None]
+    c10 = at(z1, y0, x0) * (1 - fx)[..., None] + at(z1, y0, x1) * fx[..., None]
+    c11 = at(z1, y1, x0) * (1 - fx)[..., None] + at(z1, y1, x1) * fx[..., None]
+    c0 = c00 * (1 - fy)[..., None] + c01 * fy[..., None]
+    c1 = c10 * (1 - fy)[..., None] + c11 * fy[..., None]
+    return c0 * (1 - fz)[..., None] + c1 * fz[..., None]
+
+
+def _sample(tex, v, p, theta, params, grid):
+    tz, ty, tx = mesh.texcoord(v, p, theta, MeshParams(*params), grid)
+    out = _trilinear(tex, tx, ty, tz)
+    return out[..., 0], out[..., 1], out[..., 2], out[..., 3]
+
+
+def split_for_memory(memory_bytes: int) -> Grid:
+    """Default split 2^i x 2^j x 2^k of a per-order memory (16 bytes a node)."""
+    n = int(round(math.log2(memory_bytes / 16)))
+    if 16 * 2**n != memory_bytes:
+        raise ValueError(f"memory must be 16 bytes times a power of two, got {memory_bytes}")
+    if n < 9:
+        raise ValueError(f"memory must be at least 8 KB, got {memory_bytes} bytes")
+    i = max(3, round(n / 4))
+    j = (n - i) // 2
+    k = n - i - j
+    return Grid(2**i, 2**j, 2**k)
+
+
+def _node_values(v, p, theta, u, order, steps):
+    sol = solve_nodes(v.ravel(), p.ravel(), theta.ravel(), order, steps=steps)
+    vals = np.stack([np.asarray(x, np.float32) for x in sol[:4]], axis=-1)
+    ok = np.asarray(sol.converged)
+    if order == 1:
+        # u = 0 is the viewer itself: psi -> theta_c as the vertex approaches the viewer along
+        # the A.1 circle (space is locally flat), gamma -> pi - theta_c, d -> 0, e -> 1.
+        at_viewer = (np.asarray(u).ravel() == 0.0)
+        return vals, ok | at_viewer, at_viewer
+    return vals, ok, None
+
+
+def build(grid: Grid, params: MeshParams = MeshParams(), orders=(1, 2), *, steps: int = 64,
+          chunk_nodes: int = 1 << 20, progress: bool = True, devices=None) -> Table:
+    """Solve every node of the mesh for the given ray orders.
+
+    **Arguments:**
+    - `grid`, `params`: mesh sizes and density.
+    - `orders`: ray orders to build.
+    - `steps`: RK4 steps of the float32 solver.
+    - `chunk_nodes`: nodes solved at once (bounds memory: about 1 KB of work space a node).
+    - `progress`: show a progress bar (tqdm) on stderr.
+    - `devices`: JAX devices to shard each chunk over (default: all).
+
+    **Returns:** a `Table`. Raises `RuntimeError` if any node fails to converge.
+    """
+    from tqdm import tqdm
+
+    devices = list(jax.devices() if devices is None else devices)
+    sharding = None
+    if len(devices) > 1:
+        from jax.sharding import Mesh, NamedSharding, PartitionSpec
+
+        sharding = NamedSharding(Mesh(np.array(devices), ("nodes",)), PartitionSpec("nodes"))
+    per_slice = grid.nu * grid.nt
+    slices = max(1, min(grid.nv, chunk_nodes // per_slice))
+    data = {}
+    t0 = time.perf_counter()
+    bar = tqdm(total=grid.nodes * len(orders), unit="node", unit_scale=True, disable=not progress,
+               desc="build")
+    for order in orders:
+        out = np.empty((grid.nv, grid.nu, grid.nt, 4), np.float32)
+        for start in range(0, grid.nv, slices):
+            iv = np.arange(start, min(grid.nv, start + slices))
+            v, p, theta, u, tc = mesh.node_coords(grid, params, iv)
+            if sharding is not None and v.size % len(devices) == 0:
+                v, p, theta = (jax.device_put(x.ravel(), sharding) for x in (v, p, theta))
+            vals, ok, at_viewer = _node_values(v, p, theta, u, order, steps)
+            if at_viewer is not None:
+                tcf = np.asarray(tc, np.float32).ravel()[at_viewer]
+                vals[at_viewer] = np.stack([tcf, np.float32(np.pi) - tcf, 0 * tcf, 1 + 0 * tcf], -1)
+            if not ok.all():
+                bad = int(np.sum(~ok))
+                raise RuntimeError(f"{bad} table nodes did not converge (order {order})")
+            out[iv] = vals.reshape(len(iv), grid.nu, grid.nt, 4)
+            bar.update(vals.shape[0])
+        data[order] = out
+    bar.close()
+    info = {"build_seconds": time.perf_counter() - t0, "steps": steps,
+            "devices": len(devices)}
+    return Table(grid=grid, params=params, data=data, info=info)

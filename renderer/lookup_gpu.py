@@ -1,0 +1,88 @@
+"""Run the shader lookup (bhlut_lookup.glsl) over arrays in a compute shader.
+
+Used to test that the GLSL mapping and lookup agree with `Table.sample`, and to measure what
+the fixed-function filter (`texture()` with GL_LINEAR) of this driver does.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from bhlut import mesh
+from .gl import shader_source
+
+_COMPUTE = """
+#version 430
+layout(local_size_x = 64) in;
+layout(std430, binding = 0) readonly buffer In { vec4 vpt[]; };
+layout(std430, binding = 1) writeonly buffer OutTc { vec4 tc_out[]; };
+layout(std430, binding = 2) writeonly buffer OutV { vec4 val_out[]; };
+layout(std430, binding = 3) writeonly buffer OutH { vec4 hw_out[]; };
+uniform sampler3D table;
+uniform int count;
+%s
+void main() {
+    uint i = gl_GlobalInvocationID.x;
+    if (i >= uint(count)) return;
+    vec4 q = vpt[i];
+    vec3 tc = bhlut_texcoord(q.x, q.y, q.z);
+    tc_out[i] = vec4(tc, 0.0);
+    val_out[i] = bhlut_trilinear(table, tc);
+    hw_out[i] = texture(table, tc);
+}
+"""
+
+
+def set_mesh_uniforms(prog, table) -> None:
+    """Inject a table's mesh into a program that includes bhlut_lookup.glsl."""
+    p = table.params
+    g = table.grid
+
+    def put(name, value):
+        if name in prog:
+            prog[name].value = value
+
+    put("bhlut_warp_c", (p.v_c, p.u_c, p.t_c))
+    put("bhlut_warp_k", (p.v_k, p.u_k, p.t_k))
+    put("bhlut_r_bh", mesh.R_BH)
+    put("bhlut_l_range", (mesh.L_LO, mesh.L_HI))
+    put("bhlut_size", (g.nt, g.nu, g.nv))
+
+
+def upload_table(ctx, table, order: int, *, linear: bool = True):
+    """A 3D RGBA32F texture of one order (width nt, height nu, depth nv), clamped to edge."""
+    g = table.grid
+    tex = ctx.texture3d((g.nt, g.nu, g.nv), 4, np.ascontiguousarray(table.data[order]).tobytes(),
+                        dtype="f4")
+    tex.repeat_x = tex.repeat_y = tex.repeat_z = False
+    import moderngl
+
+    f = moderngl.LINEAR if linear else moderngl.NEAREST
+    tex.filter = (f, f)
+    return tex
+
+
+def gpu_lookup(ctx, table, order: int, v, p, theta):
+    """Texture coordinates, shader lookup and fixed-function `texture()` values (float32)."""
+    v, p, theta = np.broadcast_arrays(*(np.asarray(x, np.float32) for x in (v, p, theta)))
+    n = v.size
+    src = _COMPUTE % shader_source("bhlut_lookup.glsl")
+    prog = ctx.compute_shader(src)
+    set_mesh_uniforms(prog, table)
+    tex = upload_table(ctx, table, order)
+    tex.use(0)
+    prog["table"].value = 0
+    prog["count"].value = n
+    data = np.stack([v.ravel(), p.ravel(), theta.ravel(), np.zeros(n, np.float32)], -1)
+    bufs = [ctx.buffer(data.astype(np.float32).tobytes())]
+    bufs += [ctx.buffer(reserve=16 * n) for _ in range(3)]
+    for i, b in enumerate(bufs):
+        b.bind_to_storage_buffer(i)
+    prog.run(group_x=(n + 63) // 64)
+    ctx.finish()
+    out = [np.frombuffer(b.read(), np.float32).reshape(n, 4) for b in bufs[1:]]
+    for b in bufs:
+        b.release()
+    tex.release()
+    prog.release()
+    return out[0][:, :3], out[1], out[2]

@@ -1,0 +1,97 @@
+// bhlut lookup: the texture mapping of bhlut/mesh.py and the trilinear lookup of
+// bhlut/table.py, written once for GLSL. Include after `#version`. The host injects the mesh
+// (uniforms below) from the table file; nothing is hard-coded.
+//
+// Texture layout: sampler3D of width nt (theta_c axis), height nu (A.1 u), depth nv (viewer
+// axis log(v - 1)); RGBA32F texels (psi, gamma, d, e). Texel-centred coordinates:
+// tc = (0.5 + s (n - 1)) / n for warped axis coordinate s in [0, 1].
+
+uniform vec3 bhlut_warp_c;   // density centres (viewer, u, theta_c)
+uniform vec3 bhlut_warp_k;   // density strengths (0: uniform)
+uniform float bhlut_r_bh;    // hole boundary of the A.1 mapping
+uniform vec2 bhlut_l_range;  // log(v - 1) at the first and last viewer texel
+uniform ivec3 bhlut_size;    // (nt, nu, nv)
+
+const float BHLUT_PI = 3.14159265358979;
+
+float bhlut_log1p(float x) {
+    // Goldberg's log1p, the twin of bhlut.mesh._log1p
+    float u = 1.0 + x;
+    return (u == 1.0) ? x : log(u) * x / (u - 1.0);
+}
+
+float bhlut_asinh(float x) {
+    float a = abs(x);
+    return sign(x) * bhlut_log1p(a + a * a / (1.0 + sqrt(1.0 + a * a)));
+}
+
+const float BHLUT_K_MIN = 1e-3;
+
+float bhlut_warp(float x, float c, float k) {
+    if (k < BHLUT_K_MIN) return x;
+    float a0 = bhlut_asinh(-k * c);
+    float a1 = bhlut_asinh(k * (1.0 - c));
+    return (bhlut_asinh(k * (x - c)) - a0) / (a1 - a0);
+}
+
+float bhlut_unit_root(float A, float B, float C) {
+    float disc = sqrt(max(B * B - 4.0 * A * C, 0.0));
+    float q = -0.5 * (B + (B >= 0.0 ? disc : -disc));
+    float r1 = C / (q == 0.0 ? 1.0 : q);
+    float r2 = (A == 0.0) ? r1 : q / A;
+    bool ok1 = (r1 >= 0.0) && (r1 <= 1.0);
+    return clamp(ok1 ? r1 : r2, 0.0, 1.0);
+}
+
+// A.1 u of the vertex at polar (p, theta); see bhlut.mesh.plane_u for the formulation.
+float bhlut_plane_u(float p, float theta, float rv, float rbh) {
+    float sh = sin(0.5 * theta);
+    float s2 = sh * sh;
+    float x = p * cos(theta);
+    float X = (p - rv) - 2.0 * p * s2;
+    float D2 = (p - rv) * (p - rv) + 4.0 * p * rv * s2;
+    float delta = rv - rbh;
+    float A = delta * (delta - 2.0 * x);
+    float u = bhlut_unit_root(A, -2.0 * (rbh * X + D2), D2);
+    float w = bhlut_unit_root(A, 2.0 * p * p + 2.0 * rbh * (delta - x), -(p - rbh) * (p + rbh));
+    return (u > 0.5) ? 1.0 - w : u;
+}
+
+// (v, p, theta) -> texture coordinates (x: theta_c, y: u, z: viewer), texel-centred.
+vec3 bhlut_texcoord(float v, float p, float theta) {
+    float l01 = (log(max(v - 1.0, exp(bhlut_l_range.x))) - bhlut_l_range.x)
+                / (bhlut_l_range.y - bhlut_l_range.x);
+    float u = bhlut_plane_u(p, theta, v, bhlut_r_bh);
+    float t01 = atan(v * p * sin(theta), p * (p - v * cos(theta))) / BHLUT_PI;
+    vec3 s = vec3(bhlut_warp(clamp(t01, 0.0, 1.0), bhlut_warp_c.z, bhlut_warp_k.z),
+                  bhlut_warp(u, bhlut_warp_c.y, bhlut_warp_k.y),
+                  bhlut_warp(clamp(l01, 0.0, 1.0), bhlut_warp_c.x, bhlut_warp_k.x));
+    vec3 n = vec3(bhlut_size);
+    return (0.5 + clamp(s, 0.0, 1.0) * (n - 1.0)) / n;
+}
+
+// GL_LINEAR + CLAMP_TO_EDGE with float32 weights, from eight texelFetch values.
+vec4 bhlut_trilinear(sampler3D tex, vec3 tc) {
+    vec3 c = tc * vec3(bhlut_size) - 0.5;
+    vec3 i0f = floor(c);
+    vec3 f = c - i0f;
+    ivec3 hi = bhlut_size - 1;
+    ivec3 i0 = clamp(ivec3(i0f), ivec3(0), hi);
+    ivec3 i1 = clamp(ivec3(i0f) + 1, ivec3(0), hi);
+    vec4 c00 = texelFetch(tex, ivec3(i0.x, i0.y, i0.z), 0) * (1.0 - f.x)
+             + texelFetch(tex, ivec3(i1.x, i0.y, i0.z), 0) * f.x;
+    vec4 c01 = texelFetch(tex, ivec3(i0.x, i1.y, i0.z), 0) * (1.0 - f.x)
+             + texelFetch(tex, ivec3(i1.x, i1.y, i0.z), 0) * f.x;
+    vec4 c10 = texelFetch(tex, ivec3(i0.x, i0.y, i1.z), 0) * (1.0 - f.x)
+             + texelFetch(tex, ivec3(i1.x, i0.y, i1.z), 0) * f.x;
+    vec4 c11 = texelFetch(tex, ivec3(i0.x, i1.y, i1.z), 0) * (1.0 - f.x)
+             + texelFetch(tex, ivec3(i1.x, i1.y, i1.z), 0) * f.x;
+    vec4 c0 = c00 * (1.0 - f.y) + c01 * f.y;
+    vec4 c1 = c10 * (1.0 - f.y) + c11 * f.y;
+    return c0 * (1.0 - f.z) + c1 * f.z;
+}
+
+// (psi, gamma, d, e) of the ray from the vertex (p, theta) to the viewer at v.
+vec4 bhlut_lookup(sampler3D tex, float v, float p, float theta) {
+    return bhlut_trilinear(tex, bhlut_texcoord(v, p, theta));
+}
