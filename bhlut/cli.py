@@ -44,6 +44,91 @@ def _cmd_demo(args) -> int:
     return 0
 
 
+def parse_memory(text: str) -> int:
+    """'64MB' / '64MiB' / '4096KB' / '1GB' -> bytes (MB = 2^20 bytes, as in the paper's Table 2)."""
+    t = text.strip().upper().replace("IB", "B")
+    units = {"GB": 1 << 30, "MB": 1 << 20, "KB": 1 << 10, "B": 1}
+    for suffix, mult in units.items():
+        if t.endswith(suffix):
+            num = t[: -len(suffix)]
+            break
+    else:
+        num, mult = t, 1 << 20
+    try:
+        value = float(num)
+    except ValueError:
+        raise ValueError(f"--memory must look like 64MB, got {text!r}") from None
+    nbytes = int(round(value * mult))
+    if nbytes <= 0 or nbytes & (nbytes - 1) or nbytes < 8192:
+        raise ValueError(f"--memory must be a power of two of at least 8KB, got {text!r}")
+    return nbytes
+
+
+def parse_orders(text: str) -> tuple:
+    try:
+        orders = tuple(sorted({int(x) for x in text.split(",") if x.strip()}))
+    except ValueError:
+        raise ValueError(f"--orders must be a list like 1,2, got {text!r}") from None
+    if not orders or any(o not in (1, 2) for o in orders):
+        raise ValueError(f"--orders must be 1, 2 or 1,2, got {text!r}")
+    return orders
+
+
+def load_mesh_file(path):
+    """(MeshParams, Grid or None) from a mesh.json: {"mesh": {...}, "grid": {...}}."""
+    from .mesh import Grid, MeshParams
+
+    try:
+        with open(path) as f:
+            doc = json.load(f)
+        params = MeshParams(**{k: float(v) for k, v in doc["mesh"].items()
+                               if k in MeshParams._fields})
+        g = doc.get("grid")
+        grid = Grid(int(g["nv"]), int(g["nu"]), int(g["nt"])) if g else None
+    except OSError as exc:
+        raise ValueError(f"cannot read mesh file {path}: {exc.strerror or exc}") from None
+    except (ValueError, KeyError, TypeError) as exc:
+        raise ValueError(f"mesh file {path} is not a bhlut mesh ({exc})") from None
+    return params, grid
+
+
+def _cmd_export(args) -> int:
+    from .errors import evaluate
+    from .fileformat import save_table
+    from .mesh import MeshParams
+    from .table import build, split_for_memory
+
+    memory = parse_memory(args.memory)
+    orders = parse_orders(args.orders)
+    params, grid = (MeshParams(), None) if args.mesh is None else load_mesh_file(args.mesh)
+    if grid is None or grid.nodes * 16 != memory:
+        grid = split_for_memory(memory)
+    for n in grid:
+        if n < 2 or n & (n - 1):
+            raise ValueError(f"grid sizes must be powers of two >= 2, got {tuple(grid)}")
+    table = build(grid, params, orders, steps=args.steps, progress=not args.quiet)
+    if args.errors:
+        table.info["errors"] = [evaluate(table, "paper", args.errors, o, progress=not args.quiet)
+                                for o in orders]
+    path = save_table(table, args.out)
+    print(f"wrote {path} ({path.stat().st_size / 2**20:.1f} MiB): grid {tuple(grid)}, "
+          f"orders {orders}, built in {table.info['build_seconds']:.1f} s")
+    for e in table.info.get("errors") or []:
+        print(f"  order {e['order']}: psi max {e['psi_max_deg']:.4g} deg, mean "
+              f"{e['psi_mean_deg']:.4g} deg ({e['samples']} samples, {e['protocol']} protocol)")
+    return 0
+
+
+def _cmd_inspect(args) -> int:
+    from .fileformat import load_table, read_header
+
+    load_table(args.file)  # validates size and checksum
+    head, offset = read_header(args.file)
+    head = {**head, "payload_offset": offset}
+    print(json.dumps(head, indent=2))
+    return 0
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = _Parser(prog="bhlut", description="Black-hole lensing lookup tables for rasterization.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
@@ -56,6 +141,19 @@ def build_parser() -> argparse.ArgumentParser:
     s.add_argument("--dtype", choices=("float32", "float64"), default="float64")
     s.add_argument("--steps", type=int, default=256, help="RK4 steps per ray")
     s.set_defaults(func=_cmd_solve)
+    e = sub.add_parser("export", help="build a lookup table and write it to a .bhlut file")
+    e.add_argument("--memory", default="4MB", help="memory per order, e.g. 64MB (default 4MB)")
+    e.add_argument("--orders", default="1,2", help="ray orders, e.g. 1,2 (default)")
+    e.add_argument("--mesh", default=None, help="mesh.json with density parameters (and grid)")
+    e.add_argument("--steps", type=int, default=64, help="RK4 steps per ray (default 64)")
+    e.add_argument("--errors", type=int, default=100_000,
+                   help="paper-protocol samples to measure at export (0: none)")
+    e.add_argument("--quiet", action="store_true", help="no progress bars")
+    e.add_argument("--out", required=True, help="output file")
+    e.set_defaults(func=_cmd_export)
+    i = sub.add_parser("inspect", help="print a table file's header")
+    i.add_argument("file")
+    i.set_defaults(func=_cmd_inspect)
     d = sub.add_parser("demo", help="solve and print a few rays")
     d.set_defaults(func=_cmd_demo)
     return parser

@@ -144,50 +144,31 @@ def texcoord(v, p, theta, params: MeshParams, grid: Grid):
                  for si, n in zip(s, (grid.nv, grid.nu, grid.nt)))
 
 
-def _arc_point(u, tc, rv, rbh, iters=60):
-    """Plane point (p, theta) with A.1 coordinates (u, theta_c) for 0 < theta_c < pi.
-
-    On the circle through O and V meeting the axis at theta_c, the angle OPV is theta_c, so
-    p = rv sin(theta + theta_c) / sin(theta_c) for theta in [0, pi - theta_c]; u grows
-    monotonically from 0 (at V) to 1 (at p = rbh) along it: bisection on theta.
-    """
-    st = jnp.sin(tc)
-    hi_theta = jnp.pi - tc - jnp.arcsin(jnp.clip(rbh * st / rv, 0.0, 1.0))
-    lo = jnp.zeros_like(u)
-    hi = hi_theta
-
-    def body(_, lohi):
-        lo, hi = lohi
-        mid = 0.5 * (lo + hi)
-        pm = rv * jnp.sin(mid + tc) / st
-        um = plane_u(pm, mid, rv, rbh)
-        below = um < u
-        return jnp.where(below, mid, lo), jnp.where(below, hi, mid)
-
-    lo, hi = jax.lax.fori_loop(0, iters, body, (lo, hi))
-    th = 0.5 * (lo + hi)
-    return rv * jnp.sin(th + tc) / st, th
-
-
 def from_unit(l01, u, t01, rbh=R_BH, far=1e7):
-    """Inverse map: unwarped unit coordinates -> (v, p, theta); float64 recommended.
+    """Inverse map: unwarped unit coordinates -> (v, p, theta), in closed form.
 
-    theta_c = 0 lies on the axis outside the segment OV (p = |a + 2 r_u|, at infinity for
-    u = 1/2, where `far` stands in); theta_c = pi on the segment (p = a).
+    Inversion in the unit circle about the hole (w = z / |z|^2, z = x + i y) maps the A.1
+    circle through O and V to the half-line w = 1/rv + t e^{i (pi - theta_c)}, t >= 0, and the
+    u-circle to a circle; with a = u rbh + (1 - u) rv and beta = u (rv - rbh) / rv their
+    intersection solves a^2 t^2 + 2 a cos(theta_c) (beta - u) t + beta (beta - 2u) = 0, whose
+    constant term is <= 0, so exactly one root t >= 0. Then p = 1 / |w|, theta = arg w. The
+    point at infinity (u = 1/2, theta_c = 0) becomes p = `far`.
     """
     v = 1.0 + jnp.exp(L_LO + l01 * (L_HI - L_LO))
     tc = t01 * jnp.pi
-    interior = (tc > 0) & (tc < jnp.pi)
-    tc_i = jnp.where(interior, tc, 0.5 * jnp.pi)
-    p_i, th_i = _arc_point(u, tc_i, v, rbh)
+    c, s = jnp.cos(tc), jnp.sin(tc)
     a = u * rbh + (1.0 - u) * v
-    half = jnp.abs(1.0 - 2.0 * u) < 1e-12
-    ru = u * a / jnp.where(half, 1.0, 1.0 - 2.0 * u)
-    x_far = jnp.where(half, far, a + 2.0 * ru)
-    p0 = jnp.minimum(jnp.abs(x_far), far)
-    th0 = jnp.where(x_far >= 0, 0.0, jnp.pi)
-    p = jnp.where(interior, p_i, jnp.where(tc <= 0, p0, a))
-    theta = jnp.where(interior, th_i, jnp.where(tc <= 0, th0, 0.0))
+    beta = u * (v - rbh) / v
+    m = c * (u - beta)
+    root = jnp.sqrt(m * m + beta * (2.0 * u - beta))
+    # t = (m + root) / a, written without cancellation when m < 0
+    t = jnp.where(m >= 0, (m + root) / a,
+                  beta * (2.0 * u - beta) / (a * jnp.where(root - m == 0, 1.0, root - m)))
+    wr = 1.0 / v - t * c
+    wi = t * s
+    w = jnp.hypot(wr, wi)
+    p = jnp.where(w * far > 1.0, 1.0 / jnp.maximum(w, 1.0 / far), far)
+    theta = jnp.arctan2(wi, wr)
     return v, jnp.maximum(p, rbh), jnp.clip(theta, 0.0, jnp.pi)
 
 

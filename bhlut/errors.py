@@ -1,0 +1,107 @@
+"""Interpolation-error protocols, with cached float64 ground truth.
+
+- "paper": the paper's protocol (Sec. 5.3): v, p uniform in [1, 1000], theta uniform in
+  [0, pi] (radii below 1 + 1e-6 are raised to it: the domain is v, p > 1);
+- "log": the harder one: v, p log-uniform in [1.001, 1000], theta uniform in [0, pi] (most
+  of the bending happens near the hole).
+
+Ground truth comes from the float64 solver (256 RK4 steps, ~1e-8 deg; see
+benchmarks/results/bvp.md), computed once and cached in the user's cache directory under a key
+of protocol, size, seed, order and solver version; the cache holds a checksum, and a missing,
+stale or damaged cache file is recomputed, never trusted.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+from pathlib import Path
+
+import numpy as np
+
+from .bvp import SOLVER_VERSION, solve
+
+PROTOCOLS = ("paper", "log")
+TRUTH_STEPS = 256
+
+
+def samples(protocol: str, n: int, seed: int = 2014):
+    """(v, p, theta) float64 arrays of a protocol."""
+    rng = np.random.default_rng([seed, PROTOCOLS.index(protocol)])
+    if protocol == "paper":
+        v, p = rng.uniform(1.0, 1000.0, (2, n))
+        v, p = np.maximum(v, 1.0 + 1e-6), np.maximum(p, 1.0 + 1e-6)
+    elif protocol == "log":
+        v, p = np.exp(rng.uniform(np.log(1.001), np.log(1000.0), (2, n)))
+    else:
+        raise ValueError(f"protocol must be one of {PROTOCOLS}, got {protocol!r}")
+    theta = rng.uniform(0.0, np.pi, n)
+    return v, p, theta
+
+
+def cache_dir() -> Path:
+    import platformdirs
+
+    return Path(os.environ.get("BHLUT_CACHE_DIR") or platformdirs.user_cache_dir("bhlut"))
+
+
+def _key(protocol, n, seed, order):
+    return f"truth-{protocol}-n{n}-seed{seed}-order{order}-solver{SOLVER_VERSION}-s{TRUTH_STEPS}"
+
+
+def truth(protocol: str, n: int, order: int, seed: int = 2014, *, progress: bool = True):
+    """Float64 (psi, gamma, d, e) of every sample, shape (n, 4), cached."""
+    path = cache_dir() / (_key(protocol, n, seed, order) + ".npy")
+    meta = path.with_suffix(".json")
+    if path.exists() and meta.exists():
+        try:
+            m = json.loads(meta.read_text())
+            arr = np.load(path, allow_pickle=False)
+            if (arr.shape == (n, 4) and arr.dtype == np.float64
+                    and hashlib.sha256(arr.tobytes()).hexdigest() == m["sha256"]):
+                return arr
+        except (OSError, ValueError, KeyError):
+            pass  # damaged: recompute
+    from tqdm import tqdm
+
+    v, p, theta = samples(protocol, n, seed)
+    out = np.empty((n, 4))
+    chunk = 1 << 18
+    for s in tqdm(range(0, n, chunk), desc=f"truth {protocol} order {order}", unit="chunk",
+                  disable=not progress):
+        sol = solve(v[s:s + chunk], p[s:s + chunk], theta[s:s + chunk], order,
+                    dtype="float64", steps=TRUTH_STEPS)
+        if not bool(np.all(sol.converged)):
+            raise RuntimeError("ground truth solver did not converge")
+        out[s:s + chunk] = np.stack([np.asarray(x) for x in sol[:4]], -1)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(path.name + ".tmp.npy")
+    np.save(tmp, out, allow_pickle=False)
+    os.replace(tmp, path)
+    meta.write_text(json.dumps({"sha256": hashlib.sha256(out.tobytes()).hexdigest(),
+                                "key": _key(protocol, n, seed, order)}))
+    return out
+
+
+def evaluate(table, protocol: str = "paper", n: int = 5_000_000, order: int = 1,
+             seed: int = 2014, *, progress: bool = True) -> dict:
+    """Errors of `table.sample` (the renderer's lookup path) against the float64 truth."""
+    ref = truth(protocol, n, order, seed, progress=progress)
+    v, p, theta = samples(protocol, n, seed)
+    chunk = 1 << 20
+    psi_max = psi_sum = g_max = d_max = e_max = 0.0
+    for s in range(0, n, chunk):
+        out = table.sample(v[s:s + chunk], p[s:s + chunk], theta[s:s + chunk], order)
+        r = ref[s:s + chunk]
+        dpsi = np.degrees(np.abs(np.asarray(out[0], np.float64) - r[:, 0]))
+        psi_max = max(psi_max, float(dpsi.max()))
+        psi_sum += float(dpsi.sum())
+        g_max = max(g_max, float(np.degrees(np.abs(np.asarray(out[1], np.float64) - r[:, 1])).max()))
+        d_max = max(d_max, float((np.abs(np.asarray(out[2], np.float64) - r[:, 2])
+                                  / np.maximum(r[:, 2], 1e-3)).max()))
+        e_max = max(e_max, float(np.abs(np.asarray(out[3], np.float64) - r[:, 3]).max()))
+        del out
+    return {"protocol": protocol, "samples": n, "order": order, "seed": seed,
+            "psi_max_deg": psi_max, "psi_mean_deg": psi_sum / n, "gamma_max_deg": g_max,
+            "d_max_rel": d_max, "e_max_abs": e_max}

@@ -1,0 +1,151 @@
+"""The .bhlut table file: self-describing header, checksum, float32 payload. No pickle.
+
+Layout (little-endian):
+
+| bytes | content |
+|---|---|
+| 8 | magic `b"BHLUT\\x00\\r\\n"` |
+| 4 | format version, uint32 (currently 1) |
+| 8 | header length H, uint64 |
+| H | header, UTF-8 JSON (below) |
+| pad | zero bytes up to a multiple of 16 from the file start |
+| ... | payload: for each order in `orders`, nv * nu * nt * 4 float32 (C order, shape (nv, nu, nt, 4), the RGBA texel (psi, gamma, d, e)) |
+
+Header fields: `format`, `version`, `grid` {nv, nu, nt}, `mesh` (the MeshParams fields plus
+the fixed constants r_bh, v_lo, r_max), `orders`, `encoding` ("raw": psi, gamma in radians, d
+coordinate time, e frequency ratio, in the texel's RGBA), `dtype` ("<f4"), `payload_bytes`,
+`sha256` (of the payload), `solver` (steps, version), `errors` (figures measured at export, if
+any), `created`.
+"""
+
+from __future__ import annotations
+
+import datetime
+import hashlib
+import json
+import os
+import struct
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from . import mesh
+from .mesh import Grid, MeshParams
+from .table import Table
+
+MAGIC = b"BHLUT\x00\r\n"
+VERSION = 1
+
+
+class TableFileError(ValueError):
+    """A table file that is truncated, corrupt, of another format or another version."""
+
+
+def _header(table: Table) -> dict:
+    g = table.grid
+    return {
+        "format": "bhlut-table", "version": VERSION,
+        "grid": {"nv": g.nv, "nu": g.nu, "nt": g.nt},
+        "mesh": {**table.params._asdict(), "r_bh": mesh.R_BH, "v_lo": mesh.V_LO,
+                 "r_max": mesh.R_MAX},
+        "orders": list(table.orders), "encoding": table.encoding, "dtype": "<f4",
+        "solver": {k: table.info[k] for k in ("steps",) if k in table.info},
+        "errors": table.info.get("errors"),
+        "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
+    }
+
+
+def save_table(table: Table, path) -> Path:
+    """Write `table` to `path` atomically (temporary file in the same folder, then rename)."""
+    path = Path(path)
+    payload = [np.ascontiguousarray(table.data[o], dtype="<f4") for o in table.orders]
+    digest = hashlib.sha256()
+    for a in payload:
+        digest.update(memoryview(a).cast("B"))
+    head = _header(table)
+    head["payload_bytes"] = int(sum(a.nbytes for a in payload))
+    head["sha256"] = digest.hexdigest()
+    hbytes = json.dumps(head, indent=1).encode()
+    prefix = MAGIC + struct.pack("<IQ", VERSION, len(hbytes)) + hbytes
+    prefix += b"\x00" * (-len(prefix) % 16)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(prefix)
+            for a in payload:
+                f.write(memoryview(a).cast("B"))
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def read_header(path) -> tuple[dict, int]:
+    """(header, payload offset) of a table file; raises `TableFileError` on a bad file."""
+    path = Path(path)
+    try:
+        with open(path, "rb") as f:
+            start = f.read(len(MAGIC) + 12)
+            if len(start) < len(MAGIC) + 12 or start[: len(MAGIC)] != MAGIC:
+                raise TableFileError(f"{path}: not a bhlut table file (bad magic)")
+            version, hlen = struct.unpack("<IQ", start[len(MAGIC):])
+            if version != VERSION:
+                raise TableFileError(f"{path}: table format version {version}, this bhlut "
+                                     f"reads version {VERSION}")
+            if hlen > 1 << 24:
+                raise TableFileError(f"{path}: corrupt header length {hlen}")
+            hbytes = f.read(hlen)
+    except OSError as exc:
+        raise TableFileError(f"{path}: cannot read: {exc.strerror or exc}") from exc
+    if len(hbytes) != hlen:
+        raise TableFileError(f"{path}: truncated header")
+    try:
+        head = json.loads(hbytes.decode())
+        g = head["grid"]
+        int(g["nv"]), int(g["nu"]), int(g["nt"]), list(head["orders"]), head["sha256"]
+    except (ValueError, KeyError, TypeError) as exc:
+        raise TableFileError(f"{path}: corrupt header ({exc})") from exc
+    offset = len(MAGIC) + 12 + hlen
+    offset += -offset % 16
+    return head, offset
+
+
+def load_table(path) -> Table:
+    """Read and validate a table file (size, checksum, fields); see the module doc."""
+    path = Path(path)
+    head, offset = read_header(path)
+    g = head["grid"]
+    grid = Grid(int(g["nv"]), int(g["nu"]), int(g["nt"]))
+    orders = [int(o) for o in head["orders"]]
+    if not orders or any(o not in (1, 2) for o in orders) or len(set(orders)) != len(orders):
+        raise TableFileError(f"{path}: bad orders {head['orders']!r}")
+    if head.get("dtype") != "<f4" or head.get("encoding") != "raw":
+        raise TableFileError(f"{path}: unsupported dtype/encoding {head.get('dtype')!r}/"
+                             f"{head.get('encoding')!r}")
+    per = grid.nodes * 4 * 4
+    expected = per * len(orders)
+    size = path.stat().st_size
+    if head.get("payload_bytes") != expected or size != offset + expected:
+        raise TableFileError(f"{path}: truncated or padded payload ({size - offset} bytes, "
+                             f"expected {expected})")
+    raw = np.fromfile(path, dtype="<f4", offset=offset)
+    if hashlib.sha256(memoryview(raw).cast("B")).hexdigest() != head["sha256"]:
+        raise TableFileError(f"{path}: checksum mismatch (corrupt payload)")
+    try:
+        params = MeshParams(**{k: float(head["mesh"][k]) for k in MeshParams._fields})
+    except (KeyError, TypeError, ValueError) as exc:
+        raise TableFileError(f"{path}: corrupt mesh parameters ({exc})") from exc
+    if abs(float(head["mesh"].get("r_bh", 0)) - mesh.R_BH) > 0 or \
+            abs(float(head["mesh"].get("v_lo", 0)) - mesh.V_LO) > 0:
+        raise TableFileError(f"{path}: mesh constants differ from this bhlut's")
+    shape = (grid.nv, grid.nu, grid.nt, 4)
+    data = {o: raw[i * grid.nodes * 4:(i + 1) * grid.nodes * 4].reshape(shape)
+            for i, o in enumerate(orders)}
+    info = {"errors": head.get("errors"), **head.get("solver", {})}
+    return Table(grid=grid, params=params, data=data, info=info)
