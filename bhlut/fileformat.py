@@ -50,7 +50,7 @@ def _header(table: Table) -> dict:
         "mesh": {**table.params._asdict(), "r_bh": mesh.R_BH, "v_lo": mesh.V_LO,
                  "r_max": mesh.R_MAX},
         "orders": list(table.orders), "encoding": table.encoding, "dtype": "<f4",
-        "solver": {k: table.info[k] for k in ("steps",) if k in table.info},
+        "solver": {k: table.info[k] for k in ("steps", "dtype") if k in table.info},
         "errors": table.info.get("errors"),
         "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
     }

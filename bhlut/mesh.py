@@ -86,8 +86,10 @@ def _unit_root(A, B, C):
     q = -0.5 * (B + jnp.where(B >= 0, disc, -disc))
     r1 = C / jnp.where(q == 0, 1.0, q)
     r2 = jnp.where(A == 0, r1, q / jnp.where(A == 0, 1.0, A))
-    ok1 = (r1 >= 0.0) & (r1 <= 1.0)
-    return jnp.clip(jnp.where(ok1, r1, r2), 0.0, 1.0)
+    # the root nearer to [0, 1] (rounding can put the right one just outside)
+    d1 = jnp.maximum(jnp.maximum(-r1, r1 - 1.0), 0.0)
+    d2 = jnp.maximum(jnp.maximum(-r2, r2 - 1.0), 0.0)
+    return jnp.clip(jnp.where(d1 <= d2, r1, r2), 0.0, 1.0)
 
 
 def plane_u(p, theta, rv, rbh=R_BH):
@@ -112,7 +114,8 @@ def plane_u(p, theta, rv, rbh=R_BH):
 
 def plane_theta_c(p, theta, rv):
     """A.1 theta_c in [0, pi] of the vertex at polar (p, theta): atan2(rv y, x^2 - rv x + y^2)."""
-    return jnp.arctan2(rv * p * jnp.sin(theta), p * (p - rv * jnp.cos(theta)))
+    # |sin|: y >= 0 by convention, and a -0.0 would turn atan2(0, -1) into -pi
+    return jnp.arctan2(rv * p * jnp.abs(jnp.sin(theta)), p * (p - rv * jnp.cos(theta)))
 
 
 class Grid(NamedTuple):
@@ -154,7 +157,7 @@ def from_unit(l01, u, t01, rbh=R_BH, far=1e7):
     constant term is <= 0, so exactly one root t >= 0. Then p = 1 / |w|, theta = arg w. The
     point at infinity (u = 1/2, theta_c = 0) becomes p = `far`.
     """
-    v = 1.0 + jnp.exp(L_LO + l01 * (L_HI - L_LO))
+    v = jnp.minimum(1.0 + jnp.exp(L_LO + l01 * (L_HI - L_LO)), R_MAX)  # exp may round up
     tc = t01 * jnp.pi
     c, s = jnp.cos(tc), jnp.sin(tc)
     a = u * rbh + (1.0 - u) * v

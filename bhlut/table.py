@@ -97,8 +97,8 @@ def split_for_memory(memory_bytes: int) -> Grid:
     return Grid(2**i, 2**j, 2**k)
 
 
-def _node_values(v, p, theta, u, order, steps):
-    sol = solve_nodes(v.ravel(), p.ravel(), theta.ravel(), order, steps=steps)
+def _node_values(v, p, theta, u, order, steps, dtype):
+    sol = solve_nodes(v.ravel(), p.ravel(), theta.ravel(), order, steps=steps, dtype=dtype)
     vals = np.stack([np.asarray(x, np.float32) for x in sol[:4]], axis=-1)
     ok = np.asarray(sol.converged)
     if order == 1:
@@ -110,13 +110,16 @@ def _node_values(v, p, theta, u, order, steps):
 
 
 def build(grid: Grid, params: MeshParams = MeshParams(), orders=(1, 2), *, steps: int = 64,
-          chunk_nodes: int = 1 << 20, progress: bool = True, devices=None) -> Table:
+          dtype: str = "float64", chunk_nodes: int = 1 << 20, progress: bool = True,
+          devices=None) -> Table:
     """Solve every node of the mesh for the given ray orders.
 
     **Arguments:**
     - `grid`, `params`: mesh sizes and density.
     - `orders`: ray orders to build.
-    - `steps`: RK4 steps of the float32 solver.
+    - `steps`, `dtype`: RK4 steps and precision of the solver. float64 by default: next to a
+      viewer near the horizon, rounding a node's (v, p, theta) to float32 alone moves psi by
+      up to 0.03 deg, while in the mesh's own coordinates the node is well defined.
     - `chunk_nodes`: nodes solved at once (bounds memory: about 1 KB of work space a node).
     - `progress`: show a progress bar (tqdm) on stderr.
     - `devices`: JAX devices to shard each chunk over (default: all).
@@ -144,7 +147,7 @@ def build(grid: Grid, params: MeshParams = MeshParams(), orders=(1, 2), *, steps
             v, p, theta, u, tc = mesh.node_coords(grid, params, iv)
             if sharding is not None and v.size % len(devices) == 0:
                 v, p, theta = (jax.device_put(x.ravel(), sharding) for x in (v, p, theta))
-            vals, ok, at_viewer = _node_values(v, p, theta, u, order, steps)
+            vals, ok, at_viewer = _node_values(v, p, theta, u, order, steps, dtype)
             if at_viewer is not None:
                 tcf = np.asarray(tc, np.float32).ravel()[at_viewer]
                 vals[at_viewer] = np.stack([tcf, np.float32(np.pi) - tcf, 0 * tcf, 1 + 0 * tcf], -1)
@@ -155,6 +158,6 @@ def build(grid: Grid, params: MeshParams = MeshParams(), orders=(1, 2), *, steps
             bar.update(vals.shape[0])
         data[order] = out
     bar.close()
-    info = {"build_seconds": time.perf_counter() - t0, "steps": steps,
+    info = {"build_seconds": time.perf_counter() - t0, "steps": steps, "dtype": dtype,
             "devices": len(devices)}
     return Table(grid=grid, params=params, data=data, info=info)

@@ -6,3 +6,31 @@ sys.path.insert(0, os.path.dirname(__file__))
 import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)
+
+import pytest  # noqa: E402
+
+
+@pytest.fixture(scope="session")
+def gl_ctx():
+    """The one OpenGL context of the test session (headless EGL, llvmpipe here)."""
+    from renderer.gl import create_context
+
+    ctx = create_context()
+    yield ctx
+    ctx.release()
+
+
+@pytest.fixture
+def gl(gl_ctx):
+    """The session context; a test fails if it leaves a GL error behind."""
+    yield gl_ctx
+    assert gl_ctx.error == "GL_NO_ERROR"
+
+
+@pytest.fixture(scope="session")
+def small_table():
+    """A small real table (both orders) with a skewed mesh, built once for the session."""
+    import bhlut
+
+    prm = bhlut.MeshParams(v_c=0.3, v_k=2.0, u_c=0.5, u_k=4.0, t_c=0.0, t_k=3.0)
+    return bhlut.build(bhlut.Grid(16, 64, 64), prm, orders=(1, 2), progress=False)

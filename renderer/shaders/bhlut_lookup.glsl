@@ -39,8 +39,10 @@ float bhlut_unit_root(float A, float B, float C) {
     float q = -0.5 * (B + (B >= 0.0 ? disc : -disc));
     float r1 = C / (q == 0.0 ? 1.0 : q);
     float r2 = (A == 0.0) ? r1 : q / A;
-    bool ok1 = (r1 >= 0.0) && (r1 <= 1.0);
-    return clamp(ok1 ? r1 : r2, 0.0, 1.0);
+    // the root nearer to [0, 1] (rounding can put the right one just outside)
+    float d1 = max(max(-r1, r1 - 1.0), 0.0);
+    float d2 = max(max(-r2, r2 - 1.0), 0.0);
+    return clamp(d1 <= d2 ? r1 : r2, 0.0, 1.0);
 }
 
 // A.1 u of the vertex at polar (p, theta); see bhlut.mesh.plane_u for the formulation.
@@ -62,7 +64,7 @@ vec3 bhlut_texcoord(float v, float p, float theta) {
     float l01 = (log(max(v - 1.0, exp(bhlut_l_range.x))) - bhlut_l_range.x)
                 / (bhlut_l_range.y - bhlut_l_range.x);
     float u = bhlut_plane_u(p, theta, v, bhlut_r_bh);
-    float t01 = atan(v * p * sin(theta), p * (p - v * cos(theta))) / BHLUT_PI;
+    float t01 = atan(v * p * abs(sin(theta)), p * (p - v * cos(theta))) / BHLUT_PI;
     vec3 s = vec3(bhlut_warp(clamp(t01, 0.0, 1.0), bhlut_warp_c.z, bhlut_warp_k.z),
                   bhlut_warp(u, bhlut_warp_c.y, bhlut_warp_k.y),
                   bhlut_warp(clamp(l01, 0.0, 1.0), bhlut_warp_c.x, bhlut_warp_k.x));

@@ -1,0 +1,68 @@
+"""The GLSL mapping and lookup, run for real in a compute shader, against the JAX ones."""
+
+import jax.numpy as jnp
+import numpy as np
+
+from bhlut import mesh
+from bhlut.table import _trilinear
+from renderer.lookup_gpu import gpu_lookup
+
+
+def _samples(n, seed):
+    rng = np.random.default_rng(seed)
+    v = rng.uniform(1.0005, 1000, n).astype(np.float32)
+    p = np.exp(rng.uniform(np.log(1.0005), np.log(1000), n)).astype(np.float32)
+    t = rng.uniform(0, np.pi, n).astype(np.float32)
+    return v, p, t
+
+
+def test_texcoords_agree_with_jax(gl, small_table):
+    # float32 on both sides; the float32 map itself is within 4e-6 of float64 (test_mesh), so
+    # shader and JAX agree to that: <= 4e-6 in texture coordinates.
+    v, p, t = _samples(100_000, 1)
+    tc, _, _ = gpu_lookup(gl, small_table, 1, v, p, t)
+    tz, ty, tx = (np.asarray(a) for a in mesh.texcoord(v, p, t, small_table.params,
+                                                       small_table.grid))
+    assert np.max(np.abs(tc - np.stack([tx, ty, tz], -1))) < 4e-6
+
+
+def _spread(table, order, v, p, t, delta):
+    """Largest change of the looked-up values when the texture coordinates move by delta."""
+    tz, ty, tx = (np.asarray(a) for a in mesh.texcoord(v, p, t, table.params, table.grid))
+    tex = jnp.asarray(table.data[order])
+    base = np.asarray(_trilinear(tex, tx, ty, tz))
+    out = np.zeros_like(base)
+    for dx, dy, dz in [(delta, 0, 0), (0, delta, 0), (0, 0, delta)]:
+        for sgn in (1, -1):
+            moved = np.asarray(_trilinear(tex, tx + sgn * dx, ty + sgn * dy, tz + sgn * dz))
+            out = np.maximum(out, np.abs(moved - base))
+    return out
+
+
+def test_lookup_agrees_with_table_sample(gl, small_table):
+    # Same mapping, same clamping, same weights: the shader's values equal Table.sample's up
+    # to what a texture-coordinate difference of 4e-6 (the measured float32 agreement above)
+    # can move them, plus float32 rounding of the interpolation (1e-6 relative).
+    # The issue's 1e-4 deg is met wherever psi varies less than ~1e3 deg per unit texture
+    # coordinate; next to the A.1 mapping's point at infinity (u = 1/2, theta_c = 0: "far
+    # beyond the viewer" meets "far behind the hole") psi jumps by ~170 deg, and one float32
+    # step of the coordinate moves it by ~1e-3 deg there (reported in the issue note).
+    v, p, t = _samples(100_000, 2)
+    for order in (1, 2):
+        _, val, _ = gpu_lookup(gl, small_table, order, v, p, t)
+        ref = np.stack([np.asarray(a) for a in small_table.sample(v, p, t, order)], -1)
+        bound = _spread(small_table, order, v, p, t, 4e-6) + 1e-6 * (1 + np.abs(ref))
+        assert np.all(np.abs(val - ref) <= bound)
+        within = np.degrees(np.abs(val[:, 0] - ref[:, 0])) <= 1e-4
+        assert np.mean(within) > 0.9
+
+
+def test_fixed_function_filter_on_this_driver(gl, small_table):
+    # What texture() with GL_LINEAR does here: on llvmpipe the float texture is filtered with
+    # float weights (no 8-bit quantisation), so it matches the texelFetch path to float32
+    # rounding. On GPUs with 8-bit weights this would differ by up to 1/512 of a texel step;
+    # the renderer uses the texelFetch path everywhere so that both agree with Table.sample.
+    v, p, t = _samples(20_000, 3)
+    _, manual, hw = gpu_lookup(gl, small_table, 1, v, p, t)
+    step = np.max(np.abs(np.diff(small_table.data[1][..., 0], axis=2)))
+    assert np.max(np.abs(hw[:, 0] - manual[:, 0])) < 1e-3 * step

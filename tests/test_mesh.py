@@ -1,0 +1,82 @@
+"""The A.1 mesh mapping: inverse, texel centres, warps, float32 conditioning."""
+
+import jax.numpy as jnp
+import numpy as np
+
+from bhlut import mesh
+from bhlut.mesh import Grid, MeshParams
+
+RNG = np.random.default_rng(21)
+N = 50_000
+V = np.exp(RNG.uniform(np.log(1.001), np.log(1000), N))
+P = np.exp(RNG.uniform(np.log(1.0001), np.log(1000), N))
+T = RNG.uniform(0, np.pi, N)
+
+
+def test_forward_then_inverse_is_identity():
+    # float64 round trip; 1e-9 relative leaves room for the quadratic's conditioning.
+    l, u, t = mesh.to_unit(V, P, T, MeshParams())
+    v2, p2, t2 = mesh.from_unit(l, u, t)
+    np.testing.assert_allclose(np.asarray(v2), V, rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(p2), P, rtol=1e-9)
+    np.testing.assert_allclose(np.asarray(t2), T, atol=1e-9)
+
+
+def test_vertex_lies_on_its_a1_circles():
+    # The definition of Appendix A.1, checked directly: the vertex is on the u-circle and on
+    # the circle through O and V that meets the axis at theta_c.
+    _, u, t = (np.asarray(x) for x in mesh.to_unit(V, P, T, MeshParams()))
+    x, y = P * np.cos(T), P * np.sin(T)
+    a = u * mesh.R_BH + (1 - u) * V
+    ok = np.abs(1 - 2 * u) > 1e-3
+    ru = u * a / np.where(ok, 1 - 2 * u, 1)
+    xu = ru + a
+    np.testing.assert_allclose(((x - xu) ** 2 + y**2)[ok], (ru**2)[ok], rtol=1e-8)
+    k2 = V / np.tan(np.clip(t * np.pi, 1e-9, np.pi - 1e-9))
+    resid = x**2 - V * x + y**2 - k2 * y
+    assert np.max(np.abs(resid) / (x**2 + y**2 + V**2)) < 1e-8
+
+
+def test_boundaries():
+    # u = 0 at the viewer, u = 1 on the hole's boundary, theta_c = pi on the segment OV.
+    v = np.array([5.0, 50.0, 500.0])
+    assert np.allclose(mesh.plane_u(v * (1 + 1e-9), 0.0 * v, v), 0.0, atol=1e-6)
+    assert np.allclose(mesh.plane_u(np.full(3, mesh.R_BH), np.array([0.3, 1.5, 3.0]), v), 1.0)
+    assert np.allclose(mesh.plane_theta_c(0.5 * v, 0.0 * v, v), np.pi)
+
+
+def test_nodes_sit_at_texel_centres():
+    g = Grid(8, 16, 32)
+    prm = MeshParams(v_c=0.2, v_k=3.0, u_c=0.5, u_k=6.0, t_c=0.0, t_k=4.0)
+    v, p, t, _, _ = mesh.node_coords(g, prm, np.arange(g.nv))
+    tz, ty, tx = (np.asarray(a) for a in mesh.texcoord(v, p, t, prm, g))
+    i, j, k = np.meshgrid(np.arange(g.nv), np.arange(g.nu), np.arange(g.nt), indexing="ij")
+    # interior nodes: exactly (index + 0.5) / n; the far point (u = 1/2, theta_c = 0) is
+    # capped at p = 1e7 and so sits a little off its centre.
+    # The u = 0 edge is the viewer itself, one point for every theta_c: its theta_c is not
+    # recoverable (the lookup there is the limit psi = theta_c stored by the build).
+    finite = np.asarray(p) < 1e6
+    np.testing.assert_allclose(tz[finite], ((i + 0.5) / g.nv)[finite], atol=1e-9)
+    np.testing.assert_allclose(ty[finite], ((j + 0.5) / g.nu)[finite], atol=1e-7)
+    off_viewer = finite & (j > 0)
+    np.testing.assert_allclose(tx[off_viewer], ((k + 0.5) / g.nt)[off_viewer], atol=1e-7)
+
+
+def test_warp_is_monotone_and_inverted():
+    x = jnp.linspace(0, 1, 1001)
+    for c, k in [(0.5, 0.0), (0.0, 5.0), (0.5, 20.0), (1.0, 2.0)]:
+        s = np.asarray(mesh.warp(x, c, k))
+        assert s[0] == 0 and abs(s[-1] - 1) < 1e-12 and np.all(np.diff(s) > 0)
+        np.testing.assert_allclose(np.asarray(mesh.unwarp(s, c, k)), np.asarray(x), atol=1e-12)
+
+
+def test_float32_mapping_is_well_conditioned():
+    # The float32 forward map (what the shader computes) stays within a few float32 steps of
+    # the float64 one: <= 4e-6 in texture coordinates (1.2e-7 is one step at 1.0).
+    g = Grid(64, 256, 256)
+    prm = MeshParams(u_k=4.0, t_k=3.0)
+    v, p, t = (x.astype(np.float32) for x in (V, P, T))
+    a = np.stack([np.asarray(x) for x in mesh.texcoord(v, p, t, prm, g)])
+    b = np.stack([np.asarray(x) for x in mesh.texcoord(*(x.astype(float) for x in (v, p, t)),
+                                                       prm, g)])
+    assert np.max(np.abs(a - b)) < 4e-6

@@ -1,0 +1,131 @@
+"""Table build, lookup, devices, file format and export."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+import bhlut
+from bhlut import errors, mesh
+from bhlut.fileformat import TableFileError, load_table, save_table
+
+
+def test_nodes_hold_the_solver_values(small_table):
+    # At texel centres the lookup returns the node itself: compare with a fresh float64 solve.
+    g, prm = small_table.grid, small_table.params
+    v, p, t, u, _ = (np.asarray(a) for a in mesh.node_coords(g, prm, [3, 11]))
+    sel = (np.asarray(p) < 999) & (u > 0)
+    for order in (1, 2):
+        ref = bhlut.solve(v[sel], p[sel], t[sel], order, dtype="float64", steps=256)
+        got = np.asarray(small_table.data[order][[3, 11]])[sel]
+        # 1e-4 deg: the float32 64-step solver's accuracy (benchmarks/results/bvp.md)
+        assert np.degrees(np.max(np.abs(got[:, 0] - np.asarray(ref.psi)))) < 1e-4
+        assert np.degrees(np.max(np.abs(got[:, 1] - np.asarray(ref.gamma)))) < 1e-4
+        np.testing.assert_allclose(got[:, 2], np.asarray(ref.d), rtol=1e-4)
+        np.testing.assert_allclose(got[:, 3], np.asarray(ref.e), rtol=1e-6)
+
+
+def test_sample_at_node_returns_node(small_table):
+    g, prm = small_table.grid, small_table.params
+    # float32 inputs (the renderer's path) round the node's position; keep away from the
+    # viewer (u < 0.1), where psi is ill-conditioned in (p, theta), and from the far point.
+    v, p, t, u, _ = (np.asarray(a) for a in mesh.node_coords(g, prm, [12]))
+    sel = (p < 1e4) & (u > 0.1)
+    psi = np.asarray(small_table.sample(v[sel], p[sel], t[sel], 1)[0])
+    np.testing.assert_allclose(psi, small_table.data[1][[12]][sel][:, 0], atol=2e-5)
+
+
+def test_error_falls_with_resolution():
+    # Interpolation error must fall as the mesh refines (not a hard-coded number).
+    prm = bhlut.MeshParams(u_k=4.0, t_k=3.0)
+    means = []
+    for grid in (bhlut.Grid(8, 32, 32), bhlut.Grid(16, 64, 64)):
+        tab = bhlut.build(grid, prm, orders=(1,), progress=False)
+        means.append(errors.evaluate(tab, "paper", 20_000, 1, progress=False)["psi_mean_deg"])
+    assert means[1] < 0.5 * means[0]
+
+
+def test_two_host_devices_give_the_same_table(tmp_path):
+    code = (
+        "import jax, numpy as np, bhlut\n"
+        "assert len(jax.devices()) == 2, jax.devices()\n"
+        "t = bhlut.build(bhlut.Grid(8, 16, 32), orders=(1, 2), progress=False)\n"
+        f"bhlut.save_table(t, {str(tmp_path / 'two.bhlut')!r})\n"
+    )
+    env = {**os.environ, "XLA_FLAGS": "--xla_force_host_platform_device_count=2"}
+    r = subprocess.run([sys.executable, "-c", code], env=env, capture_output=True, text=True,
+                       timeout=600)
+    assert r.returncode == 0, r.stderr[-2000:]
+    one = bhlut.build(bhlut.Grid(8, 16, 32), orders=(1, 2), progress=False, devices=None)
+    two = load_table(tmp_path / "two.bhlut")
+    for o in (1, 2):
+        np.testing.assert_array_equal(one.data[o], two.data[o])
+
+
+def test_file_round_trip_and_refusals(tmp_path, small_table):
+    path = save_table(small_table, tmp_path / "t.bhlut")
+    back = load_table(path)
+    assert back.grid == small_table.grid and back.params == small_table.params
+    for o in (1, 2):
+        np.testing.assert_array_equal(back.data[o], small_table.data[o])
+    raw = path.read_bytes()
+    (tmp_path / "trunc.bhlut").write_bytes(raw[:-64])
+    bad = bytearray(raw)
+    bad[-100] ^= 0x40
+    (tmp_path / "corrupt.bhlut").write_bytes(bytes(bad))
+    (tmp_path / "foreign.bhlut").write_bytes(b"\x89PNG\r\n\x1a\n" + raw[8:])
+    (tmp_path / "empty.bhlut").write_bytes(b"")
+    for name, msg in [("trunc", "truncated"), ("corrupt", "checksum"), ("foreign", "magic"),
+                      ("empty", "magic")]:
+        with pytest.raises(TableFileError, match=msg):
+            load_table(tmp_path / f"{name}.bhlut")
+    assert b"pickle" not in raw[:4096]
+
+
+def test_truth_cache_is_checked(tmp_path, monkeypatch):
+    monkeypatch.setenv("BHLUT_CACHE_DIR", str(tmp_path))
+    a = errors.truth("log", 300, 1, seed=5, progress=False)
+    files = sorted(tmp_path.iterdir())
+    assert len(files) == 2
+    npy = next(f for f in files if f.suffix == ".npy")
+    arr = np.load(npy)
+    arr[0, 0] += 1.0
+    np.save(npy, arr)  # damaged: checksum no longer matches
+    b = errors.truth("log", 300, 1, seed=5, progress=False)
+    np.testing.assert_array_equal(a, b)
+
+
+def run_cli(*args, env=None):
+    return subprocess.run([sys.executable, "-m", "bhlut", *args], capture_output=True, text=True,
+                          timeout=600, env=env)
+
+
+def test_export_and_inspect(tmp_path):
+    env = {**os.environ, "BHLUT_CACHE_DIR": str(tmp_path / "cache")}
+    out = tmp_path / "x.bhlut"
+    r = run_cli("export", "--memory", "64KB", "--orders", "1", "--errors", "2000", "--quiet",
+                "--out", str(out), env=env)
+    assert r.returncode == 0, r.stderr
+    assert out.stat().st_size > 64 * 1024
+    r = run_cli("inspect", str(out), env=env)
+    assert r.returncode == 0, r.stderr
+    head = json.loads(r.stdout)
+    assert head["orders"] == [1] and head["errors"][0]["samples"] == 2000
+    assert head["grid"]["nv"] * head["grid"]["nu"] * head["grid"]["nt"] * 16 == 64 * 1024
+
+
+@pytest.mark.parametrize("args,needle", [
+    (("export", "--memory", "3MB", "--out", "never.bhlut"), "power of two"),
+    (("export", "--memory", "lots", "--out", "never.bhlut"), "--memory"),
+    (("export", "--orders", "3", "--out", "never.bhlut"), "--orders"),
+    (("export", "--mesh", "missing.json", "--out", "never.bhlut"), "missing.json"),
+    (("inspect", "missing.bhlut"), "missing.bhlut"),
+])
+def test_export_bad_input(tmp_path, args, needle):
+    r = subprocess.run([sys.executable, "-m", "bhlut", *args], capture_output=True, text=True,
+                       timeout=300, cwd=tmp_path)
+    assert r.returncode == 2 and needle in r.stderr and "Traceback" not in r.stderr
+    assert not (tmp_path / "never.bhlut").exists()
