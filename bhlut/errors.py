@@ -5,7 +5,7 @@
 - "log": the harder one: v, p log-uniform in [1.001, 1000], theta uniform in [0, pi] (most
   of the bending happens near the hole).
 
-Ground truth comes from the float64 solver (256 RK4 steps, ~1e-8 deg; see
+Ground truth comes from the float64 solver (128 RK4 steps, <= 4e-7 deg max, 3e-8 mean; see
 benchmarks/results/bvp.md), computed once and cached in the user's cache directory under a key
 of protocol, size, seed, order and solver version; the cache holds a checksum, and a missing,
 stale or damaged cache file is recomputed, never trusted.
@@ -23,7 +23,7 @@ import numpy as np
 from .bvp import SOLVER_VERSION, solve
 
 PROTOCOLS = ("paper", "log")
-TRUTH_STEPS = 256
+TRUTH_STEPS = 128
 
 
 def samples(protocol: str, n: int, seed: int = 2014):
