@@ -27,7 +27,7 @@ void main() {
     vec4 q = vpt[i];
     vec3 tc = bhlut_texcoord(q.x, q.y, q.z);
     tc_out[i] = vec4(tc, 0.0);
-    val_out[i] = bhlut_trilinear(table, tc);
+    val_out[i] = bhlut_lookup(table, q.x, q.y, q.z);
     hw_out[i] = texture(table, tc);
 }
 """

@@ -93,7 +93,13 @@ vec4 bhlut_trilinear(sampler3D tex, vec3 tc) {
     return c0 * (1.0 - f.z) + c1 * f.z;
 }
 
-// (psi, gamma, d, e) of the ray from the vertex (p, theta) to the viewer at v.
+// e = nu_observed / nu_emitted for a static emitter at p and a static viewer at v.
+float bhlut_redshift(float v, float p) {
+    return sqrt((p - 1.0) * v / ((v - 1.0) * p));
+}
+
+// (psi, gamma, d, e) of the ray from the vertex (p, theta) to the viewer at v; e in closed form.
 vec4 bhlut_lookup(sampler3D tex, float v, float p, float theta) {
-    return bhlut_trilinear(tex, bhlut_texcoord(v, p, theta));
+    vec4 r = bhlut_trilinear(tex, bhlut_texcoord(v, p, theta));
+    return vec4(r.xyz, bhlut_redshift(v, p));
 }
