@@ -215,7 +215,7 @@ def _solve(v, p, theta, guess=None, *, order, steps, newton_steps, r_max=R_MAX):
     tv = jnp.where(periapsis | apoapsis, jnp.abs(rs_v - rs_tp) + jnp.abs(rs_tp - rs_p),
                    jnp.abs(rs_v - rs_p))
     d = tv + t_bounded
-    e = jnp.sqrt((p - 1) * v / ((v - 1) * p))
+    e = geodesic.redshift(v, p)
     converged = (in_domain & sol.stats["converged"] & jnp.isfinite(psi) & jnp.isfinite(d)
                  & jnp.isfinite(gamma))
 

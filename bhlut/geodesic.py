@@ -83,6 +83,17 @@ def shoot_with_time(u0, w0, b, sweep, n: int):
     return rk4(_rhs_uwt, (z, w0, z), sweep / n, n, (u0, b))
 
 
+def redshift(v, p):
+    """e = nu_observed / nu_emitted = sqrt((1 - 1/p) / (1 - 1/v)), static emitter and viewer.
+
+    Formed as (p - 1) v / ((v - 1) p), exact near the horizon. It depends on the radii alone,
+    so the table lookup evaluates it in closed form (as the shader's bhlut_redshift does)
+    instead of interpolating the stored channel, which near the horizon varies too fast for
+    any mesh.
+    """
+    return jnp.sqrt((p - 1.0) * v / ((v - 1.0) * p))
+
+
 def tortoise(u):
     """Tortoise coordinate r* = r + ln(r - 1) as a function of u = 1/r (0 < u < 1)."""
     r = 1.0 / u

@@ -5,7 +5,7 @@ A table holds, per ray order, float32 RGBA nodes (psi, gamma, d, e) on the mesh 
 (theta_c axis), height nu (u axis) and depth nv (viewer axis), 16 bytes a node.
 
 `Table.sample` is exactly what the shader in `renderer/shaders/bhlut_lookup.glsl` does (e in
-closed form from the radii, see `redshift`; psi, gamma, d from the texture): the same
+closed form from the radii, see `geodesic.redshift`; psi, gamma, d from the texture): the same
 float32 forward map, texel-centred coordinates clamped to the edge texels, and trilinear
 interpolation from the eight neighbouring texels with float32 weights (texelFetch, not the
 fixed-function filter, whose weights are quantised to 8 bits on many GPUs and on llvmpipe; see
@@ -22,7 +22,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import mesh
+from . import geodesic, mesh
 from .bvp import solve_nodes
 from .mesh import Grid, MeshParams
 
@@ -79,20 +79,10 @@ def _trilinear(tex, tx, ty, tz):
     return c0 * (1 - fz)[..., None] + c1 * fz[..., None]
 
 
-def redshift(v, p):
-    """e = nu_observed / nu_emitted = sqrt((1 - 1/p) / (1 - 1/v)), static emitter and viewer.
-
-    It depends on the radii alone, so the lookup evaluates it in closed form (as the shader's
-    bhlut_redshift does) instead of interpolating the stored channel, which near the horizon
-    varies too fast for any mesh.
-    """
-    return jnp.sqrt((p - 1.0) * v / ((v - 1.0) * p))
-
-
 def _sample(tex, v, p, theta, params, grid):
     tz, ty, tx = mesh.texcoord(v, p, theta, MeshParams(*params), grid)
     out = _trilinear(tex, tx, ty, tz)
-    return out[..., 0], out[..., 1], out[..., 2], redshift(v, p)
+    return out[..., 0], out[..., 1], out[..., 2], geodesic.redshift(v, p)
 
 
 def split_for_memory(memory_bytes: int) -> Grid:
