@@ -37,15 +37,23 @@ class Table:
     encoding: str = ENCODING
     info: dict = dataclasses.field(default_factory=dict)
 
+    _device: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)
+
     @property
     def orders(self) -> tuple:
         return tuple(sorted(self.data))
+
+    def texture(self, order: int):
+        """The order's texels as a JAX array, transferred once and kept."""
+        if order not in self._device:
+            self._device[order] = jnp.asarray(self.data[order])
+        return self._device[order]
 
     def sample(self, v, p, theta, order: int):
         """Look up (psi, gamma, d, e) as the renderer does; float32 arrays."""
         if order not in self.data:
             raise ValueError(f"this table has no order {order} (it has {self.orders})")
-        tex = jnp.asarray(self.data[order])
+        tex = self.texture(order)
         f32 = jnp.float32
         return _sample(tex, jnp.asarray(v, f32), jnp.asarray(p, f32), jnp.asarray(theta, f32),
                        tuple(float(x) for x in self.params), self.grid)
