@@ -114,12 +114,10 @@ _FIRST_PASS = {1: 3, 2: 8}
 _MIN_SECOND_PASS = 256
 
 
-def _solve_two_pass(v, p, theta, newton_steps, kw, guess=None, first_pass=None):
+def _solve_two_pass(v, p, theta, newton_steps, kw):
     shape = v.shape
     v, p, theta = v.ravel(), p.ravel(), theta.ravel()
-    first = _FIRST_PASS[kw["order"]] if first_pass is None else first_pass
-    guess = None if guess is None else guess.ravel()
-    sol = _solve(v, p, theta, guess, newton_steps=first, **kw)
+    sol = _solve(v, p, theta, newton_steps=_FIRST_PASS[kw["order"]], **kw)
     bad = np.flatnonzero(~np.asarray(sol.converged))
     if bad.size:
         n = max(_MIN_SECOND_PASS, 1 << int(np.ceil(np.log2(bad.size))))  # few distinct shapes
@@ -131,19 +129,12 @@ def _solve_two_pass(v, p, theta, newton_steps, kw, guess=None, first_pass=None):
 
 
 def solve_nodes(v, p, theta, order: int, *, steps: int = 64, dtype="float32",
-                r_max: float = 1e8, guess=None, first_pass: int | None = None) -> Solution:
-    """As `solve(throw=False)`, for table nodes: vertex radii up to `r_max` are allowed.
-
-    `guess` (psi, e.g. from a neighbouring slice of the table) replaces the built-in first
-    guess; `first_pass` sets the Newton iterations of the first pass over all elements.
-    """
+                r_max: float = 1e8) -> Solution:
+    """As `solve(throw=False)`, for table nodes: vertex radii up to `r_max` are allowed."""
     dt = jnp.dtype(dtype)
     v, p, theta = (jnp.asarray(x, dt) for x in (v, p, theta))
-    if guess is not None:
-        guess = jnp.asarray(guess, dt)
     return _solve_two_pass(v, p, theta, 40, dict(order=order, steps=int(steps),
-                                                 r_max=float(r_max)),
-                           guess=guess, first_pass=first_pass)
+                                                 r_max=float(r_max)))
 
 
 @partial(jax.jit, static_argnames=("order", "steps", "newton_steps", "r_max"))
