@@ -41,6 +41,21 @@ def _cmd_demo(args) -> int:
             print(f"{math.degrees(t):10.1f} {order:5d} {math.degrees(float(sol.psi[i])):12.6f} "
                   f"{math.degrees(float(sol.gamma[i])):12.6f} {float(sol.d[i]):10.4f} "
                   f"{float(sol.e[i]):8.5f}")
+    from .errors import evaluate
+    from .mesh import Grid, MeshParams
+    from .table import build
+
+    grid = Grid(16, 64, 64)
+    print(f"\nbuilding a {grid.nodes * 16 / 2**20:.0f} MB-per-order lookup table "
+          f"{tuple(grid)} for both orders ...")
+    tab = build(grid, MeshParams(), orders=(1, 2))
+    print(f"built in {tab.info['build_seconds']:.1f} s; interpolation error of the lookup path "
+          "(paper protocol, 100,000 samples):")
+    for order in (1, 2):
+        e = evaluate(tab, "paper", 100_000, order)
+        print(f"  order {order}: psi max {e['psi_max_deg']:.3g} deg, mean "
+              f"{e['psi_mean_deg']:.3g} deg")
+    print("(uniform density; mesh optimisation is the next step)")
     return 0
 
 
@@ -154,7 +169,7 @@ def build_parser() -> argparse.ArgumentParser:
     i = sub.add_parser("inspect", help="print a table file's header")
     i.add_argument("file")
     i.set_defaults(func=_cmd_inspect)
-    d = sub.add_parser("demo", help="solve and print a few rays")
+    d = sub.add_parser("demo", help="solve a few rays, build a small table, print its error")
     d.set_defaults(func=_cmd_demo)
     return parser
 
