@@ -106,16 +106,19 @@ def split_for_memory(memory_bytes: int) -> Grid:
     return Grid(2**i, 2**j, 2**k)
 
 
-def _node_values(v, p, theta, u, order, steps, dtype):
+def _node_values(v, p, theta, u, tc, order, steps, dtype):
+    """(values (n, 4) float32, converged (n,)) of a chunk of nodes."""
     sol = solve_nodes(v.ravel(), p.ravel(), theta.ravel(), order, steps=steps, dtype=dtype)
     vals = np.stack([np.asarray(x, np.float32) for x in sol[:4]], axis=-1)
     ok = np.asarray(sol.converged)
     if order == 1:
         # u = 0 is the viewer itself: psi -> theta_c as the vertex approaches the viewer along
         # the A.1 circle (space is locally flat), gamma -> pi - theta_c, d -> 0, e -> 1.
-        at_viewer = (np.asarray(u).ravel() == 0.0)
-        return vals, ok | at_viewer, at_viewer
-    return vals, ok, None
+        at_viewer = np.asarray(u).ravel() == 0.0
+        t = np.asarray(tc, np.float32).ravel()[at_viewer]
+        vals[at_viewer] = np.stack([t, np.float32(np.pi) - t, 0 * t, 1 + 0 * t], -1)
+        ok = ok | at_viewer
+    return vals, ok
 
 
 def build(grid: Grid, params: MeshParams = MeshParams(), orders=(1, 2), *, steps: int = 64,
@@ -156,10 +159,7 @@ def build(grid: Grid, params: MeshParams = MeshParams(), orders=(1, 2), *, steps
             v, p, theta, u, tc = mesh.node_coords(grid, params, iv)
             if sharding is not None and v.size % len(devices) == 0:
                 v, p, theta = (jax.device_put(x.ravel(), sharding) for x in (v, p, theta))
-            vals, ok, at_viewer = _node_values(v, p, theta, u, order, steps, dtype)
-            if at_viewer is not None:
-                tcf = np.asarray(tc, np.float32).ravel()[at_viewer]
-                vals[at_viewer] = np.stack([tcf, np.float32(np.pi) - tcf, 0 * tcf, 1 + 0 * tcf], -1)
+            vals, ok = _node_values(v, p, theta, u, tc, order, steps, dtype)
             if not ok.all():
                 bad = int(np.sum(~ok))
                 raise RuntimeError(f"{bad} table nodes did not converge (order {order})")
