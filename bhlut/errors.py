@@ -94,14 +94,13 @@ def evaluate(table, protocol: str = "paper", n: int = 5_000_000, order: int = 1,
     for s in range(0, n, chunk):
         out = table.sample(v[s:s + chunk], p[s:s + chunk], theta[s:s + chunk], order)
         r = ref[s:s + chunk]
-        dpsi = np.degrees(np.abs(np.asarray(out[0], np.float64) - r[:, 0]))
+        err = np.abs(np.stack([np.asarray(x, np.float64) for x in out], -1) - r)
+        dpsi = np.degrees(err[:, 0])
         psi_max = max(psi_max, float(dpsi.max()))
         psi_sum += float(dpsi.sum())
-        g_max = max(g_max, float(np.degrees(np.abs(np.asarray(out[1], np.float64) - r[:, 1])).max()))
-        d_max = max(d_max, float((np.abs(np.asarray(out[2], np.float64) - r[:, 2])
-                                  / np.maximum(r[:, 2], 1e-3)).max()))
-        e_max = max(e_max, float(np.abs(np.asarray(out[3], np.float64) - r[:, 3]).max()))
-        del out
+        g_max = max(g_max, float(np.degrees(err[:, 1].max())))
+        d_max = max(d_max, float((err[:, 2] / np.maximum(r[:, 2], 1e-3)).max()))
+        e_max = max(e_max, float(err[:, 3].max()))
     return {"protocol": protocol, "samples": n, "order": order, "seed": seed,
             "psi_max_deg": psi_max, "psi_mean_deg": psi_sum / n, "gamma_max_deg": g_max,
             "d_max_rel": d_max, "e_max_abs": e_max}

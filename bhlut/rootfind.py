@@ -64,12 +64,8 @@ class SafeguardedNewton(AbstractRootFinder):
         return _State(lower=lower, upper=upper, done=no, f=inf, seen_pos=no, seen_neg=no)
 
     def step(self, fn, y, args, options, state, tags):
-        def f_only(yy):
-            out, _aux = fn(yy, args)
-            return out
-
-        f, df = jax.jvp(f_only, (y,), (jnp.ones_like(y),))
-        _, aux = fn(y, args)
+        # one forward-mode pass gives f, its (diagonal) derivative and the aux output
+        f, df, aux = jax.jvp(lambda yy: fn(yy, args), (y,), (jnp.ones_like(y),), has_aux=True)
         lower = jnp.where(f > 0, y, state.lower)
         upper = jnp.where(f > 0, state.upper, y)
         z, dz = jax.jvp(lambda yy: self.to_newton(yy, args), (y,), (jnp.ones_like(y),))
