@@ -137,6 +137,20 @@ def solve_nodes(v, p, theta, order: int, *, steps: int = 64, dtype="float32",
                                                  r_max=float(r_max)))
 
 
+def shooting_residual(psi, v, p, sweep, steps: int):
+    """The shooting residual whose root in psi is the ray: (u(sweep) - u_p) / u_p.
+
+    The ray leaves the viewer at radius v at incidence angle psi and is integrated over the
+    swept angle `sweep` (theta for order 1, 2 pi - theta for order 2); zero when it arrives at
+    radius p. Smooth in all four arguments, so the implicit-function theorem gives the solution's
+    derivatives from its partial derivatives (`bhlut.mesh_opt.implicit`).
+    """
+    u0 = 1 / v
+    k0 = u0 * jnp.sqrt((v - 1) / v)  # u'(0) = k0 cot(psi); (v - 1)/v is exact near the horizon
+    du, _w = geodesic.shoot(u0, k0 / jnp.tan(psi), sweep, steps)
+    return (du - (v - p) / (v * p)) / (1 / p)  # u_p - u_v formed without cancellation
+
+
 @partial(jax.jit, static_argnames=("order", "steps", "newton_steps", "r_max"))
 def _solve(v, p, theta, guess=None, *, order, steps, newton_steps, r_max=R_MAX):
     dt = v.dtype
@@ -153,11 +167,9 @@ def _solve(v, p, theta, guess=None, *, order, steps, newton_steps, r_max=R_MAX):
     up = 1 / p_s
     # 1 - 1/r is formed as (r - 1)/r: r - 1 is exact in floating point near the horizon.
     k0 = u0 * jnp.sqrt((v_s - 1) / v_s)  # u'(0) = k0 cot(psi)
-    dup = (v_s - p_s) / (v_s * p_s)  # u_p - u_v without cancellation
 
     def residual(psi, _args):
-        du, _w = geodesic.shoot(u0, k0 / jnp.tan(psi), sweep_s, steps)
-        return (du - dup) / up
+        return shooting_residual(psi, v_s, p_s, sweep_s, steps)
 
     tiny = jnp.finfo(dt).tiny
     eps = jnp.finfo(dt).eps

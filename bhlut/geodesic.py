@@ -122,3 +122,15 @@ def turning_point(c, periapsis):
         step = jnp.where(jnp.abs(dg) > 1e-3, g / jnp.where(dg == 0, 1.0, dg), 0.0)
         u = u - step
     return u
+
+
+def viewer_limit(v, theta_c):
+    """psi (= gamma) of a vertex arriving at the viewer along a circle that leaves V at
+    coordinate angle theta_c from the outward radial (the A.1 mesh's u = 0 edge).
+
+    Space is locally flat at V, but the static viewer's orthonormal frame stretches radial
+    coordinate lengths by 1 / f, f = sqrt(1 - 1/v): the direction is atan2(f sin, cos) from the
+    outward radial, and psi is measured from the inward one.
+    """
+    f = jnp.sqrt((v - 1) / v)
+    return jnp.pi - jnp.arctan2(f * jnp.sin(theta_c), jnp.cos(theta_c))

@@ -175,16 +175,23 @@ def from_unit(l01, u, t01, rbh=R_BH, far=1e7):
     return v, jnp.maximum(p, rbh), jnp.clip(theta, 0.0, jnp.pi)
 
 
+def node_position(iv, iu, it, grid: Grid, params: MeshParams):
+    """(v, p, theta, u, theta_c) of the nodes with integer indices (iv, iu, it) (broadcast).
+
+    Differentiable in `params` (the optimiser's node positions, `bhlut.mesh_opt`)."""
+    def unit(i, n, c, k):
+        return jnp.clip(unwarp(jnp.asarray(i) / max(n - 1, 1), c, k), 0.0, 1.0)
+
+    a = unit(iv, grid.nv, params.v_c, params.v_k)
+    b = unit(iu, grid.nu, params.u_c, params.u_k)
+    c = unit(it, grid.nt, params.t_c, params.t_k)
+    a, b, c = jnp.broadcast_arrays(a, b, c)
+    v, p, theta = from_unit(a, b, c)
+    return v, p, theta, b, c * jnp.pi
+
+
 def node_coords(grid: Grid, params: MeshParams, iv):
     """(v, p, theta, u, theta_c) of every node in viewer slice(s) `iv` (float64 arrays)."""
     iv = jnp.atleast_1d(jnp.asarray(iv))
-    s_v = iv / max(grid.nv - 1, 1)
-    s_u = jnp.arange(grid.nu) / max(grid.nu - 1, 1)
-    s_t = jnp.arange(grid.nt) / max(grid.nt - 1, 1)
-    a = unwarp(s_v, params.v_c, params.v_k)
-    b = unwarp(s_u, params.u_c, params.u_k)
-    c = unwarp(s_t, params.t_c, params.t_k)
-    A, B, C = jnp.meshgrid(jnp.clip(a, 0, 1), jnp.clip(b, 0, 1), jnp.clip(c, 0, 1),
-                           indexing="ij")
-    v, p, theta = from_unit(A, B, C)
-    return v, p, theta, B, C * jnp.pi
+    return node_position(iv[:, None, None], jnp.arange(grid.nu)[None, :, None],
+                         jnp.arange(grid.nt)[None, None, :], grid, params)

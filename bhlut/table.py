@@ -112,11 +112,13 @@ def _node_values(v, p, theta, u, tc, order, steps, dtype):
     vals = np.stack([np.asarray(x, np.float32) for x in sol[:4]], axis=-1)
     ok = np.asarray(sol.converged)
     if order == 1:
-        # u = 0 is the viewer itself: psi -> theta_c as the vertex approaches the viewer along
-        # the A.1 circle (space is locally flat), gamma -> pi - theta_c, d -> 0, e -> 1.
+        # u = 0 is the viewer itself: the limit along the A.1 circle (geodesic.viewer_limit),
+        # d -> 0, e -> 1.
         at_viewer = np.asarray(u).ravel() == 0.0
-        t = np.asarray(tc, np.float32).ravel()[at_viewer]
-        vals[at_viewer] = np.stack([t, np.float32(np.pi) - t, 0 * t, 1 + 0 * t], -1)
+        lim = np.asarray(geodesic.viewer_limit(np.asarray(v, np.float64).ravel()[at_viewer],
+                                               np.asarray(tc, np.float64).ravel()[at_viewer]),
+                         np.float32)
+        vals[at_viewer] = np.stack([lim, lim, 0 * lim, 1 + 0 * lim], -1)
         ok = ok | at_viewer
     return vals, ok
 

@@ -10,6 +10,7 @@ import pytest
 
 import bhlut
 from bhlut import errors, mesh
+from bhlut.bvp import solve_nodes
 from bhlut.fileformat import TableFileError, load_table, save_table
 
 
@@ -129,3 +130,22 @@ def test_export_bad_input(tmp_path, args, needle):
                        timeout=300, cwd=tmp_path)
     assert r.returncode == 2 and needle in r.stderr and "Traceback" not in r.stderr
     assert not (tmp_path / "never.bhlut").exists()
+
+
+def test_viewer_boundary_is_the_limit_of_the_solver(small_table):
+    # The u = 0 texels are not solved (the vertex is at the viewer); they hold the limit along
+    # the A.1 circle. Compare with the solver a short way along each circle (u = 1e-6): psi and
+    # gamma change by O(u) there, so 0.01 deg is generous and a wrong limit (e.g. theta_c for
+    # pi - theta_c) fails by degrees.
+    g, prm = small_table.grid, small_table.params
+    iv = np.arange(g.nv)
+    _, _, _, u, tc = (np.asarray(a) for a in mesh.node_coords(g, prm, iv))
+    l01 = mesh.unwarp(iv / (g.nv - 1), prm.v_c, prm.v_k)
+    L, T = np.meshgrid(np.asarray(l01), tc[0, 0, :] / np.pi, indexing="ij")
+    v, p, t = (np.asarray(a) for a in mesh.from_unit(L, np.full_like(L, 1e-6), T))
+    ref = solve_nodes(v.ravel(), p.ravel(), t.ravel(), 1, dtype="float64", steps=256)
+    ref = [np.asarray(x).reshape(v.shape) for x in ref]
+    got = small_table.data[1][:, 0, :, :]
+    assert np.all(u[:, 0, :] == 0.0)
+    assert np.degrees(np.max(np.abs(got[..., 0] - np.asarray(ref[0])))) < 0.01
+    assert np.degrees(np.max(np.abs(got[..., 1] - np.asarray(ref[1])))) < 0.01
