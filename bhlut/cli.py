@@ -89,48 +89,129 @@ def parse_orders(text: str) -> tuple:
     return orders
 
 
-def load_mesh_file(path):
-    """(MeshParams, Grid or None) from a mesh.json: {"mesh": {...}, "grid": {...}}."""
-    from .mesh import Grid, MeshParams
+def parse_grid(text: str):
+    from .mesh import Grid
 
     try:
-        with open(path) as f:
-            doc = json.load(f)
-        params = MeshParams(**{k: float(v) for k, v in doc["mesh"].items()
-                               if k in MeshParams._fields})
-        g = doc.get("grid")
-        grid = Grid(int(g["nv"]), int(g["nu"]), int(g["nt"])) if g else None
-    except OSError as exc:
-        raise ValueError(f"cannot read mesh file {path}: {exc.strerror or exc}") from None
-    except (ValueError, KeyError, TypeError) as exc:
-        raise ValueError(f"mesh file {path} is not a bhlut mesh ({exc})") from None
-    return params, grid
+        sizes = [int(x) for x in text.lower().split("x")]
+        grid = Grid(*sizes)
+    except (ValueError, TypeError):
+        raise ValueError(f"--split must look like 32x64x128, got {text!r}") from None
+    if any(n < 2 or n & (n - 1) for n in grid):
+        raise ValueError(f"--split sizes must be powers of two >= 2, got {text!r}")
+    return grid
 
 
 def _cmd_export(args) -> int:
     from .errors import evaluate
     from .fileformat import save_table
-    from .mesh import MeshParams
-    from .table import build, split_for_memory
+    from .meshfile import default_mesh, load_mesh
+    from .table import Table, build, split_for_memory
 
     memory = parse_memory(args.memory)
     orders = parse_orders(args.orders)
-    params, grid = (MeshParams(), None) if args.mesh is None else load_mesh_file(args.mesh)
-    if grid is None or grid.nodes * 16 != memory:
-        grid = split_for_memory(memory)
-    for n in grid:
-        if n < 2 or n & (n - 1):
-            raise ValueError(f"grid sizes must be powers of two >= 2, got {tuple(grid)}")
-    table = build(grid, params, orders, steps=args.steps, progress=not args.quiet)
+    parts = []
+    for order in orders:
+        if args.mesh is None:
+            grid, params, source = default_mesh(memory, order)
+        else:
+            params, grid, _ = load_mesh(args.mesh)
+            source = args.mesh
+            if grid is None or grid.nodes * 16 != memory:
+                grid = split_for_memory(memory)
+        if not args.quiet:
+            print(f"order {order}: grid {tuple(grid)}, mesh from {source}", file=sys.stderr)
+        parts.append(build(grid, params, (order,), steps=args.steps, progress=not args.quiet))
+    table = Table.merge(*parts)
+    table.info["build_seconds"] = sum(t.info["build_seconds"] for t in parts)
     if args.errors:
         table.info["errors"] = [evaluate(table, "paper", args.errors, o, progress=not args.quiet)
                                 for o in orders]
     path = save_table(table, args.out)
-    print(f"wrote {path} ({path.stat().st_size / 2**20:.1f} MiB): grid {tuple(grid)}, "
-          f"orders {orders}, built in {table.info['build_seconds']:.1f} s")
+    print(f"wrote {path} ({path.stat().st_size / 2**20:.1f} MiB): orders {orders}, grids "
+          f"{[tuple(table.mesh(o)[0]) for o in orders]}, built in "
+          f"{table.info['build_seconds']:.1f} s")
     for e in table.info.get("errors") or []:
         print(f"  order {e['order']}: psi max {e['psi_max_deg']:.4g} deg, mean "
               f"{e['psi_mean_deg']:.4g} deg ({e['samples']} samples, {e['protocol']} protocol)")
+    return 0
+
+
+def _cmd_optimize(args) -> int:
+    from pathlib import Path
+
+    from .meshfile import default_mesh, load_mesh, save_mesh
+
+    memory = parse_memory(args.memory)
+    if args.samples < 1000 or args.samples > 5_000_000:
+        raise ValueError(f"--samples must be in [1000, 5000000], got {args.samples}")
+    if args.iterations < 1:
+        raise ValueError(f"--iterations must be at least 1, got {args.iterations}")
+    out = Path(args.out)
+    if out.suffix.lower() != ".json":
+        raise ValueError(f"--out must be a .json file, got {args.out!r}")
+    if args.start is not None:
+        params, grid, _ = load_mesh(args.start)
+        source = args.start
+    else:
+        grid, params, source = default_mesh(memory, args.order)
+    if args.split is not None:
+        grid = parse_grid(args.split)
+        if grid.nodes * 16 != memory:
+            raise ValueError(f"--split {args.split} holds {grid.nodes * 16} bytes, not "
+                             f"{args.memory}")
+    elif grid is None or grid.nodes * 16 != memory:
+        from .table import split_for_memory
+
+        grid = split_for_memory(memory)
+
+    from .mesh_opt import error_table, optimize
+
+    print(f"optimising the order-{args.order} mesh for {args.memory} (grid {tuple(grid)}), "
+          f"start: {source}; objective: max |psi error| over {args.samples} paper-protocol "
+          "samples through the real lookup", file=sys.stderr)
+    data = error_table.opt_data(args.order, args.samples, args.samples)
+
+    def log(e):
+        print(f"  [{e['iter']:2d}] {e['kind']:>10}: max {e['psi_max_deg']:.5g} deg, mean "
+              f"{e['psi_mean_deg']:.4g} deg ({e['seconds']:.1f} s)", file=sys.stderr, flush=True)
+
+    res = optimize.optimize(grid, args.order, data, params, outer=args.iterations, log=log)
+    save_mesh(out, res.to_json())
+    png = out.with_suffix(".png")
+    optimize.plot_history(res.history, png, f"order {args.order}, {args.memory}, {tuple(grid)}")
+    print(f"wrote {out} and {png}: max {res.max_deg:.5g} deg, mean {res.mean_deg:.4g} deg "
+          f"({res.seconds:.0f} s)")
+    return 0
+
+
+def _cmd_error_table(args) -> int:
+    import json
+    from pathlib import Path
+
+    from .mesh_opt import error_table as et
+
+    try:
+        sizes = tuple(int(x) for x in args.sizes.split(",") if x.strip())
+    except ValueError:
+        raise ValueError(f"--sizes must be a list like 4,8,16, got {args.sizes!r}") from None
+    if not sizes or any(m < 1 or m & (m - 1) for m in sizes):
+        raise ValueError(f"--sizes must be powers of two (MB), got {args.sizes!r}")
+    orders = parse_orders(args.orders)
+    if args.samples < 1000 or args.samples > 5_000_000:
+        raise ValueError(f"--samples must be in [1000, 5000000], got {args.samples}")
+    out = Path(args.out)
+    rows = et.run(sorted(sizes), orders, n_eval=args.samples,
+                  n_opt=min(args.samples, 1_000_000), progress=False,
+                  log=lambda s: print(s, file=sys.stderr, flush=True))
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "error_table.json").write_text(json.dumps({"rows": rows}, indent=1) + "\n")
+    md = et.markdown(rows)
+    (out / "error_table.md").write_text(md)
+    et.plot(rows, out / "error_table.png")
+    (out / "meshes.json").write_text(json.dumps(et.shipped_meshes(rows), indent=1) + "\n")
+    print(md)
+    print(f"wrote {out}/error_table.{{json,md,png}} and {out}/meshes.json")
     return 0
 
 
@@ -159,13 +240,30 @@ def build_parser() -> argparse.ArgumentParser:
     e = sub.add_parser("export", help="build a lookup table and write it to a .bhlut file")
     e.add_argument("--memory", default="4MB", help="memory per order, e.g. 64MB (default 4MB)")
     e.add_argument("--orders", default="1,2", help="ray orders, e.g. 1,2 (default)")
-    e.add_argument("--mesh", default=None, help="mesh.json with density parameters (and grid)")
+    e.add_argument("--mesh", default=None, help="mesh.json with density parameters (and grid); "
+                   "default: the shipped optimised mesh for the memory and order")
     e.add_argument("--steps", type=int, default=64, help="RK4 steps per ray (default 64)")
     e.add_argument("--errors", type=int, default=100_000,
                    help="paper-protocol samples to measure at export (0: none)")
     e.add_argument("--quiet", action="store_true", help="no progress bars")
     e.add_argument("--out", required=True, help="output file")
     e.set_defaults(func=_cmd_export)
+    o = sub.add_parser("optimize", help="optimise the mesh density for a memory and order")
+    o.add_argument("--memory", default="4MB", help="memory per order, e.g. 64MB (default 4MB)")
+    o.add_argument("--order", type=int, choices=(1, 2), default=1, help="ray order (default 1)")
+    o.add_argument("--split", default=None, help="grid NVxNUxNT (default: the shipped mesh's)")
+    o.add_argument("--start", default=None, help="mesh.json to start from (default: shipped)")
+    o.add_argument("--samples", type=int, default=1_000_000,
+                   help="paper-protocol samples of the objective (default 1000000)")
+    o.add_argument("--iterations", type=int, default=6, help="table builds at most (default 6)")
+    o.add_argument("--out", required=True, help="output mesh.json (a .png plot goes beside it)")
+    o.set_defaults(func=_cmd_optimize)
+    t = sub.add_parser("error-table", help="the paper's Table 2 with optimised meshes")
+    t.add_argument("--sizes", default="4,8,16,32,64,128,256,512", help="memories in MB")
+    t.add_argument("--orders", default="1,2", help="ray orders (secondary up to 32 MB)")
+    t.add_argument("--samples", type=int, default=5_000_000, help="samples per protocol")
+    t.add_argument("--out", default="error_table", help="output folder (default error_table/)")
+    t.set_defaults(func=_cmd_error_table)
     i = sub.add_parser("inspect", help="print a table file's header")
     i.add_argument("file")
     i.set_defaults(func=_cmd_inspect)

@@ -5,17 +5,19 @@ Layout (little-endian):
 | bytes | content |
 |---|---|
 | 8 | magic `b"BHLUT\\x00\\r\\n"` |
-| 4 | format version, uint32 (currently 1) |
+| 4 | format version, uint32 (currently 2) |
 | 8 | header length H, uint64 |
 | H | header, UTF-8 JSON (below) |
 | pad | zero bytes up to a multiple of 16 from the file start |
-| ... | payload: for each order in `orders`, nv * nu * nt * 4 float32 (C order, shape (nv, nu, nt, 4), the RGBA texel (psi, gamma, d, e)) |
+| ... | payload: for each entry of `layers`, nv * nu * nt * 4 float32 (C order, shape (nv, nu, nt, 4), the RGBA texel (psi, gamma, d, e)) |
 
-Header fields: `format`, `version`, `grid` {nv, nu, nt}, `mesh` (the MeshParams fields plus
-the fixed constants r_bh, v_lo, r_max), `orders`, `encoding` ("raw": psi, gamma in radians, d
-coordinate time, e frequency ratio, in the texel's RGBA), `dtype` ("<f4"), `payload_bytes`,
+Header fields: `format`, `version`, `layers` (one per ray order, in payload order: `order`,
+`grid` {nv, nu, nt}, `mesh` (the MeshParams fields); each order has its own mesh), `constants`
+(the fixed mesh constants r_bh, v_lo, r_max), `orders`, `encoding` ("flat1": psi, gamma in
+radians, d coordinate time, e frequency ratio, in the texel's RGBA, except that the order-1 psi
+channel holds psi minus the flat-space psi, `geodesic.flat_psi`), `dtype` ("<f4"), `payload_bytes`,
 `sha256` (of the payload), `solver` (steps, version), `errors` (figures measured at export, if
-any), `created`.
+any), `created`. Version 1 (one mesh for all orders) is not read.
 """
 
 from __future__ import annotations
@@ -32,23 +34,27 @@ import numpy as np
 
 from . import mesh
 from .mesh import Grid, MeshParams
-from .table import Table
+from .table import ENCODING, Table
 
 MAGIC = b"BHLUT\x00\r\n"
-VERSION = 1
+VERSION = 2
 
 
 class TableFileError(ValueError):
     """A table file that is truncated, corrupt, of another format or another version."""
 
 
+def _layer(table: Table, order: int) -> dict:
+    g, prm = table.mesh(order)
+    return {"order": order, "grid": {"nv": g.nv, "nu": g.nu, "nt": g.nt},
+            "mesh": {k: float(x) for k, x in prm._asdict().items()}}
+
+
 def _header(table: Table) -> dict:
-    g = table.grid
     return {
         "format": "bhlut-table", "version": VERSION,
-        "grid": {"nv": g.nv, "nu": g.nu, "nt": g.nt},
-        "mesh": {**table.params._asdict(), "r_bh": mesh.R_BH, "v_lo": mesh.V_LO,
-                 "r_max": mesh.R_MAX},
+        "layers": [_layer(table, o) for o in table.orders],
+        "constants": {"r_bh": mesh.R_BH, "v_lo": mesh.V_LO, "r_max": mesh.R_MAX},
         "orders": list(table.orders), "encoding": table.encoding, "dtype": "<f4",
         "solver": {k: table.info[k] for k in ("steps", "dtype") if k in table.info},
         "errors": table.info.get("errors"),
@@ -107,8 +113,10 @@ def read_header(path) -> tuple[dict, int]:
         raise TableFileError(f"{path}: truncated header")
     try:
         head = json.loads(hbytes.decode())
-        g = head["grid"]
-        int(g["nv"]), int(g["nu"]), int(g["nt"]), list(head["orders"]), head["sha256"]
+        for layer in head["layers"]:
+            g = layer["grid"]
+            int(layer["order"]), int(g["nv"]), int(g["nu"]), int(g["nt"]), dict(layer["mesh"])
+        list(head["orders"]), head["sha256"], dict(head["constants"])
     except (ValueError, KeyError, TypeError) as exc:
         raise TableFileError(f"{path}: corrupt header ({exc})") from exc
     offset = len(MAGIC) + 12 + hlen
@@ -120,16 +128,27 @@ def load_table(path) -> Table:
     """Read and validate a table file (size, checksum, fields); see the module doc."""
     path = Path(path)
     head, offset = read_header(path)
-    g = head["grid"]
-    grid = Grid(int(g["nv"]), int(g["nu"]), int(g["nt"]))
-    orders = [int(o) for o in head["orders"]]
-    if not orders or any(o not in (1, 2) for o in orders) or len(set(orders)) != len(orders):
+    layers = head["layers"]
+    orders = [int(layer["order"]) for layer in layers]
+    if not orders or any(o not in (1, 2) for o in orders) or len(set(orders)) != len(orders) \
+            or orders != [int(o) for o in head["orders"]]:
         raise TableFileError(f"{path}: bad orders {head['orders']!r}")
-    if head.get("dtype") != "<f4" or head.get("encoding") != "raw":
+    if head.get("dtype") != "<f4" or head.get("encoding") != ENCODING:
         raise TableFileError(f"{path}: unsupported dtype/encoding {head.get('dtype')!r}/"
                              f"{head.get('encoding')!r}")
-    per = grid.nodes * 4 * 4
-    expected = per * len(orders)
+    meshes = {}
+    for layer in layers:
+        g = layer["grid"]
+        grid = Grid(int(g["nv"]), int(g["nu"]), int(g["nt"]))
+        if any(n < 2 or n & (n - 1) for n in grid):
+            raise TableFileError(f"{path}: grid sizes must be powers of two, got {tuple(grid)}")
+        try:
+            params = MeshParams(**{k: float(layer["mesh"][k]) for k in MeshParams._fields})
+        except (KeyError, TypeError, ValueError) as exc:
+            raise TableFileError(f"{path}: corrupt mesh parameters ({exc})") from exc
+        meshes[int(layer["order"])] = (grid, params)
+    sizes = [meshes[o][0].nodes * 4 for o in orders]
+    expected = 4 * sum(sizes)
     size = path.stat().st_size
     if head.get("payload_bytes") != expected or size != offset + expected:
         raise TableFileError(f"{path}: truncated or padded payload ({size - offset} bytes, "
@@ -137,15 +156,15 @@ def load_table(path) -> Table:
     raw = np.fromfile(path, dtype="<f4", offset=offset)
     if hashlib.sha256(memoryview(raw).cast("B")).hexdigest() != head["sha256"]:
         raise TableFileError(f"{path}: checksum mismatch (corrupt payload)")
-    try:
-        params = MeshParams(**{k: float(head["mesh"][k]) for k in MeshParams._fields})
-    except (KeyError, TypeError, ValueError) as exc:
-        raise TableFileError(f"{path}: corrupt mesh parameters ({exc})") from exc
-    if abs(float(head["mesh"].get("r_bh", 0)) - mesh.R_BH) > 0 or \
-            abs(float(head["mesh"].get("v_lo", 0)) - mesh.V_LO) > 0:
+    const = head["constants"]
+    if abs(float(const.get("r_bh", 0)) - mesh.R_BH) > 0 or \
+            abs(float(const.get("v_lo", 0)) - mesh.V_LO) > 0:
         raise TableFileError(f"{path}: mesh constants differ from this bhlut's")
-    shape = (grid.nv, grid.nu, grid.nt, 4)
-    data = {o: raw[i * grid.nodes * 4:(i + 1) * grid.nodes * 4].reshape(shape)
-            for i, o in enumerate(orders)}
+    data, start = {}, 0
+    for o, n in zip(orders, sizes):
+        g = meshes[o][0]
+        data[o] = raw[start:start + n].reshape(g.nv, g.nu, g.nt, 4)
+        start += n
     info = {"errors": head.get("errors"), **head.get("solver", {})}
-    return Table(grid=grid, params=params, data=data, info=info)
+    first = meshes[orders[0]]
+    return Table(grid=first[0], params=first[1], data=data, info=info, meshes=meshes)

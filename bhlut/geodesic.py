@@ -134,3 +134,15 @@ def viewer_limit(v, theta_c):
     """
     f = jnp.sqrt((v - 1) / v)
     return jnp.pi - jnp.arctan2(f * jnp.sin(theta_c), jnp.cos(theta_c))
+
+
+def flat_psi(v, p, theta):
+    """Flat-space psi: the angle at the viewer between the hole and the vertex (order 1).
+
+    atan2(p sin theta, v - p cos theta) with v - p cos theta = (v - p) + 2 p sin^2(theta/2),
+    free of cancellation next to the viewer. The order-1 texture stores psi minus this (the
+    bending alone, smooth where psi itself is not: next to the viewer and in the far field), and
+    the lookup adds it back (`Table.sample`, GLSL `bhlut_flat_psi`).
+    """
+    s = jnp.sin(0.5 * theta)
+    return jnp.arctan2(p * jnp.sin(theta), (v - p) + 2.0 * p * s * s)

@@ -77,7 +77,9 @@ def unwarp(s, c, k):
     kk = jnp.maximum(k, K_MIN)
     a0 = _asinh(-kk * c)
     a1 = _asinh(kk * (1.0 - c))
-    return jnp.where(k < K_MIN, s, c + jnp.sinh(a0 + s * (a1 - a0)) / kk)
+    x = jnp.where(k < K_MIN, s, c + jnp.sinh(a0 + s * (a1 - a0)) / kk)
+    # exact at the ends (the viewer edge u = 0 is recognised by equality, see table.build)
+    return jnp.where(s <= 0, 0.0, jnp.where(s >= 1, 1.0, x))
 
 
 def _unit_root(A, B, C):
@@ -163,15 +165,19 @@ def from_unit(l01, u, t01, rbh=R_BH, far=1e7):
     a = u * rbh + (1.0 - u) * v
     beta = u * (v - rbh) / v
     m = c * (u - beta)
-    root = jnp.sqrt(m * m + beta * (2.0 * u - beta))
+    # (max(., tiny) and the far-point guards below keep derivatives finite at the edges u = 0
+    # and at the point at infinity; the values are unchanged)
+    root = jnp.sqrt(jnp.maximum(m * m + beta * (2.0 * u - beta), 1e-300))
     # t = (m + root) / a, written without cancellation when m < 0
     t = jnp.where(m >= 0, (m + root) / a,
                   beta * (2.0 * u - beta) / (a * jnp.where(root - m == 0, 1.0, root - m)))
     wr = 1.0 / v - t * c
     wi = t * s
-    w = jnp.hypot(wr, wi)
-    p = jnp.where(w * far > 1.0, 1.0 / jnp.maximum(w, 1.0 / far), far)
-    theta = jnp.arctan2(wi, wr)
+    w2 = wr * wr + wi * wi
+    at_far = w2 * far * far <= 1.0  # |w| <= 1/far: the point at infinity
+    p = jnp.where(at_far, far, 1.0 / jnp.sqrt(jnp.where(at_far, 1.0, w2)))
+    zero = w2 == 0
+    theta = jnp.arctan2(jnp.where(zero, 0.0, wi), jnp.where(zero, 1.0, wr))
     return v, jnp.maximum(p, rbh), jnp.clip(theta, 0.0, jnp.pi)
 
 
@@ -180,7 +186,9 @@ def node_position(iv, iu, it, grid: Grid, params: MeshParams):
 
     Differentiable in `params` (the optimiser's node positions, `bhlut.mesh_opt`)."""
     def unit(i, n, c, k):
-        return jnp.clip(unwarp(jnp.asarray(i) / max(n - 1, 1), c, k), 0.0, 1.0)
+        # float64 whatever the index dtype (int32 / int would round the position to float32)
+        return jnp.clip(unwarp(jnp.asarray(i, jnp.float64) / jnp.maximum(n - 1, 1), c, k),
+                        0.0, 1.0)
 
     a = unit(iv, grid.nv, params.v_c, params.v_k)
     b = unit(iu, grid.nu, params.u_c, params.u_k)

@@ -26,22 +26,61 @@ from . import geodesic, mesh
 from .bvp import solve_nodes
 from .mesh import Grid, MeshParams
 
-ENCODING = "raw"  # psi, gamma in radians, d coordinate time, e frequency ratio
+# psi, gamma in radians, d coordinate time, e frequency ratio; the order-1 psi channel holds psi
+# minus its flat-space value (geodesic.flat_psi), added back by the lookup
+ENCODING = "flat1"
 
 
 @dataclasses.dataclass
 class Table:
+    """Per ray order: a mesh (grid sizes and density) and its texels.
+
+    `grid` and `params` are the mesh of every order that `meshes` does not list (a table built
+    by one `build` call has one mesh; `Table.merge` joins tables of different meshes).
+    """
+
     grid: Grid
     params: MeshParams
     data: dict  # order -> np.ndarray float32 (nv, nu, nt, 4)
     encoding: str = ENCODING
     info: dict = dataclasses.field(default_factory=dict)
+    meshes: dict = dataclasses.field(default_factory=dict)  # order -> (Grid, MeshParams)
 
     _device: dict = dataclasses.field(default_factory=dict, repr=False, compare=False)
 
     @property
     def orders(self) -> tuple:
         return tuple(sorted(self.data))
+
+    def flat(self, order: int) -> bool:
+        """Whether the order's psi channel is stored minus the flat-space psi."""
+        return self.encoding == "flat1" and order == 1
+
+    def values(self, order: int):
+        """The order's texels with psi decoded (float64 (nv, nu, nt, 4)): the node values."""
+        out = np.asarray(self.data[order], np.float64).copy()
+        if self.flat(order):
+            grid, params = self.mesh(order)
+            v, p, theta, u, tc = mesh.node_coords(grid, params, np.arange(grid.nv))
+            out[..., 0] += np.asarray(_flat_at_nodes(v, p, theta, u, tc))
+        return out
+
+    def mesh(self, order: int) -> tuple:
+        """(Grid, MeshParams) of an order's texture."""
+        return self.meshes.get(order, (self.grid, self.params))
+
+    @staticmethod
+    def merge(*tables) -> "Table":
+        """One table holding the orders of several (each order keeps its own mesh)."""
+        data, meshes, info = {}, {}, {}
+        for t in tables:
+            for o in t.orders:
+                if o in data:
+                    raise ValueError(f"order {o} is in more than one table")
+                data[o], meshes[o] = t.data[o], t.mesh(o)
+            info.update(t.info)
+        first = meshes[min(meshes)]
+        return Table(grid=first[0], params=first[1], data=data, info=info, meshes=meshes)
 
     def texture(self, order: int):
         """The order's texels as a JAX array, transferred once and kept."""
@@ -55,8 +94,9 @@ class Table:
             raise ValueError(f"this table has no order {order} (it has {self.orders})")
         tex = self.texture(order)
         f32 = jnp.float32
+        grid, params = self.mesh(order)
         return _sample(tex, jnp.asarray(v, f32), jnp.asarray(p, f32), jnp.asarray(theta, f32),
-                       tuple(float(x) for x in self.params), self.grid)
+                       tuple(float(x) for x in params), grid, self.flat(order))
 
 
 @jax.jit
@@ -87,10 +127,16 @@ def _trilinear(tex, tx, ty, tz):
     return c0 * (1 - fz)[..., None] + c1 * fz[..., None]
 
 
-def _sample(tex, v, p, theta, params, grid):
+def _sample(tex, v, p, theta, params, grid, flat):
     tz, ty, tx = mesh.texcoord(v, p, theta, MeshParams(*params), grid)
     out = _trilinear(tex, tx, ty, tz)
-    return out[..., 0], out[..., 1], out[..., 2], geodesic.redshift(v, p)
+    psi = out[..., 0] + geodesic.flat_psi(v, p, theta) if flat else out[..., 0]
+    return psi, out[..., 1], out[..., 2], geodesic.redshift(v, p)
+
+
+def _flat_at_nodes(v, p, theta, u, tc):
+    """Flat-space psi of nodes; at the viewer edge (u = 0) its limit pi - theta_c."""
+    return jnp.where(u == 0, jnp.pi - tc, geodesic.flat_psi(v, p, theta))
 
 
 def split_for_memory(memory_bytes: int) -> Grid:
@@ -116,10 +162,15 @@ def _node_values(v, p, theta, u, tc, order, steps, dtype):
         # d -> 0, e -> 1.
         at_viewer = np.asarray(u).ravel() == 0.0
         lim = np.asarray(geodesic.viewer_limit(np.asarray(v, np.float64).ravel()[at_viewer],
-                                               np.asarray(tc, np.float64).ravel()[at_viewer]),
-                         np.float32)
-        vals[at_viewer] = np.stack([lim, lim, 0 * lim, 1 + 0 * lim], -1)
+                                               np.asarray(tc, np.float64).ravel()[at_viewer]))
+        vals[at_viewer] = np.stack([lim, lim, 0 * lim, 1 + 0 * lim], -1).astype(np.float32)
         ok = ok | at_viewer
+        # stored minus the flat-space psi (ENCODING), formed in float64 before rounding
+        psi = np.array(sol.psi, np.float64)
+        psi[at_viewer] = lim
+        flat = np.asarray(_flat_at_nodes(*(np.asarray(a, np.float64).ravel()
+                                            for a in (v, p, theta, u, tc))))
+        vals[:, 0] = (psi - flat).astype(np.float32)
     return vals, ok
 
 

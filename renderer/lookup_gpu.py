@@ -28,15 +28,14 @@ void main() {
     vec3 tc = bhlut_texcoord(q.x, q.y, q.z);
     tc_out[i] = vec4(tc, 0.0);
     val_out[i] = bhlut_lookup(table, q.x, q.y, q.z);
-    hw_out[i] = texture(table, tc);
+    hw_out[i] = texture(table, tc) + vec4(bhlut_flat * bhlut_flat_psi(q.x, q.y, q.z), 0.0, 0.0, 0.0);
 }
 """
 
 
-def set_mesh_uniforms(prog, table) -> None:
-    """Inject a table's mesh into a program that includes bhlut_lookup.glsl."""
-    p = table.params
-    g = table.grid
+def set_mesh_uniforms(prog, table, order: int) -> None:
+    """Inject the mesh of a table's order into a program that includes bhlut_lookup.glsl."""
+    g, p = table.mesh(order)
 
     def put(name, value):
         if name in prog:
@@ -47,11 +46,12 @@ def set_mesh_uniforms(prog, table) -> None:
     put("bhlut_r_bh", mesh.R_BH)
     put("bhlut_l_range", (mesh.L_LO, mesh.L_HI))
     put("bhlut_size", (g.nt, g.nu, g.nv))
+    put("bhlut_flat", 1.0 if table.flat(order) else 0.0)
 
 
 def upload_table(ctx, table, order: int, *, linear: bool = True):
     """A 3D RGBA32F texture of one order (width nt, height nu, depth nv), clamped to edge."""
-    g = table.grid
+    g = table.mesh(order)[0]
     tex = ctx.texture3d((g.nt, g.nu, g.nv), 4, np.ascontiguousarray(table.data[order]).tobytes(),
                         dtype="f4")
     tex.repeat_x = tex.repeat_y = tex.repeat_z = False
@@ -68,7 +68,7 @@ def gpu_lookup(ctx, table, order: int, v, p, theta):
     n = v.size
     src = _COMPUTE % shader_source("bhlut_lookup.glsl")
     prog = ctx.compute_shader(src)
-    set_mesh_uniforms(prog, table)
+    set_mesh_uniforms(prog, table, order)
     tex = upload_table(ctx, table, order)
     tex.use(0)
     prog["table"].value = 0

@@ -52,6 +52,10 @@ def test_lookup_agrees_with_table_sample(gl, small_table):
         _, val, _ = gpu_lookup(gl, small_table, order, v, p, t)
         ref = np.stack([np.asarray(a) for a in small_table.sample(v, p, t, order)], -1)
         bound = _spread(small_table, order, v, p, t, 4e-6) + 1e-6 * (1 + np.abs(ref))
+        if small_table.flat(order):
+            # the flat-space psi added back (sin, atan in float32): GLSL's built-ins are not
+            # correctly rounded (llvmpipe measured: up to 1.5e-6 rad off XLA's); allow 3e-6
+            bound[:, 0] += 3e-6
         assert np.all(np.abs(val - ref) <= bound)
         within = np.degrees(np.abs(val[:, 0] - ref[:, 0])) <= 1e-4
         assert np.mean(within) > 0.9

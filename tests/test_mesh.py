@@ -80,3 +80,13 @@ def test_float32_mapping_is_well_conditioned():
     b = np.stack([np.asarray(x) for x in mesh.texcoord(*(x.astype(float) for x in (v, p, t)),
                                                        prm, g)])
     assert np.max(np.abs(a - b)) < 4e-6
+
+
+def test_unwarp_is_exact_at_the_ends():
+    # The viewer edge u = 0 is recognised by equality when the table is built: the inverse warp
+    # must give exactly 0 and 1 at the ends for any centre and strength (rounding once turned a
+    # whole viewer edge into ordinary nodes, a 75 deg error).
+    for c in (0.0, 0.3, 0.5, 0.62, 1.0):
+        for k in (0.0, 1e-4, 2.0, 5.0, 3000.0, 29999.6157):
+            assert float(mesh.unwarp(0.0, c, k)) == 0.0
+            assert float(mesh.unwarp(1.0, c, k)) == 1.0

@@ -21,7 +21,7 @@ def test_nodes_hold_the_solver_values(small_table):
     sel = (np.asarray(p) < 999) & (u > 0)
     for order in (1, 2):
         ref = bhlut.solve(v[sel], p[sel], t[sel], order, dtype="float64", steps=256)
-        got = np.asarray(small_table.data[order][[3, 11]])[sel]
+        got = small_table.values(order)[[3, 11]][sel]
         # 1e-4 deg: the float32 64-step solver's accuracy (benchmarks/results/bvp.md)
         assert np.degrees(np.max(np.abs(got[:, 0] - np.asarray(ref.psi)))) < 1e-4
         assert np.degrees(np.max(np.abs(got[:, 1] - np.asarray(ref.gamma)))) < 1e-4
@@ -36,7 +36,7 @@ def test_sample_at_node_returns_node(small_table):
     v, p, t, u, _ = (np.asarray(a) for a in mesh.node_coords(g, prm, [12]))
     sel = (p < 1e4) & (u > 0.1)
     psi = np.asarray(small_table.sample(v[sel], p[sel], t[sel], 1)[0])
-    np.testing.assert_allclose(psi, small_table.data[1][[12]][sel][:, 0], atol=2e-5)
+    np.testing.assert_allclose(psi, small_table.values(1)[[12]][sel][:, 0], atol=2e-5)
 
 
 def test_error_falls_with_resolution():
@@ -64,6 +64,20 @@ def test_two_host_devices_give_the_same_table(tmp_path):
     two = load_table(tmp_path / "two.bhlut")
     for o in (1, 2):
         np.testing.assert_array_equal(one.data[o], two.data[o])
+
+
+def test_orders_with_their_own_meshes_round_trip(tmp_path, small_table):
+    other = bhlut.build(bhlut.Grid(8, 16, 32), bhlut.MeshParams(u_k=10.0), (2,), progress=False)
+    both = bhlut.Table.merge(bhlut.Table(small_table.grid, small_table.params,
+                                         {1: small_table.data[1]}), other)
+    back = load_table(save_table(both, tmp_path / "two.bhlut"))
+    assert back.mesh(1) == (small_table.grid, small_table.params)
+    assert back.mesh(2) == (other.grid, other.params)
+    np.testing.assert_array_equal(back.data[2], other.data[2])
+    # each order is looked up on its own mesh
+    v, p, t = np.array([5.0, 50.0]), np.array([7.0, 3.0]), np.array([1.0, 2.5])
+    np.testing.assert_array_equal(np.asarray(back.sample(v, p, t, 2)[0]),
+                                  np.asarray(other.sample(v, p, t, 2)[0]))
 
 
 def test_file_round_trip_and_refusals(tmp_path, small_table):
@@ -115,7 +129,8 @@ def test_export_and_inspect(tmp_path):
     assert r.returncode == 0, r.stderr
     head = json.loads(r.stdout)
     assert head["orders"] == [1] and head["errors"][0]["samples"] == 2000
-    assert head["grid"]["nv"] * head["grid"]["nu"] * head["grid"]["nt"] * 16 == 64 * 1024
+    g = head["layers"][0]["grid"]
+    assert head["layers"][0]["order"] == 1 and g["nv"] * g["nu"] * g["nt"] * 16 == 64 * 1024
 
 
 @pytest.mark.parametrize("args,needle", [
@@ -145,7 +160,7 @@ def test_viewer_boundary_is_the_limit_of_the_solver(small_table):
     v, p, t = (np.asarray(a) for a in mesh.from_unit(L, np.full_like(L, 1e-6), T))
     ref = solve_nodes(v.ravel(), p.ravel(), t.ravel(), 1, dtype="float64", steps=256)
     ref = [np.asarray(x).reshape(v.shape) for x in ref]
-    got = small_table.data[1][:, 0, :, :]
+    got = small_table.values(1)[:, 0, :, :]
     assert np.all(u[:, 0, :] == 0.0)
     assert np.degrees(np.max(np.abs(got[..., 0] - np.asarray(ref[0])))) < 0.01
     assert np.degrees(np.max(np.abs(got[..., 1] - np.asarray(ref[1])))) < 0.01

@@ -37,6 +37,9 @@ def refined_psi(psi0, v, p, theta, order: int, steps: int = 64):
         return shooting_residual(jnp.arctan2(1.0, q), v, p, sweep_s, steps)
 
     r, dr = jax.jvp(res, (q0,), (jnp.ones_like(q0),))
+    # dr held constant: the derivative is then exactly the implicit one, -R_x / R_q, even where
+    # psi0 is the float32 table value (R(q0) != 0 by rounding)
+    dr = jax.lax.stop_gradient(dr)
     q = q0 - r / jnp.where(dr == 0, 1.0, dr)
     ok = ~radial & finite & jnp.isfinite(q) & (dr != 0)
     return jnp.where(ok, jnp.arctan2(1.0, jnp.where(ok, q, 1.0)), psi0)

@@ -27,6 +27,7 @@ import numpy as np
 
 from .. import geodesic, mesh
 from ..mesh import Grid, MeshParams
+from ..table import _flat_at_nodes
 from .implicit import refined_psi
 
 # Parameters the optimiser moves, and how each is kept in range: centres through a logistic,
@@ -54,44 +55,69 @@ def from_vector(z, base: MeshParams, free=FREE) -> MeshParams:
     return MeshParams(**vals)
 
 
-def _corner_psi(iv, iu, it, grid, params, psi_tab, order, steps):
-    v, p, theta, u, tc = mesh.node_position(iv, iu, it, grid, params)
-    psi0 = psi_tab[iv, iu, it].astype(jnp.float64)
-    psi = refined_psi(psi0, v, p, theta, order, steps)
-    if order == 1:
-        psi = jnp.where(u == 0, geodesic.viewer_limit(v, tc), psi)
+def cells(params: MeshParams, grid: Grid, v, p, theta):
+    """Integer lower-corner indices (n, 3) of the samples' cells (viewer, u, theta_c axes)."""
+    unit = mesh.to_unit(v, p, theta, params)
+    warps = ((params.v_c, params.v_k), (params.u_c, params.u_k), (params.t_c, params.t_k))
+    idx = [np.clip(np.floor(np.asarray(mesh.warp(x, c, k)).clip(0, 1) * (n - 1)), 0, n - 2)
+           for x, (c, k), n in zip(unit, warps, grid)]
+    return np.stack(idx, -1).astype(np.int32)
+
+
+CORNERS = np.array([[(c >> a) & 1 for a in range(3)] for c in range(8)], np.int32)  # (8, 3)
+
+
+def corner_values(table, order, cell):
+    """Decoded node psi (float64) at the eight corners of each cell, (n, 8)."""
+    ijk = cell[:, None, :] + CORNERS[None]
+    grid, params = table.mesh(order)
+    psi = np.asarray(table.data[order][..., 0], np.float64)[ijk[..., 0], ijk[..., 1], ijk[..., 2]]
+    if table.flat(order):
+        v, p, theta, u, tc = mesh.node_position(ijk[..., 0], ijk[..., 1], ijk[..., 2], grid, params)
+        psi = psi + np.asarray(_flat_at_nodes(v, p, theta, u, tc))
     return psi
 
 
-def interpolated_psi(params: MeshParams, grid: Grid, psi_tab, v, p, theta, order: int,
+def interpolated_psi(params: MeshParams, sizes, cell, psi0, v, p, theta, order: int,
                      steps: int = 64):
-    """Trilinear psi at the samples, differentiable in `params` (float64; the surrogate)."""
+    """Trilinear psi at the samples, differentiable in `params` (float64; the surrogate).
+
+    `cell`: the samples' cells (`cells`) and `psi0` their decoded corner psi (`corner_values`) at
+    the mesh the table was built with (order 1 is interpolated as the table stores it, minus the
+    flat-space psi); both are held fixed while `params` moves (the weights then
+    extrapolate linearly past the cell, and the corner values follow their nodes by one Newton
+    step), which is exact to first order. `sizes`: (nv, nu, nt) as numbers, traced, so one
+    compilation serves every table size.
+    """
+    grid = Grid(*(sizes[a] for a in range(3)))
     unit = mesh.to_unit(v, p, theta, params)
     warps = ((params.v_c, params.v_k), (params.u_c, params.u_k), (params.t_c, params.t_k))
-    idx, frac = [], []
-    for x, (c, k), n in zip(unit, warps, grid):
-        s = jnp.clip(mesh.warp(x, c, k), 0.0, 1.0) * (n - 1)
-        i0 = jnp.clip(jnp.floor(jax.lax.stop_gradient(s)), 0, n - 2)
-        idx.append(i0.astype(jnp.int32))
-        frac.append(s - i0)
-    out = 0.0
-    for corner in range(8):
-        bits = [(corner >> a) & 1 for a in range(3)]
-        w = 1.0
-        for a, b in enumerate(bits):
-            w = w * (frac[a] if b else 1.0 - frac[a])
-        out = out + w * _corner_psi(idx[0] + bits[0], idx[1] + bits[1], idx[2] + bits[2],
-                                    grid, params, psi_tab, order, steps)
-    return out
+    frac = [jnp.clip(mesh.warp(x, c, k), 0.0, 1.0) * (n - 1) - cell[:, a]
+            for a, (x, (c, k), n) in enumerate(zip(unit, warps, grid))]
+    ijk = cell[:, None, :] + CORNERS[None]
+    nv, nu, nt, pos = grid.nv, grid.nu, grid.nt, mesh.node_position
+    cv, cp, ct, cu, ctc = pos(ijk[..., 0], ijk[..., 1], ijk[..., 2], Grid(nv, nu, nt), params)
+    psi = refined_psi(psi0, cv, cp, ct, order, steps)
+    if order == 1:
+        # as the table stores it: minus the flat-space psi, added back at the sample
+        psi = jnp.where(cu == 0, geodesic.viewer_limit(cv, ctc), psi)
+        psi = psi - _flat_at_nodes(cv, cp, ct, cu, ctc)
+    w = 1.0
+    for a in range(3):
+        fa = frac[a][:, None]
+        w = w * jnp.where(CORNERS[None, :, a] == 1, fa, 1.0 - fa)
+    out = jnp.sum(w * psi, axis=-1)
+    return out + geodesic.flat_psi(v, p, theta) if order == 1 else out
 
 
 def surrogate(z, args):
-    """Log-sum-exp of the active samples' |psi error| in degrees (scale `scale`, sharpness beta)."""
-    base, free, grid, psi_tab, v, p, theta, truth, order, steps, scale, beta = args
+    """Log-sum-exp of the active samples' |psi error| relative to `scale` (the current max), with
+    sharpness beta: about 1 at the start, so that gradient steps in the log-strengths are O(1)."""
+    base, free, sizes, cell, psi0, v, p, theta, truth, order, steps, scale, beta = args
     params = from_vector(z, base, free)
-    err = jnp.degrees(jnp.abs(interpolated_psi(params, grid, psi_tab, v, p, theta, order, steps)
-                              - truth))
-    return scale / beta * jax.nn.logsumexp(beta * err / scale)
+    err = jnp.degrees(jnp.abs(interpolated_psi(params, sizes, cell, psi0, v, p, theta, order,
+                                               steps) - truth))
+    return jax.nn.logsumexp(beta * err / scale) / beta
 
 
 def lookup_errors(table, order: int, v, p, theta, truth_psi, chunk: int = 1 << 20):

@@ -11,6 +11,7 @@ uniform vec3 bhlut_warp_k;   // density strengths (0: uniform)
 uniform float bhlut_r_bh;    // hole boundary of the A.1 mapping
 uniform vec2 bhlut_l_range;  // log(v - 1) at the first and last viewer texel
 uniform ivec3 bhlut_size;    // (nt, nu, nv)
+uniform float bhlut_flat;    // 1: psi is stored minus its flat-space value (order 1), 0: raw
 
 const float BHLUT_PI = 3.14159265358979;
 
@@ -98,8 +99,15 @@ float bhlut_redshift(float v, float p) {
     return sqrt((p - 1.0) * v / ((v - 1.0) * p));
 }
 
+// Flat-space psi (twin of bhlut.geodesic.flat_psi), added back to the stored bending.
+float bhlut_flat_psi(float v, float p, float theta) {
+    float s = sin(0.5 * theta);
+    return atan(p * sin(theta), (v - p) + 2.0 * p * s * s);
+}
+
 // (psi, gamma, d, e) of the ray from the vertex (p, theta) to the viewer at v; e in closed form.
 vec4 bhlut_lookup(sampler3D tex, float v, float p, float theta) {
     vec4 r = bhlut_trilinear(tex, bhlut_texcoord(v, p, theta));
-    return vec4(r.xyz, bhlut_redshift(v, p));
+    float psi = r.x + bhlut_flat * bhlut_flat_psi(v, p, theta);
+    return vec4(psi, r.y, r.z, bhlut_redshift(v, p));
 }

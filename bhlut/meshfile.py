@@ -1,0 +1,111 @@
+"""Mesh files (mesh.json) and the optimised meshes shipped with bhlut.
+
+A mesh file is JSON: {"format": "bhlut-mesh", "version": 1, "order": 1 or 2 (optional),
+"memory_bytes", "grid": {"nv", "nu", "nt"} (optional), "mesh": {the MeshParams fields}, ...};
+`bhlut optimize` writes one (with its objective and history), `bhlut export --mesh` reads one.
+The shipped meshes (`bhlut/data/meshes.json`, made by `benchmarks/error_table.py`) are a list
+of such documents, one per memory and order; `default_mesh` picks the one for a memory and order.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from importlib import resources
+from pathlib import Path
+
+from .mesh import Grid, MeshParams
+from .table import split_for_memory
+
+# The start of the optimiser, and the mesh of a memory with no shipped mesh nearby: viewer
+# density peaked at v ~ 4, strong log-like density into the A.1 point at infinity (measured at
+# 4 MB: primary max 0.53 deg against 44 deg for the uniform mesh).
+START = MeshParams(v_c=0.62, v_k=5.0, u_c=0.5, u_k=3000.0, t_c=0.0, t_k=30000.0)
+
+
+def mesh_doc(grid: Grid | None, params: MeshParams, order: int | None = None, **extra) -> dict:
+    doc = {"format": "bhlut-mesh", "version": 1}
+    if order is not None:
+        doc["order"] = int(order)
+    if grid is not None:
+        doc["memory_bytes"] = grid.nodes * 16
+        doc["grid"] = {"nv": grid.nv, "nu": grid.nu, "nt": grid.nt}
+    doc["mesh"] = {k: float(v) for k, v in params._asdict().items()}
+    doc.update(extra)
+    return doc
+
+
+def save_mesh(path, doc: dict) -> Path:
+    """Write a mesh document atomically."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w") as f:
+            json.dump(doc, f, indent=1)
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def parse_mesh(doc, source="mesh") -> tuple:
+    """(MeshParams, Grid or None, order or None) of a mesh document; ValueError if malformed."""
+    try:
+        params = MeshParams(**{k: float(doc["mesh"][k]) for k in MeshParams._fields})
+        g = doc.get("grid")
+        grid = Grid(int(g["nv"]), int(g["nu"]), int(g["nt"])) if g else None
+        order = int(doc["order"]) if doc.get("order") is not None else None
+    except (ValueError, KeyError, TypeError, AttributeError) as exc:
+        raise ValueError(f"{source} is not a bhlut mesh ({type(exc).__name__}: {exc})") from None
+    if grid is not None and any(n < 2 or n & (n - 1) for n in grid):
+        raise ValueError(f"{source}: grid sizes must be powers of two >= 2, got {tuple(grid)}")
+    if any(not (x == x) or x < 0 for x in params):
+        raise ValueError(f"{source}: mesh parameters must be >= 0, got {tuple(params)}")
+    if order not in (None, 1, 2):
+        raise ValueError(f"{source}: order must be 1 or 2, got {order}")
+    return params, grid, order
+
+
+def load_mesh(path) -> tuple:
+    """(MeshParams, Grid or None, order or None) from a mesh.json."""
+    try:
+        with open(path) as f:
+            doc = json.load(f)
+    except OSError as exc:
+        raise ValueError(f"cannot read mesh file {path}: {exc.strerror or exc}") from None
+    except ValueError as exc:
+        raise ValueError(f"mesh file {path} is not JSON ({exc})") from None
+    return parse_mesh(doc, f"mesh file {path}")
+
+
+def shipped() -> list:
+    """The shipped mesh documents (empty if the package has none)."""
+    try:
+        text = resources.files("bhlut").joinpath("data/meshes.json").read_text()
+    except (FileNotFoundError, OSError):
+        return []
+    return json.loads(text)["meshes"]
+
+
+def default_mesh(memory_bytes: int, order: int) -> tuple:
+    """(Grid, MeshParams, source) for a memory and order: the shipped mesh of that memory and
+    order if there is one, else the params of the nearest shipped memory (or START) on the
+    default split."""
+    docs = [d for d in shipped() if int(d.get("order", 0)) == order]
+    for d in docs:
+        if int(d["memory_bytes"]) == memory_bytes:
+            params, grid, _ = parse_mesh(d, "shipped mesh")
+            return grid, params, f"shipped mesh {memory_bytes // 2**20} MB order {order}"
+    grid = split_for_memory(memory_bytes)
+    if docs:
+        import math
+
+        d = min(docs, key=lambda d: abs(math.log2(int(d["memory_bytes"]) / memory_bytes)))
+        params, _, _ = parse_mesh(d, "shipped mesh")
+        return grid, params, (f"params of the shipped {int(d['memory_bytes']) // 2**20} MB "
+                              f"order {order} mesh on the default split")
+    return grid, START, "built-in start mesh on the default split"

@@ -1,0 +1,148 @@
+"""Mesh optimisation: gradients, the optimiser, mesh files."""
+
+import json
+import os
+import subprocess
+import sys
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+import bhlut
+from bhlut import errors, geodesic, mesh
+from bhlut.bvp import solve_nodes
+from bhlut.meshfile import START, default_mesh, load_mesh, mesh_doc, save_mesh
+from bhlut.mesh_opt import objective as ob
+from bhlut.mesh_opt.optimize import optimize
+
+GRID = bhlut.Grid(8, 32, 64)
+
+
+def real_interpolation(params, cell, v, p, theta, order):
+    """Trilinear psi with every corner node solved afresh (float64, 64 steps) at `params`:
+    the quantity the surrogate differentiates, computed without it."""
+    ijk = cell[:, None, :] + ob.CORNERS[None]
+    cv, cp, ct, cu, ctc = (np.asarray(a) for a in
+                           mesh.node_position(ijk[..., 0], ijk[..., 1], ijk[..., 2], GRID, params))
+    psi = np.asarray(solve_nodes(cv.ravel(), cp.ravel(), ct.ravel(), order, steps=64,
+                                 dtype="float64").psi).reshape(cv.shape)
+    if order == 1:  # the table's encoding: the bending, psi minus the flat-space psi
+        psi = np.where(cu == 0, np.asarray(geodesic.viewer_limit(cv, ctc)), psi)
+        psi = psi - np.where(cu == 0, np.pi - ctc, np.asarray(geodesic.flat_psi(cv, cp, ct)))
+    unit = mesh.to_unit(v, p, theta, params)
+    warps = ((params.v_c, params.v_k), (params.u_c, params.u_k), (params.t_c, params.t_k))
+    w = np.ones(psi.shape)
+    for a, (x, (c, k), n) in enumerate(zip(unit, warps, GRID)):
+        f = np.clip(np.asarray(mesh.warp(x, c, k)), 0, 1) * (n - 1) - cell[:, a]
+        w *= np.where(ob.CORNERS[None, :, a] == 1, f[:, None], 1 - f[:, None])
+    out = (w * psi).sum(-1)
+    return out + np.asarray(geodesic.flat_psi(v, p, theta)) if order == 1 else out
+
+
+@pytest.mark.parametrize("order", [1, 2])
+def test_gradients_agree_with_finite_differences(order):
+    table = bhlut.build(GRID, START, (order,), progress=False)
+    v, p, theta = (x[:40] for x in errors.samples("paper", 1000, seed=7))
+    cell = ob.cells(START, GRID, v, p, theta)
+    psi0 = ob.corner_values(table, order, cell)
+    z0 = ob.to_vector(START)
+
+    def f(z):
+        return ob.interpolated_psi(ob.from_vector(z, START), jnp.asarray(GRID, jnp.float64),
+                                   cell, psi0, v, p, theta, order)
+
+    # at the table's own mesh the surrogate is the lookup (float32 table values: 1e-5 rad)
+    np.testing.assert_allclose(np.asarray(f(z0)), np.asarray(table.sample(v, p, theta, order)[0]),
+                               atol=1e-5)
+    jac = np.asarray(jax.jacfwd(f)(z0))
+    h = 1e-4
+    for a in range(len(z0)):
+        zp, zm = np.array(z0), np.array(z0)
+        zp[a] += h
+        zm[a] -= h
+        fd = (real_interpolation(ob.from_vector(zp, START), cell, v, p, theta, order)
+              - real_interpolation(ob.from_vector(zm, START), cell, v, p, theta, order)) / (2 * h)
+        # central differences of re-solved nodes: truncation O(h^2) and Newton-termination noise
+        # ~1e-12 / h;
+        # 1e-4 of the largest derivative separates agreement from any missing term
+        scale = max(np.abs(jac[:, a]).max(), 1e-3)
+        np.testing.assert_allclose(jac[:, a], fd, atol=1e-4 * scale, err_msg=f"parameter {a}")
+
+
+def test_optimizer_lowers_the_objective_and_the_mesh_reloads(tmp_path):
+    grid = bhlut.Grid(8, 32, 32)
+    n = 20_000
+    ref = errors.truth("paper", n, 1, progress=False)[:, 0]
+    v, p, theta = errors.samples("paper", n)
+    res = optimize(grid, 1, (v, p, theta, ref), START, outer=4)
+    first = res.history[0]["psi_max_deg"]
+    assert res.max_deg < first, res.history
+    # the reported objective is the real table's max error at the best mesh
+    err = ob.lookup_errors(res.table, 1, v, p, theta, ref)
+    assert err.max() == pytest.approx(res.max_deg, rel=1e-12)
+    # saved and reloaded, the mesh gives the same table
+    path = save_mesh(tmp_path / "mesh.json", res.to_json())
+    params, g2, order = load_mesh(path)
+    assert (g2, order) == (grid, 1) and params == res.params
+    again = bhlut.build(g2, params, (1,), progress=False)
+    np.testing.assert_array_equal(again.data[1], res.table.data[1])
+
+
+def test_mesh_file_refusals(tmp_path):
+    bad = tmp_path / "bad.json"
+    for text, needle in [("{", "not JSON"), ('{"mesh": {"v_c": 1}}', "not a bhlut mesh"),
+                         (json.dumps(mesh_doc(bhlut.Grid(8, 12, 16), START)), "powers of two")]:
+        bad.write_text(text)
+        with pytest.raises(ValueError, match=needle):
+            load_mesh(bad)
+
+
+def test_default_mesh_is_the_shipped_one():
+    from bhlut.meshfile import shipped
+
+    docs = shipped()
+    for d in docs:
+        grid, params, source = default_mesh(int(d["memory_bytes"]), int(d["order"]))
+        assert "shipped" in source
+        assert tuple(grid) == (d["grid"]["nv"], d["grid"]["nu"], d["grid"]["nt"])
+        assert params._asdict() == pytest.approx(d["mesh"])
+    grid, params, _ = default_mesh(64 * 1024, 1)  # no shipped mesh that small
+    assert grid.nodes * 16 == 64 * 1024
+
+
+def run_cli(*args, cwd=None):
+    env = {**os.environ}
+    return subprocess.run([sys.executable, "-m", "bhlut", *args], capture_output=True, text=True,
+                          timeout=600, cwd=cwd, env=env)
+
+
+def test_optimize_cli_feeds_export(tmp_path):
+    out = tmp_path / "mesh.json"
+    r = run_cli("optimize", "--memory", "64KB", "--order", "1", "--samples", "5000",
+                "--iterations", "2", "--out", str(out))
+    assert r.returncode == 0, r.stderr[-3000:]
+    assert out.exists() and out.with_suffix(".png").exists()
+    doc = json.loads(out.read_text())
+    assert doc["order"] == 1 and len(doc["history"]) >= 1
+    tab = tmp_path / "t.bhlut"
+    r = run_cli("export", "--memory", "64KB", "--orders", "1", "--mesh", str(out), "--errors", "0",
+                "--quiet", "--out", str(tab))
+    assert r.returncode == 0, r.stderr[-3000:]
+    t = bhlut.load_table(tab)
+    assert t.mesh(1)[1]._asdict() == pytest.approx(doc["mesh"])
+
+
+@pytest.mark.parametrize("args,needle", [
+    (("optimize", "--memory", "3MB", "--out", "never.json"), "power of two"),
+    (("optimize", "--samples", "10", "--out", "never.json"), "--samples"),
+    (("optimize", "--split", "8x8", "--out", "never.json"), "--split"),
+    (("optimize", "--memory", "64KB", "--split", "8x8x8", "--out", "never.json"), "holds"),
+    (("optimize", "--out", "never.txt"), ".json"),
+    (("error-table", "--sizes", "3", "--out", "never"), "--sizes"),
+])
+def test_optimize_bad_input(tmp_path, args, needle):
+    r = run_cli(*args, cwd=tmp_path)
+    assert r.returncode == 2 and needle in r.stderr and "Traceback" not in r.stderr, r.stderr
+    assert not any(tmp_path.iterdir())
