@@ -25,14 +25,13 @@ from __future__ import annotations
 import datetime
 import hashlib
 import json
-import os
 import struct
-import tempfile
 from pathlib import Path
 
 import numpy as np
 
 from . import mesh
+from .atomic import atomic_write
 from .mesh import Grid, MeshParams
 from .table import ENCODING, Table
 
@@ -75,21 +74,13 @@ def save_table(table: Table, path) -> Path:
     hbytes = json.dumps(head, indent=1).encode()
     prefix = MAGIC + struct.pack("<IQ", VERSION, len(hbytes)) + hbytes
     prefix += b"\x00" * (-len(prefix) % 16)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(prefix)
-            for a in payload:
-                f.write(memoryview(a).cast("B"))
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+
+    def write(f):
+        f.write(prefix)
+        for a in payload:
+            f.write(memoryview(a).cast("B"))
+
+    return atomic_write(path, write)
 
 
 def read_header(path) -> tuple[dict, int]:

@@ -10,11 +10,10 @@ of such documents, one per memory and order; `default_mesh` picks the one for a 
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from importlib import resources
 from pathlib import Path
 
+from .atomic import atomic_write
 from .mesh import Grid, MeshParams
 from .table import split_for_memory
 
@@ -38,18 +37,7 @@ def mesh_doc(grid: Grid | None, params: MeshParams, order: int | None = None, **
 
 def save_mesh(path, doc: dict) -> Path:
     """Write a mesh document atomically."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
-            json.dump(doc, f, indent=1)
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    return atomic_write(path, lambda f: json.dump(doc, f, indent=1), "w")
 
 
 def parse_mesh(doc, source="mesh") -> tuple:
