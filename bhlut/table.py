@@ -136,7 +136,8 @@ def _sample(tex, v, p, theta, params, grid, flat):
 
 def _flat_at_nodes(v, p, theta, u, tc):
     """Flat-space psi of nodes; at the viewer edge (u = 0) its limit pi - theta_c."""
-    return jnp.where(u == 0, jnp.pi - tc, geodesic.flat_psi(v, p, theta))
+    edge = u == 0  # (the vertex is the viewer there: keep atan2(0, 0) out of derivatives)
+    return jnp.where(edge, jnp.pi - tc, geodesic.flat_psi(v, jnp.where(edge, 2.0 * v, p), theta))
 
 
 def split_for_memory(memory_bytes: int) -> Grid:
