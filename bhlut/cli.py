@@ -104,6 +104,11 @@ def parse_grid(text: str):
     return grid
 
 
+def check_samples(n: int) -> None:
+    if n < 1000 or n > 5_000_000:
+        raise ValueError(f"--samples must be in [1000, 5000000], got {n}")
+
+
 def _cmd_export(args) -> int:
     from .errors import evaluate
     from .fileformat import save_table
@@ -145,8 +150,7 @@ def _cmd_optimize(args) -> int:
     from .meshfile import default_mesh, load_mesh, save_mesh
 
     memory = parse_memory(args.memory)
-    if args.samples < 1000 or args.samples > 5_000_000:
-        raise ValueError(f"--samples must be in [1000, 5000000], got {args.samples}")
+    check_samples(args.samples)
     if args.iterations < 1:
         raise ValueError(f"--iterations must be at least 1, got {args.iterations}")
     out = Path(args.out)
@@ -200,8 +204,7 @@ def _cmd_error_table(args) -> int:
     if not sizes or any(m < 1 or m & (m - 1) for m in sizes):
         raise ValueError(f"--sizes must be powers of two (MB), got {args.sizes!r}")
     orders = parse_orders(args.orders)
-    if args.samples < 1000 or args.samples > 5_000_000:
-        raise ValueError(f"--samples must be in [1000, 5000000], got {args.samples}")
+    check_samples(args.samples)
     out = Path(args.out)
     rows = et.run(sorted(sizes), orders, n_eval=args.samples,
                   n_opt=min(args.samples, 1_000_000), progress=False,

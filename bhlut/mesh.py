@@ -140,13 +140,17 @@ def to_unit(v, p, theta, params: MeshParams):
     return jnp.clip(l01, 0.0, 1.0), u, jnp.clip(t01, 0.0, 1.0)
 
 
+def warped(v, p, theta, params: MeshParams):
+    """(v, p, theta) -> warped axis coordinates s in [0, 1]^3 (node i of n sits at i / (n - 1))."""
+    a, b, c = to_unit(v, p, theta, params)
+    return tuple(jnp.clip(warp(x, ck, kk), 0.0, 1.0) for x, ck, kk in
+                 ((a, params.v_c, params.v_k), (b, params.u_c, params.u_k),
+                  (c, params.t_c, params.t_k)))
+
+
 def texcoord(v, p, theta, params: MeshParams, grid: Grid):
     """Forward map (v, p, theta) -> texture coordinates in [0, 1]^3 (texel-centred)."""
-    a, b, c = to_unit(v, p, theta, params)
-    s = (warp(a, params.v_c, params.v_k), warp(b, params.u_c, params.u_k),
-         warp(c, params.t_c, params.t_k))
-    return tuple((0.5 + jnp.clip(si, 0.0, 1.0) * (n - 1)) / n
-                 for si, n in zip(s, (grid.nv, grid.nu, grid.nt)))
+    return tuple((0.5 + si * (n - 1)) / n for si, n in zip(warped(v, p, theta, params), grid))
 
 
 def from_unit(l01, u, t01, rbh=R_BH, far=1e7):

@@ -62,7 +62,7 @@ class Table:
         if self.flat(order):
             grid, params = self.mesh(order)
             v, p, theta, u, tc = mesh.node_coords(grid, params, np.arange(grid.nv))
-            out[..., 0] += np.asarray(_flat_at_nodes(v, p, theta, u, tc))
+            out[..., 0] += np.asarray(flat_at_nodes(v, p, theta, u, tc))
         return out
 
     def mesh(self, order: int) -> tuple:
@@ -134,7 +134,7 @@ def _sample(tex, v, p, theta, params, grid, flat):
     return psi, out[..., 1], out[..., 2], geodesic.redshift(v, p)
 
 
-def _flat_at_nodes(v, p, theta, u, tc):
+def flat_at_nodes(v, p, theta, u, tc):
     """Flat-space psi of nodes; at the viewer edge (u = 0) its limit pi - theta_c."""
     edge = u == 0  # (the vertex is the viewer there: keep atan2(0, 0) out of derivatives)
     return jnp.where(edge, jnp.pi - tc, geodesic.flat_psi(v, jnp.where(edge, 2.0 * v, p), theta))
@@ -169,7 +169,7 @@ def _node_values(v, p, theta, u, tc, order, steps, dtype):
         # stored minus the flat-space psi (ENCODING), formed in float64 before rounding
         psi = np.array(sol.psi, np.float64)
         psi[at_viewer] = lim
-        flat = np.asarray(_flat_at_nodes(*(np.asarray(a, np.float64).ravel()
+        flat = np.asarray(flat_at_nodes(*(np.asarray(a, np.float64).ravel()
                                             for a in (v, p, theta, u, tc))))
         vals[:, 0] = (psi - flat).astype(np.float32)
     return vals, ok

@@ -27,7 +27,7 @@ import numpy as np
 
 from .. import geodesic, mesh
 from ..mesh import Grid, MeshParams
-from ..table import _flat_at_nodes
+from ..table import flat_at_nodes
 from .implicit import refined_psi
 
 # Parameters the optimiser moves, and how each is kept in range: centres through a logistic,
@@ -57,10 +57,8 @@ def from_vector(z, base: MeshParams, free=FREE) -> MeshParams:
 
 def cells(params: MeshParams, grid: Grid, v, p, theta):
     """Integer lower-corner indices (n, 3) of the samples' cells (viewer, u, theta_c axes)."""
-    unit = mesh.to_unit(v, p, theta, params)
-    warps = ((params.v_c, params.v_k), (params.u_c, params.u_k), (params.t_c, params.t_k))
-    idx = [np.clip(np.floor(np.asarray(mesh.warp(x, c, k)).clip(0, 1) * (n - 1)), 0, n - 2)
-           for x, (c, k), n in zip(unit, warps, grid)]
+    idx = [np.clip(np.floor(np.asarray(s) * (n - 1)), 0, n - 2)
+           for s, n in zip(mesh.warped(v, p, theta, params), grid)]
     return np.stack(idx, -1).astype(np.int32)
 
 
@@ -74,7 +72,7 @@ def corner_values(table, order, cell):
     psi = np.asarray(table.data[order][..., 0], np.float64)[ijk[..., 0], ijk[..., 1], ijk[..., 2]]
     if table.flat(order):
         v, p, theta, u, tc = mesh.node_position(ijk[..., 0], ijk[..., 1], ijk[..., 2], grid, params)
-        psi = psi + np.asarray(_flat_at_nodes(v, p, theta, u, tc))
+        psi = psi + np.asarray(flat_at_nodes(v, p, theta, u, tc))
     return psi
 
 
@@ -90,18 +88,15 @@ def interpolated_psi(params: MeshParams, sizes, cell, psi0, v, p, theta, order: 
     compilation serves every table size.
     """
     grid = Grid(*(sizes[a] for a in range(3)))
-    unit = mesh.to_unit(v, p, theta, params)
-    warps = ((params.v_c, params.v_k), (params.u_c, params.u_k), (params.t_c, params.t_k))
-    frac = [jnp.clip(mesh.warp(x, c, k), 0.0, 1.0) * (n - 1) - cell[:, a]
-            for a, (x, (c, k), n) in enumerate(zip(unit, warps, grid))]
+    frac = [s * (n - 1) - cell[:, a]
+            for a, (s, n) in enumerate(zip(mesh.warped(v, p, theta, params), grid))]
     ijk = cell[:, None, :] + CORNERS[None]
-    nv, nu, nt, pos = grid.nv, grid.nu, grid.nt, mesh.node_position
-    cv, cp, ct, cu, ctc = pos(ijk[..., 0], ijk[..., 1], ijk[..., 2], Grid(nv, nu, nt), params)
+    cv, cp, ct, cu, ctc = mesh.node_position(ijk[..., 0], ijk[..., 1], ijk[..., 2], grid, params)
     psi = refined_psi(psi0, cv, cp, ct, order, steps)
     if order == 1:
         # as the table stores it: minus the flat-space psi, added back at the sample
         psi = jnp.where(cu == 0, geodesic.viewer_limit(cv, ctc), psi)
-        psi = psi - _flat_at_nodes(cv, cp, ct, cu, ctc)
+        psi = psi - flat_at_nodes(cv, cp, ct, cu, ctc)
     w = 1.0
     for a in range(3):
         fa = frac[a][:, None]
