@@ -1,0 +1,94 @@
+// bhlut projection: where the static viewer sees a vertex, for one ray order. Include after
+// bhlut_lookup.glsl. Twin of renderer/project.py (tested to agree).
+//
+// World coordinates: Cartesian, hole at the origin, Schwarzschild r = |x| (units a = 1).
+// The viewer's local orthonormal static frame is identified with the world axes (its radial
+// axis is the world direction of the viewer's position). The camera is a pinhole in that frame.
+
+uniform sampler3D bhlut_table;
+uniform vec3 bhlut_viewer;      // viewer position, 1 < |V| <= 1000
+uniform mat3 bhlut_cam;         // columns: right, up, forward (orthonormal, world)
+uniform vec2 bhlut_focal;       // (1 / tan(fov_x / 2), 1 / tan(fov_y / 2))
+uniform vec2 bhlut_viewport;    // image size in pixels
+uniform int bhlut_order;        // 1: primary image, 2: secondary image
+uniform float bhlut_depth_log;  // log(1 + d_max): depth d in [0, d_max] maps to [-1, 1]
+
+const float BHLUT_P_MAX = 1000.0;   // the table's vertex range; beyond it order 1 is weak-field
+const float BHLUT_P_MIN = 1.0001;   // vertices closer to the horizon are not drawn
+const float BHLUT_B_WEAK = 30.0;    // weak field only where the straight ray misses by this much
+
+struct BhlutImage {
+    vec4 clip;     // clip-space position (w = forward component of the apparent direction)
+    vec3 dir;      // apparent direction at the viewer (unit, world axes)
+    vec3 emit;     // direction in which the photon leaves the vertex (unit, static frame)
+    float d;       // depth: coordinate time from vertex to viewer
+    float e;       // nu_observed / nu_emitted, static emitter and viewer
+    bool ok;       // false: inside the horizon (not drawn)
+};
+
+// A unit vector perpendicular to n (any one; used only on the axis, where the plane OVP is
+// not defined and every choice gives the same point).
+vec3 bhlut_any_perp(vec3 n) {
+    vec3 a = abs(n.x) < 0.9 ? vec3(1.0, 0.0, 0.0) : vec3(0.0, 1.0, 0.0);
+    return normalize(a - dot(a, n) * n);
+}
+
+// Weak-field order-1 ray for a far vertex: flat chord plus the Born-approximation bending
+// seen at the viewer (curvature b / (b^2 + s^2)^(3/2) along the chord, a = 1), and the
+// Shapiro delay in d. Returns (psi, d).
+vec2 bhlut_weak_field(vec3 V, vec3 P, float v, float p, float theta) {
+    vec3 c = V - P;
+    float L = length(c);
+    vec3 uh = c / L;
+    float sP = dot(P, uh);
+    float sV = sP + L;
+    float b = max(length(P - sP * uh), 1e-3);
+    float hP = sqrt(b * b + sP * sP);
+    float hV = sqrt(b * b + sV * sV);
+    float delta = ((-b / hV + b / hP) - (sP / b) * (sV / hV - sP / hP)) / L;
+    float psi = bhlut_flat_psi(v, p, theta) + delta;
+    float d = L + log((p + v + L) / max(p + v - L, 1e-6));
+    return vec2(psi, d);
+}
+
+BhlutImage bhlut_image(vec3 P) {
+    BhlutImage img;
+    vec3 V = bhlut_viewer;
+    float v = length(V);
+    float p = length(P);
+    vec3 vh = V / v;
+    vec3 ph = P / max(p, 1e-20);
+    float theta = atan(length(cross(vh, ph)), dot(vh, ph));
+    vec3 side = ph - dot(ph, vh) * vh;      // in the plane OVP, perpendicular to the axis
+    float sl = length(side);
+    side = sl > 1e-7 ? side / sl : bhlut_any_perp(vh);
+    vec3 tang = vh - dot(vh, ph) * ph;      // at the vertex: towards the viewer's side
+    float tl = length(tang);
+    tang = tl > 1e-7 ? tang / tl : bhlut_any_perp(ph);
+    float s = bhlut_order == 1 ? 1.0 : -1.0;
+    img.ok = p > BHLUT_P_MIN;
+    float pl = clamp(p, BHLUT_P_MIN, 1.0e8);
+    vec4 r;
+    if (bhlut_order == 1 && pl > BHLUT_P_MAX
+            && length(cross(P, normalize(V - P))) > BHLUT_B_WEAK) {
+        vec2 w = bhlut_weak_field(V, P, v, pl, theta);
+        vec3 chord = normalize(V - P);
+        r = vec4(w.x, acos(clamp(dot(chord, ph), -1.0, 1.0)), w.y, bhlut_redshift(v, pl));
+    } else {
+        r = bhlut_lookup(bhlut_table, v, pl, theta);
+    }
+    float psi = r.x;
+    img.dir = cos(psi) * (-vh) + s * sin(psi) * side;
+    img.emit = cos(r.y) * ph + s * sin(r.y) * tang;
+    img.d = r.z;
+    img.e = r.w;
+    vec3 c = img.dir * bhlut_cam;            // (right, up, forward) components
+    float z = 2.0 * log(1.0 + max(img.d, 0.0)) / bhlut_depth_log - 1.0;
+    img.clip = vec4(c.x * bhlut_focal.x, c.y * bhlut_focal.y, min(z, 1.0) * c.z, c.z);
+    return img;
+}
+
+// Pixel position of a clip-space point in front of the camera.
+vec2 bhlut_pixel(vec4 clip) {
+    return (clip.xy / clip.w * 0.5 + 0.5) * bhlut_viewport;
+}
