@@ -1,17 +1,22 @@
-"""The rasterization pipeline: table lookup per tessellated vertex, two ray orders, depth from d.
+"""The rasterization pipeline: table lookup per vertex, two ray orders, depth from d.
 
-Stages (shader files in renderer/shaders/):
-- vertex (`scene_vert.glsl`): model to world;
-- tessellation control (`scene_tesc.glsl`): the paper's edge rule (Sec. 6): an edge is cut in
-  2^k parts, k the least depth at which every part's projected midpoint is within one pixel of
-  the midpoint of its projected ends; a triangle whose edge fails at the largest depth is not
-  drawn (the Einstein-ring case); triangles wholly off screen are culled;
-- tessellation evaluation (`scene_tese.glsl`): each generated vertex is looked up in the table
-  (`bhlut_project.glsl` on `bhlut_lookup.glsl`) and projected by the static viewer's pinhole
-  camera; the Doppler and gravitational frequency ratio is formed here;
-- fragment (`scene_frag.glsl`): Lambert shading and the colour-temperature shift.
-Each object is drawn once per ray order with that order's table texture and mesh; the depth
-test on d sorts the images. A background pass draws the hole's shadow.
+Per object and ray order:
+1. a compute pass (`scene_classify.glsl`) applies the paper's edge rule (Sec. 6,
+   `bhlut_edge.glsl`) to every triangle: an edge is cut in 2^k parts, k the least depth at
+   which every part's projected midpoint is within one pixel of the midpoint of its projected
+   ends; a triangle whose edge fails at the largest depth is not drawn (the Einstein-ring
+   case); triangles wholly off screen or inside the horizon are culled. It writes a plain list
+   (all edges straight) and a tessellation list with edge levels;
+2. the plain list is drawn by a vertex stage that looks each vertex up in the table
+   (`bhlut_project.glsl` on `bhlut_lookup.glsl`) and projects it by the static viewer's pinhole
+   camera (`scene_vert.glsl` with BHLUT_PLAIN);
+3. the tessellation list goes through the tessellation stages (`scene_tesc.glsl` with the
+   levels, `scene_tese.glsl` looking up every generated vertex).
+The fragment stage (`scene_frag.glsl`) shades (Lambert) and shifts the colour temperature.
+The depth test on d sorts the images of both orders. A background pass draws the hole's
+shadow. Splitting the work this way is measured in benchmarks/render_fps.py: Mesa's
+tessellator runs on one thread and costs about 5 us a patch even with no cuts, so most
+triangles (those with straight edges) are kept out of it.
 """
 
 from __future__ import annotations
@@ -29,17 +34,30 @@ from .lookup_gpu import set_mesh_uniforms, upload_table
 
 MAX_DEPTH = 6        # edges of at most 2^6 = 64 parts (GL's guaranteed tessellation limit)
 D_MAX = 1.0e5        # depth range of d mapped to the depth buffer (log scale)
-STATS = ("patches", "tessellated", "depth_sum", "dropped", "culled", "drawn")
+STATS = ("triangles", "tessellated", "depth_sum", "dropped", "culled", "plain")
 
 
-def _program(ctx, *, tessellate=True):
+def _sources():
     head = "#version 430\n"
     lib = head + shader_source("bhlut_lookup.glsl") + shader_source("bhlut_project.glsl")
-    return ctx.program(
-        vertex_shader=head + shader_source("scene_vert.glsl"),
-        tess_control_shader=lib + shader_source("scene_tesc.glsl"),
-        tess_evaluation_shader=lib + shader_source("scene_tese.glsl"),
-        fragment_shader=head + shader_source("scene_frag.glsl"))
+    return head, lib
+
+
+def _programs(ctx) -> dict:
+    head, lib = _sources()
+    frag = head + shader_source("scene_frag.glsl")
+    return {
+        "plain": ctx.program(vertex_shader=lib.replace("#version 430\n", "#version 430\n"
+                                                       "#define BHLUT_PLAIN 1\n", 1)
+                             + shader_source("scene_vert.glsl"), fragment_shader=frag),
+        "tess": ctx.program(vertex_shader=lib + shader_source("scene_vert.glsl"),
+                            tess_control_shader=head + shader_source("scene_tesc.glsl"),
+                            tess_evaluation_shader=lib + shader_source("scene_tese.glsl"),
+                            fragment_shader=frag),
+    } | {f"pass{k}": ctx.compute_shader(
+        lib.replace("#version 430\n", f"#version 430\n#define BHLUT_PASS {k}\n", 1)
+        + shader_source("bhlut_edge.glsl") + shader_source("scene_classify.glsl"))
+        for k in (1, 2, 3)}
 
 
 def put(prog, name, value):
@@ -70,27 +88,51 @@ class Frame:
     seconds: float = 0.0
 
 
+def edge_lists(faces) -> tuple:
+    """Unique edges (m, 2) of a triangle list and, per triangle, the edge opposite each
+    corner (n, 3)."""
+    f = np.asarray(faces, np.int64)
+    e = np.stack([f[:, [1, 2]], f[:, [2, 0]], f[:, [0, 1]]], 1).reshape(-1, 2)
+    e.sort(axis=1)
+    uniq, inv = np.unique(e, axis=0, return_inverse=True)
+    return uniq, inv.reshape(-1, 3)
+
+
 class GpuMesh:
-    """A model's vertex and index buffers, with one vertex array per ray-order program."""
+    """A model's vertex and index buffers, the classifier's output lists, and vertex arrays."""
 
     def __init__(self, renderer, model):
         ctx = renderer.ctx
         temps = colour.temperature(model.colours)
         data = np.concatenate([model.vertices, model.normals, model.colours, temps[:, None]],
                               axis=1).astype(np.float32)
+        n = len(model.faces)
+        self.triangles = int(n)
+        self.vertices = int(len(model.vertices))
         self.vbo = ctx.buffer(np.ascontiguousarray(data).tobytes())
         self.ibo = ctx.buffer(np.ascontiguousarray(model.faces, np.uint32).tobytes())
-        self.triangles = int(len(model.faces))
-        self.vertices = int(len(model.vertices))
-        self.vaos = {o: ctx.vertex_array(prog, [(self.vbo, "3f 3f 4f", "in_pos", "in_normal",
-                                                 "in_colour")], self.ibo)
-                     for o, prog in renderer.programs.items()}
+        self.plain = ctx.buffer(reserve=12 * max(n, 1))
+        self.tess = ctx.buffer(reserve=12 * max(n, 1))
+        self.levels = ctx.buffer(reserve=16 * max(n, 1))
+        edges, tri_edges = edge_lists(model.faces)
+        self.edges = int(len(edges))
+        self.vimg = ctx.buffer(reserve=32 * max(self.vertices, 1))
+        self.edge_buf = ctx.buffer(np.ascontiguousarray(edges, np.uint32).tobytes())
+        self.tri_edges = ctx.buffer(np.ascontiguousarray(tri_edges, np.uint32).tobytes())
+        self.edge_depth = ctx.buffer(reserve=4 * max(self.edges, 1))
+        fmt = (self.vbo, "3f 3f 4f", "in_pos", "in_normal", "in_colour")
+        self.vaos = {}
+        for o, progs in renderer.programs.items():
+            self.vaos[o, "plain"] = ctx.vertex_array(progs["plain"], [fmt], self.plain)
+            self.vaos[o, "tess"] = ctx.vertex_array(progs["tess"], [fmt], self.tess)
+        self.buffers = [self.vbo, self.ibo, self.plain, self.tess, self.levels, self.vimg,
+                        self.edge_buf, self.tri_edges, self.edge_depth]
 
     def release(self):
         for vao in self.vaos.values():
             vao.release()
-        self.vbo.release()
-        self.ibo.release()
+        for b in self.buffers:
+            b.release()
 
 
 class Renderer:
@@ -104,26 +146,27 @@ class Renderer:
         for o in self.orders:
             if o not in table.data:
                 raise ValueError(f"the table has no order {o} (it has {table.orders})")
-        if not 0 <= max_depth <= 6:
-            raise ValueError(f"max_depth must be in [0, 6], got {max_depth}")
+        if not 0 <= max_depth <= MAX_DEPTH:
+            raise ValueError(f"max_depth must be in [0, {MAX_DEPTH}], got {max_depth}")
         self.table = table
         ctx = self.ctx
-        self.programs = {o: _program(ctx) for o in self.orders}
+        self.programs = {o: _programs(ctx) for o in self.orders}
         self.textures = {o: upload_table(ctx, table, o, linear=False) for o in self.orders}
         rgb, rng = colour.table()
         self.blackbody = ctx.texture((len(rgb), 1), 3, rgb.tobytes(), dtype="f4")
         self.blackbody.repeat_x = False
-        for o, prog in self.programs.items():
-            set_mesh_uniforms(prog, table, o)
-            put(prog, "bhlut_order", o)
-            put(prog, "bhlut_max_depth", int(max_depth))
-            put(prog, "bhlut_tol_px", float(tol_px))
-            put(prog, "bhlut_cull", 1.0 if cull else 0.0)
-            put(prog, "bhlut_depth_log", float(np.log1p(D_MAX)))
-            put(prog, "bhlut_bb_log_range", rng)
-            put(prog, "bhlut_table", 0)
-            put(prog, "bhlut_blackbody", 1)
-        head = "#version 430\n"
+        for o, progs in self.programs.items():
+            for prog in progs.values():
+                set_mesh_uniforms(prog, table, o)
+                put(prog, "bhlut_order", o)
+                put(prog, "bhlut_max_depth", int(max_depth))
+                put(prog, "bhlut_tol_px", float(tol_px))
+                put(prog, "bhlut_cull", 1.0 if cull else 0.0)
+                put(prog, "bhlut_depth_log", float(np.log1p(D_MAX)))
+                put(prog, "bhlut_bb_log_range", rng)
+                put(prog, "bhlut_table", 0)
+                put(prog, "bhlut_blackbody", 1)
+        head, _ = _sources()
         self.background = ctx.program(vertex_shader=head + shader_source("background_vert.glsl"),
                                       fragment_shader=head + shader_source("background_frag.glsl"))
         self.bg_vao = ctx.vertex_array(self.background, [])
@@ -140,9 +183,22 @@ class Renderer:
         put(prog, "bhlut_focal", cam.focal)
         put(prog, "bhlut_viewport", tuple(float(x) for x in self.size))
 
+    def _object_uniforms(self, prog, it: DrawItem):
+        m = np.asarray(it.model, np.float64)
+        put(prog, "bhlut_model", tuple(m.T.ravel()))
+        put(prog, "bhlut_normal_matrix", _mat3(np.linalg.inv(m[:3, :3]).T))
+        put(prog, "bhlut_velocity", tuple(float(x) for x in it.velocity))
+        put(prog, "bhlut_spin", tuple(float(x) for x in it.spin))
+        if it.tint is None:
+            put(prog, "bhlut_use_tint", 0.0)
+        else:
+            t = float(colour.temperature(np.asarray(it.tint, np.float64)))
+            put(prog, "bhlut_tint", (*(float(c) for c in it.tint), t))
+            put(prog, "bhlut_use_tint", 1.0)
+
     def render(self, camera: Camera, items, *, background=(0.02, 0.02, 0.05),
                light=None, ambient: float = 0.25, colour_shift: bool = True) -> Frame:
-        """Draw one frame; returns the image, tessellation statistics and the GPU time."""
+        """Draw one frame; returns the image, tessellation statistics and the wall time."""
         if tuple(camera.size) != self.size:
             raise ValueError(f"camera size {camera.size} differs from the renderer's {self.size}")
         ctx = self.ctx
@@ -156,40 +212,46 @@ class Renderer:
         self.bg_vao.render(moderngl.TRIANGLES, vertices=3)
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.depth_func = "<"
-        self.stats_buf.write(np.zeros(len(STATS), np.uint32).tobytes())
-        self.stats_buf.bind_to_storage_buffer(0)
+        ctx.patch_vertices = 3
         self.blackbody.use(1)
         light = camera.position if light is None else light
-        ctx.patch_vertices = 3
+        totals = np.zeros(len(STATS), np.int64)
+        zeros = np.zeros(len(STATS), np.uint32).tobytes()
         for o in self.orders:
-            prog = self.programs[o]
+            progs = self.programs[o]
             self.textures[o].use(0)
-            self._camera_uniforms(prog, camera)
-            put(prog, "bhlut_light", tuple(float(x) for x in light))
-            put(prog, "bhlut_ambient", float(ambient))
-            put(prog, "bhlut_colour_shift", 1.0 if colour_shift else 0.0)
+            for prog in progs.values():
+                self._camera_uniforms(prog, camera)
+                put(prog, "bhlut_light", tuple(float(x) for x in light))
+                put(prog, "bhlut_ambient", float(ambient))
+                put(prog, "bhlut_colour_shift", 1.0 if colour_shift else 0.0)
             for it in items:
-                m = np.asarray(it.model, np.float64)
-                put(prog, "bhlut_model", tuple(m.T.ravel()))
-                nm = np.linalg.inv(m[:3, :3]).T
-                put(prog, "bhlut_normal_matrix", _mat3(nm))
-                put(prog, "bhlut_velocity", tuple(float(x) for x in it.velocity))
-                put(prog, "bhlut_spin", tuple(float(x) for x in it.spin))
-                if it.tint is None:
-                    put(prog, "bhlut_use_tint", 0.0)
-                else:
-                    t = float(colour.temperature(np.asarray(it.tint, np.float64)))
-                    put(prog, "bhlut_tint", (*(float(c) for c in it.tint), t))
-                    put(prog, "bhlut_use_tint", 1.0)
-                it.mesh.vaos[o].render(moderngl.PATCHES)
+                mesh = it.mesh
+                for prog in progs.values():
+                    self._object_uniforms(prog, it)
+                self.stats_buf.write(zeros)
+                self.stats_buf.bind_to_storage_buffer(0)
+                for i, b in enumerate(mesh.buffers):
+                    b.bind_to_storage_buffer(i + 1)
+                for k, count in ((1, mesh.vertices), (2, mesh.edges), (3, mesh.triangles)):
+                    prog = progs[f"pass{k}"]
+                    put(prog, "bhlut_count", count)
+                    prog.run(group_x=(count + 63) // 64)
+                    ctx.memory_barrier()
+                counts = np.frombuffer(self.stats_buf.read(), np.uint32).astype(np.int64)
+                totals += counts
+                n_plain, n_tess = int(counts[5]), int(counts[1])
+                if n_plain:
+                    mesh.vaos[o, "plain"].render(moderngl.TRIANGLES, vertices=3 * n_plain)
+                if n_tess:
+                    mesh.vaos[o, "tess"].render(moderngl.PATCHES, vertices=3 * n_tess)
         raw = self.fbo.read(components=3, alignment=1)
         seconds = time.perf_counter() - t0
         err = ctx.error
         if err != "GL_NO_ERROR":
             raise RuntimeError(f"OpenGL error while rendering: {err}")
         img = np.frombuffer(raw, np.uint8).reshape(self.size[1], self.size[0], 3)[::-1]
-        counts = np.frombuffer(self.stats_buf.read(), np.uint32)
-        return Frame(np.ascontiguousarray(img), dict(zip(STATS, (int(c) for c in counts))),
+        return Frame(np.ascontiguousarray(img), dict(zip(STATS, (int(c) for c in totals))),
                      seconds)
 
     def release(self):

@@ -92,3 +92,23 @@ BhlutImage bhlut_image(vec3 P) {
 vec2 bhlut_pixel(vec4 clip) {
     return (clip.xy / clip.w * 0.5 + 0.5) * bhlut_viewport;
 }
+
+uniform vec3 bhlut_velocity;  // coordinate velocity dx/dt of the object (c = 1)
+uniform vec3 bhlut_spin;      // angular velocity about the hole of a rigidly orbiting object
+
+// Frequency ratio nu_observed / nu_emitted of the light from P: the gravitational e of the
+// static frames times the Doppler factor of the emitter's velocity, taken in the static frame
+// at P (radial component / (1 - 1/r), tangential / sqrt(1 - 1/r)), along the emission
+// direction img.emit.
+float bhlut_shift(vec3 P, BhlutImage img) {
+    float p = max(length(P), BHLUT_P_MIN);
+    vec3 ph = P / p;
+    vec3 u = bhlut_velocity + cross(bhlut_spin, P);
+    float ur = dot(u, ph);
+    float g = 1.0 - 1.0 / p;
+    vec3 beta = ur / g * ph + (u - ur * ph) / sqrt(g);
+    float b2 = dot(beta, beta);
+    if (b2 > 0.998) beta *= sqrt(0.998 / b2);
+    float doppler = sqrt(1.0 - dot(beta, beta)) / (1.0 - dot(beta, img.emit));
+    return img.e * doppler;
+}

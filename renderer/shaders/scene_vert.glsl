@@ -1,19 +1,51 @@
-// Vertex stage: model to world. The lookup happens per tessellated vertex (scene.tese).
+// Vertex stage: model to world, and the vertex's table lookup and projection (done once per
+// vertex). Two variants: with BHLUT_PLAIN defined it feeds the fragment stage directly (the
+// plain list: triangles whose edges stay straight on screen); without it feeds the
+// tessellation stages, which reuse the lookup at the triangle's corners.
 in vec3 in_pos;
 in vec3 in_normal;
-in vec4 in_colour;            // linear RGB and its colour temperature (K)
+in vec4 in_colour;              // linear RGB and its colour temperature (K)
 
-uniform mat4 bhlut_model;     // model -> world
+uniform mat4 bhlut_model;       // model -> world
 uniform mat3 bhlut_normal_matrix;
 uniform vec4 bhlut_tint;        // the object's colour and temperature, where it has one
 uniform float bhlut_use_tint;   // 1: bhlut_tint, 0: the model's vertex colours
 
+#ifdef BHLUT_PLAIN
+out vec3 te_world;
+out vec3 te_normal;
+out vec4 te_colour;
+out vec3 te_emit;
+out float te_shift;
+out float te_ok;
+#else
 out vec3 vs_world;
 out vec3 vs_normal;
 out vec4 vs_colour;
+out vec4 vs_clip;
+out vec3 vs_dir;
+out vec4 vs_emit;               // emission direction, and e
+#endif
 
 void main() {
-    vs_world = (bhlut_model * vec4(in_pos, 1.0)).xyz;
-    vs_normal = normalize(bhlut_normal_matrix * in_normal);
-    vs_colour = bhlut_use_tint > 0.5 ? bhlut_tint : in_colour;
+    vec3 P = (bhlut_model * vec4(in_pos, 1.0)).xyz;
+    vec3 n = normalize(bhlut_normal_matrix * in_normal);
+    vec4 c = bhlut_use_tint > 0.5 ? bhlut_tint : in_colour;
+    BhlutImage img = bhlut_image(P);
+#ifdef BHLUT_PLAIN
+    te_world = P;
+    te_normal = n;
+    te_colour = c;
+    te_emit = img.emit;
+    te_shift = bhlut_shift(P, img);
+    te_ok = img.ok ? 1.0 : 0.0;
+    gl_Position = img.ok ? img.clip : vec4(0.0, 0.0, 0.0, 1.0);
+#else
+    vs_world = P;
+    vs_normal = n;
+    vs_colour = c;
+    vs_clip = img.clip;
+    vs_dir = img.ok ? img.dir : vec3(0.0);   // zero direction marks a vertex not drawn
+    vs_emit = vec4(img.emit, img.e);
+#endif
 }
