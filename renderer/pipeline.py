@@ -34,7 +34,8 @@ from .lookup_gpu import set_mesh_uniforms, upload_table
 
 MAX_DEPTH = 6        # edges of at most 2^6 = 64 parts (GL's guaranteed tessellation limit)
 D_MAX = 1.0e5        # depth range of d mapped to the depth buffer (log scale)
-STATS = ("triangles", "tessellated", "depth_sum", "dropped", "culled", "plain")
+STATS = ("triangles", "tessellated", "depth_sum", "dropped", "culled", "plain", "sub_drawn",
+         "sub_dropped")
 
 
 def _sources():
@@ -53,6 +54,8 @@ def _programs(ctx) -> dict:
         "tess": ctx.program(vertex_shader=lib + shader_source("scene_vert.glsl"),
                             tess_control_shader=head + shader_source("scene_tesc.glsl"),
                             tess_evaluation_shader=lib + shader_source("scene_tese.glsl"),
+                            geometry_shader=lib + shader_source("bhlut_edge.glsl")
+                            + shader_source("scene_geom.glsl"),
                             fragment_shader=frag),
     } | {f"pass{k}": ctx.compute_shader(
         lib.replace("#version 430\n", f"#version 430\n#define BHLUT_PASS {k}\n", 1)
@@ -238,13 +241,14 @@ class Renderer:
                     put(prog, "bhlut_count", count)
                     prog.run(group_x=(count + 63) // 64)
                     ctx.memory_barrier()
-                counts = np.frombuffer(self.stats_buf.read(), np.uint32).astype(np.int64)
-                totals += counts
+                counts = np.frombuffer(self.stats_buf.read(), np.uint32)
                 n_plain, n_tess = int(counts[5]), int(counts[1])
                 if n_plain:
                     mesh.vaos[o, "plain"].render(moderngl.TRIANGLES, vertices=3 * n_plain)
                 if n_tess:
                     mesh.vaos[o, "tess"].render(moderngl.PATCHES, vertices=3 * n_tess)
+                    counts = np.frombuffer(self.stats_buf.read(), np.uint32)
+                totals += counts.astype(np.int64)
         raw = self.fbo.read(components=3, alignment=1)
         seconds = time.perf_counter() - t0
         err = ctx.error

@@ -7,12 +7,12 @@ in vec4 tc_colour[];
 in vec4 tc_clip[];
 in vec3 tc_dir[];
 in vec4 tc_emit[];
-out vec3 te_world;
-out vec3 te_normal;
-out vec4 te_colour;
-out vec3 te_emit;
-out float te_shift;           // nu_observed / nu_emitted: gravitational e times Doppler
-out float te_ok;
+out vec3 ts_world;
+out vec3 ts_normal;
+out vec4 ts_colour;
+out vec3 ts_emit;
+out float ts_shift;           // nu_observed / nu_emitted: gravitational e times Doppler
+out float ts_ok;
 
 
 void main() {
@@ -30,11 +30,11 @@ void main() {
     } else {
         img = bhlut_image(P);
     }
-    te_world = P;
-    te_normal = w.x * tc_normal[0] + w.y * tc_normal[1] + w.z * tc_normal[2];
-    te_colour = w.x * tc_colour[0] + w.y * tc_colour[1] + w.z * tc_colour[2];
-    te_emit = img.emit;
-    te_ok = img.ok ? 1.0 : 0.0;
-    te_shift = bhlut_shift(P, img);
+    ts_world = P;
+    ts_normal = w.x * tc_normal[0] + w.y * tc_normal[1] + w.z * tc_normal[2];
+    ts_colour = w.x * tc_colour[0] + w.y * tc_colour[1] + w.z * tc_colour[2];
+    ts_emit = img.emit;
+    ts_ok = img.ok ? 1.0 : 0.0;
+    ts_shift = bhlut_shift(P, img);
     gl_Position = img.ok ? img.clip : vec4(0.0, 0.0, 0.0, 1.0);
 }

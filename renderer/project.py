@@ -1,0 +1,76 @@
+"""Where the static viewer sees a point: the host-side twin of `bhlut_image` in
+renderer/shaders/bhlut_project.glsl (table lookup through `Table.sample`, the same float32
+path as the shader; the weak-field branch for far vertices of order 1). Used by the tests to
+check the shader and by tools that need image positions without drawing."""
+
+from __future__ import annotations
+
+import numpy as np
+
+P_MAX = 1000.0
+P_MIN = 1.0001
+B_WEAK = 30.0
+
+
+def _perp(n):
+    a = np.where(np.abs(n[..., :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    a = a - (a * n).sum(-1, keepdims=True) * n
+    return a / np.linalg.norm(a, axis=-1, keepdims=True)
+
+
+def _unit_or(x, fallback):
+    n = np.linalg.norm(x, axis=-1, keepdims=True)
+    return np.where(n > 1e-7, x / np.where(n > 0, n, 1.0), fallback)
+
+
+def flat_psi(v, p, theta):
+    s = np.sin(0.5 * theta)
+    return np.arctan2(p * np.sin(theta), (v - p) + 2.0 * p * s * s)
+
+
+def weak_field(V, P, v, p, theta):
+    """(psi, d) of the weak-field order-1 ray (Born approximation, Shapiro delay), a = 1."""
+    c = V - P
+    L = np.linalg.norm(c, axis=-1)
+    uh = c / L[..., None]
+    sP = (P * uh).sum(-1)
+    sV = sP + L
+    b = np.maximum(np.linalg.norm(P - sP[..., None] * uh, axis=-1), 1e-3)
+    hP = np.hypot(b, sP)
+    hV = np.hypot(b, sV)
+    delta = ((-b / hV + b / hP) - (sP / b) * (sV / hV - sP / hP)) / L
+    d = L + np.log((p + v + L) / np.maximum(p + v - L, 1e-6))
+    return flat_psi(v, p, theta) + delta, d
+
+
+def image(table, order: int, viewer, points):
+    """Apparent directions (..., 3) (world axes, unit), emission directions, d, e and the
+    drawn mask of world points (..., 3) for a viewer at `viewer`."""
+    V = np.asarray(viewer, np.float64)
+    P = np.asarray(points, np.float64)
+    v = float(np.linalg.norm(V))
+    p = np.linalg.norm(P, axis=-1)
+    vh = V / v
+    ph = P / np.maximum(p, 1e-20)[..., None]
+    theta = np.arctan2(np.linalg.norm(np.cross(vh, ph), axis=-1), (ph * vh).sum(-1))
+    side = _unit_or(ph - (ph * vh).sum(-1, keepdims=True) * vh, _perp(np.broadcast_to(vh, P.shape)))
+    tang = _unit_or(vh - (vh * ph).sum(-1, keepdims=True) * ph, _perp(ph))
+    s = 1.0 if order == 1 else -1.0
+    ok = p > P_MIN
+    pl = np.clip(p, P_MIN, 1e8)
+    psi, gamma, d, e = (np.asarray(x, np.float64) for x in
+                        table.sample(np.full_like(pl, v), pl, theta, order))
+    if order == 1:
+        chord = V - P
+        b = np.linalg.norm(np.cross(P, chord / np.linalg.norm(chord, axis=-1, keepdims=True)),
+                           axis=-1)
+        weak = (pl > P_MAX) & (b > B_WEAK)
+        if np.any(weak):
+            wpsi, wd = weak_field(V, P, v, pl, theta)
+            cg = np.clip((_unit_or(chord, ph) * ph).sum(-1), -1.0, 1.0)
+            psi = np.where(weak, wpsi, psi)
+            d = np.where(weak, wd, d)
+            gamma = np.where(weak, np.arccos(cg), gamma)
+    direction = np.cos(psi)[..., None] * (-vh) + s * np.sin(psi)[..., None] * side
+    emit = np.cos(gamma)[..., None] * ph + s * np.sin(gamma)[..., None] * tang
+    return direction, emit, d, e, ok

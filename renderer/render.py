@@ -1,0 +1,86 @@
+"""A scene's frames: the table (cached default or the scene's file), the uploaded models, the
+animation, and PNG and MP4 output."""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from pathlib import Path
+
+import numpy as np
+
+from . import models, tablecache
+from .pipeline import DrawItem, Renderer
+
+
+class SceneRenderer:
+    def __init__(self, scene, *, ctx=None, quiet: bool = False, table=None, **renderer_kw):
+        self.scene = scene
+        self.table = table or tablecache.load(scene.table_file, scene.table_memory, quiet)
+        self.renderer = Renderer(self.table, scene.camera.size, orders=scene.orders, ctx=ctx,
+                                 **renderer_kw)
+        self._meshes = {}
+        self.items = []
+        for obj in scene.objects:
+            key = (obj.model, obj.fit)
+            if key not in self._meshes:
+                m = models.load(obj.model)
+                if obj.fit is not None:
+                    m = m.centred(obj.fit)
+                self._meshes[key] = self.renderer.upload(m)
+            self.items.append((obj, self._meshes[key]))
+
+    @property
+    def triangles(self) -> int:
+        return sum(m.triangles for _, m in self.items)
+
+    @property
+    def vertices(self) -> int:
+        return sum(m.vertices for _, m in self.items)
+
+    def frame(self, t: float = 0.0, **kw):
+        sc = self.scene
+        draw = []
+        for obj, mesh in self.items:
+            m, vel, spin = obj.placement(t)
+            draw.append(DrawItem(mesh, m, tuple(vel), tuple(spin), obj.colour))
+        return self.renderer.render(sc.camera, draw, background=sc.background, light=sc.light,
+                                    ambient=sc.ambient, colour_shift=sc.colour_shift, **kw)
+
+    def times(self, n: int) -> np.ndarray:
+        """Coordinate times of n frames covering one period."""
+        return np.arange(n) * (self.scene.period() / max(n, 1))
+
+
+def write_png(image: np.ndarray, path) -> Path:
+    from PIL import Image
+
+    from bhlut.atomic import atomic_write
+
+    return atomic_write(path, lambda f: Image.fromarray(image).save(f, format="PNG"))
+
+
+def write_video(frames, path, size, fps: float = 24.0) -> Path:
+    """Encode uint8 RGB frames (an iterable) to an MP4 (H.264) through imageio-ffmpeg's ffmpeg;
+    the file appears only when complete."""
+    import imageio_ffmpeg
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp.mp4", dir=path.parent)
+    os.close(fd)
+    os.chmod(tmp, 0o644)
+    try:
+        w = imageio_ffmpeg.write_frames(tmp, tuple(size), fps=fps, codec="libx264",
+                                        pix_fmt_out="yuv420p", macro_block_size=2, quality=7,
+                                        ffmpeg_log_level="error")
+        w.send(None)
+        for img in frames:
+            w.send(np.ascontiguousarray(img))
+        w.close()
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path

@@ -1,0 +1,311 @@
+"""Scene files (TOML or JSON) and their animation.
+
+Coordinates are Cartesian, the hole at the origin, Schwarzschild r = |x|, units a = 1 (the
+Schwarzschild radius). Example (TOML; every field has a default):
+
+    background = [0.02, 0.02, 0.05]     # linear RGB
+    light = [0, 30, -30]                # point light (default: at the observer)
+    ambient = 0.25
+    orders = [1, 2]                     # ray orders drawn
+    colour_shift = true                 # red/blue shift of colours (gravitational and Doppler)
+
+    [observer]
+    position = [0, 2, -25]              # static viewer, 1 < |position| <= 1000
+    look_at = [0, 0, 0]                 # or: direction = [0, 0, 1]
+    up = [0, 1, 0]
+    fov = 40                            # full horizontal field of view, degrees
+    size = [800, 600]
+
+    [table]
+    file = "scene.bhlut"                # built there when absent; default: the cached 4 MB table
+    memory = "4MB"                      # per order, for a table built on demand
+
+    [[objects]]
+    model = "apollo"                    # apollo, shuttle, sphere, or a model file
+    position = [0, 0, 8]                # ignored on an orbit
+    orientation = [0, 0, 0]             # rotations about x, y, z in degrees (applied x, y, z)
+    scale = 2.0
+    colour = [0.8, 0.8, 0.75]           # optional: overrides the model's colours
+    velocity = [0, 0, 0]                # coordinate velocity dx/dt (c = 1), straight motion
+    orbit = { radius = 8, axis = [0, 1, 0], phase = 0, start = [0, 0, 1] }
+    #   circular geodesic about the hole (Omega = sqrt(1 / (2 R^3)) in coordinate time, a = 1),
+    #   in the plane normal to `axis`, `phase` degrees from `start` (default: behind the hole);
+    #   the model turns with its orbit.
+
+Animation (`frames` > 1): the frames cover one period of the first orbit (or `duration`,
+coordinate time, where no object orbits).
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from .camera import Camera
+from .models import FILE_TYPES
+
+DEMO_OBSERVER = dict(position=[0.0, 2.0, -25.0], look_at=[0.0, 0.0, 0.0], up=[0.0, 1.0, 0.0],
+                     fov=40.0, size=[800, 600])
+DEMO_ORBIT = dict(radius=8.0, axis=[0.0, 1.0, 0.0], phase=0.0)
+
+
+@dataclass
+class Orbit:
+    radius: float
+    axis: np.ndarray
+    start: np.ndarray        # unit vector in the orbit plane at phase 0
+    phase: float             # radians at t = 0
+
+    @property
+    def omega(self) -> float:
+        """Coordinate angular velocity of the circular geodesic, a = 1 (M = 1/2)."""
+        return math.sqrt(0.5 / self.radius ** 3)
+
+    @property
+    def period(self) -> float:
+        return 2.0 * math.pi / self.omega
+
+    def angle(self, t: float) -> float:
+        return self.phase + self.omega * t
+
+    def position(self, t: float) -> np.ndarray:
+        a = self.angle(t)
+        e2 = np.cross(self.axis, self.start)
+        return self.radius * (math.cos(a) * self.start + math.sin(a) * e2)
+
+
+@dataclass
+class SceneObject:
+    model: str
+    position: np.ndarray
+    rotation: np.ndarray     # 3x3
+    scale: float
+    colour: tuple | None
+    velocity: np.ndarray
+    orbit: Orbit | None
+    fit: float | None = None   # centre the model and scale it to this bounding radius first
+
+    def placement(self, t: float) -> tuple:
+        """(4x4 model matrix, velocity, spin) at coordinate time t."""
+        rot = self.rotation
+        if self.orbit is not None:
+            pos = self.orbit.position(t)
+            rot = _axis_angle(self.orbit.axis, self.orbit.angle(t)) @ rot
+            velocity = np.zeros(3)
+            spin = self.orbit.omega * self.orbit.axis
+        else:
+            pos = self.position + self.velocity * t
+            velocity = self.velocity
+            spin = np.zeros(3)
+        m = np.eye(4)
+        m[:3, :3] = rot * self.scale
+        m[:3, 3] = pos
+        return m, velocity, spin
+
+
+@dataclass
+class Scene:
+    camera: Camera
+    objects: list
+    table_file: str | None = None
+    table_memory: int = 4 << 20
+    background: tuple = (0.02, 0.02, 0.05)
+    light: tuple | None = None
+    ambient: float = 0.25
+    orders: tuple = (1, 2)
+    colour_shift: bool = True
+    duration: float | None = None
+    source: str = ""
+    extra: dict = field(default_factory=dict)
+
+    def period(self) -> float:
+        """Coordinate time an animation covers."""
+        for o in self.objects:
+            if o.orbit is not None:
+                return o.orbit.period
+        return float(self.duration or 100.0)
+
+
+def _axis_angle(axis, angle) -> np.ndarray:
+    a = np.asarray(axis, np.float64)
+    a = a / np.linalg.norm(a)
+    k = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+    return np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * (k @ k)
+
+
+def _vec(d, key, where, default=None, n=3):
+    x = d.get(key, default)
+    try:
+        v = np.asarray(x, np.float64)
+        ok = v.shape == (n,) and np.all(np.isfinite(v))
+    except (TypeError, ValueError):
+        ok = False
+    if not ok:
+        raise ValueError(f"{where}.{key} must be a list of {n} numbers, got {x!r}")
+    return v
+
+
+def _num(d, key, where, default, lo=None, hi=None, lo_open=True):
+    x = d.get(key, default)
+    if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
+        raise ValueError(f"{where}.{key} must be a number, got {x!r}")
+    if lo is not None and (x <= lo if lo_open else x < lo):
+        raise ValueError(f"{where}.{key} must be {'>' if lo_open else '>='} {lo:g}, got {x!r}")
+    if hi is not None and x > hi:
+        raise ValueError(f"{where}.{key} must be <= {hi:g}, got {x!r}")
+    return float(x)
+
+
+def _known(d, keys, where):
+    if not isinstance(d, dict):
+        raise ValueError(f"{where} must be a table/object, got {d!r}")
+    bad = sorted(set(d) - set(keys))
+    if bad:
+        raise ValueError(f"{where}: unknown field {bad[0]!r} (known: {', '.join(sorted(keys))})")
+
+
+def _colour(d, key, where, default):
+    if key not in d and default is None:
+        return None
+    c = _vec(d, key, where, default)
+    if np.any(c < 0) or np.any(c > 1):
+        raise ValueError(f"{where}.{key} must be RGB in [0, 1], got {d.get(key)!r}")
+    return tuple(float(x) for x in c)
+
+
+def _camera(d) -> Camera:
+    w = "observer"
+    _known(d, ("position", "look_at", "direction", "up", "fov", "size"), w)
+    pos = _vec(d, "position", w, DEMO_OBSERVER["position"])
+    if "direction" in d and "look_at" in d:
+        raise ValueError("observer: give look_at or direction, not both")
+    if "direction" in d:
+        fwd = _vec(d, "direction", w)
+    else:
+        fwd = _vec(d, "look_at", w, DEMO_OBSERVER["look_at"]) - pos
+    size = d.get("size", DEMO_OBSERVER["size"])
+    if (not isinstance(size, (list, tuple)) or len(size) != 2
+            or not all(isinstance(s, int) and not isinstance(s, bool) for s in size)):
+        raise ValueError(f"observer.size must be two integers [width, height], got {size!r}")
+    return Camera(tuple(pos), tuple(fwd), tuple(_vec(d, "up", w, DEMO_OBSERVER["up"])),
+                  _num(d, "fov", w, DEMO_OBSERVER["fov"], 0.0, 179.0), tuple(size))
+
+
+def _orbit(d, where, observer) -> Orbit:
+    _known(d, ("radius", "axis", "phase", "start"), where)
+    r = _num(d, "radius", where, DEMO_ORBIT["radius"], 1.5)
+    if r > 1000.0:
+        raise ValueError(f"{where}.radius must be <= 1000, got {r:g}")
+    axis = _vec(d, "axis", where, DEMO_ORBIT["axis"])
+    if np.linalg.norm(axis) == 0:
+        raise ValueError(f"{where}.axis must not be zero")
+    axis = axis / np.linalg.norm(axis)
+    start = _vec(d, "start", where, -observer) if "start" in d else -np.asarray(observer)
+    start = start - (start @ axis) * axis
+    if np.linalg.norm(start) < 1e-9:   # observer on the axis: any direction in the plane
+        start = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
+    return Orbit(r, axis, start / np.linalg.norm(start),
+                 math.radians(_num(d, "phase", where, 0.0)))
+
+
+def _object(d, i, observer) -> SceneObject:
+    w = f"objects[{i}]"
+    _known(d, ("model", "position", "orientation", "scale", "colour", "color", "velocity",
+               "orbit"), w)
+    model = d.get("model", "apollo")
+    if not isinstance(model, str):
+        raise ValueError(f"{w}.model must be a name or a file path, got {model!r}")
+    if "color" in d:
+        d = dict(d, colour=d["color"])
+    ang = np.radians(_vec(d, "orientation", w, [0.0, 0.0, 0.0]))
+    rot = (_axis_angle([0, 0, 1], ang[2]) @ _axis_angle([0, 1, 0], ang[1])
+           @ _axis_angle([1, 0, 0], ang[0]))
+    vel = _vec(d, "velocity", w, [0.0, 0.0, 0.0])
+    if np.linalg.norm(vel) >= 1.0:
+        raise ValueError(f"{w}.velocity must be slower than light (|v| < 1), got {vel.tolist()}")
+    orbit = _orbit(d["orbit"], f"{w}.orbit", observer) if "orbit" in d else None
+    if orbit is not None and ("velocity" in d or "position" in d):
+        raise ValueError(f"{w}: an orbit sets the position and velocity; drop them")
+    return SceneObject(model, _vec(d, "position", w, [0.0, 0.0, 8.0]), rot,
+                       _num(d, "scale", w, 1.0, 0.0), _colour(d, "colour", w, None), vel, orbit)
+
+
+def from_dict(doc: dict, source: str = "", base: Path | None = None) -> Scene:
+    _known(doc, ("observer", "table", "objects", "background", "light", "ambient", "orders",
+                 "colour_shift", "duration"), "scene")
+    cam = _camera(doc.get("observer", {}))
+    observer = np.asarray(cam.position)
+    objs = doc.get("objects", [])
+    if not isinstance(objs, list) or not objs:
+        raise ValueError("scene: objects must be a non-empty list")
+    objects = [_object(o, i, observer) for i, o in enumerate(objs)]
+    for o in objects:
+        if base is not None and o.model.lower().endswith(FILE_TYPES):
+            p = Path(o.model)
+            o.model = str(p if p.is_absolute() else base / p)
+    table = doc.get("table", {})
+    _known(table, ("file", "memory"), "table")
+    tfile = table.get("file")
+    if tfile is not None:
+        if not isinstance(tfile, str):
+            raise ValueError(f"table.file must be a path, got {tfile!r}")
+        if base is not None and not Path(tfile).is_absolute():
+            tfile = str(base / tfile)
+    from bhlut.cli import parse_memory, parse_orders
+
+    memory = parse_memory(str(table.get("memory", "4MB")))
+    orders = doc.get("orders", [1, 2])
+    if not isinstance(orders, list):
+        raise ValueError(f"scene: orders must be a list like [1, 2], got {orders!r}")
+    orders = parse_orders(",".join(str(o) for o in orders))
+    shift = doc.get("colour_shift", True)
+    if not isinstance(shift, bool):
+        raise ValueError(f"scene: colour_shift must be true or false, got {shift!r}")
+    light = doc.get("light")
+    duration = doc.get("duration")
+    return Scene(cam, objects, tfile, memory,
+                 _colour(doc, "background", "scene", [0.02, 0.02, 0.05]),
+                 None if light is None else tuple(_vec(doc, "light", "scene")),
+                 _num(doc, "ambient", "scene", 0.25, 0.0, 1.0, lo_open=False), orders, shift,
+                 None if duration is None else _num(doc, "duration", "scene", 1.0, 0.0), source)
+
+
+def default_for_model(model: str) -> Scene:
+    """The demo scene round one model on the demo orbit: a built-in model at scale 2, a model
+    file centred and scaled to a bounding radius of 1.5."""
+    builtin = model in ("apollo", "shuttle", "sphere")
+    scene = from_dict({"objects": [{"model": model, "scale": 2.0 if builtin else 1.0,
+                                    "orbit": DEMO_ORBIT}]}, source=f"default scene round {model}")
+    if not builtin:
+        scene.objects[0].fit = 1.5
+    return scene
+
+
+def load(path) -> Scene:
+    """A scene file (.toml or .json), or a bare model file / built-in model name (the default
+    scene round it)."""
+    key = str(path)
+    p = Path(key)
+    ext = p.suffix.lower()
+    if key in ("apollo", "shuttle", "sphere") or ext in FILE_TYPES:
+        if ext in FILE_TYPES and not p.is_file():
+            raise ValueError(f"model file {key!r} does not exist")
+        return default_for_model(key)
+    if ext not in (".toml", ".json"):
+        raise ValueError(f"scene {key!r}: expected a .toml or .json scene, a model file "
+                         f"({', '.join(FILE_TYPES)}) or a built-in model name")
+    if not p.is_file():
+        raise ValueError(f"scene file {key!r} does not exist")
+    try:
+        text = p.read_text()
+        doc = tomllib.loads(text) if ext == ".toml" else json.loads(text)
+    except (tomllib.TOMLDecodeError, json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise ValueError(f"scene file {key!r} is not valid {ext[1:].upper()}: {exc}") from None
+    if not isinstance(doc, dict):
+        raise ValueError(f"scene file {key!r} must hold a table/object at the top")
+    return from_dict(doc, source=key, base=p.parent)

@@ -1,0 +1,53 @@
+// Geometry stage of the tessellation path: the paper's rule applied to every generated
+// triangle. A triangle one of whose edges still bends by a pixel or more needs a depth beyond
+// the largest (its edges' levels were set for the patch's boundary; inside, near the axis
+// behind the hole, the map bends faster), so it is not drawn, as the paper does at depth 7.
+// Include after bhlut_edge.glsl.
+layout(triangles) in;
+layout(triangle_strip, max_vertices = 3) out;
+
+in vec3 ts_world[];
+in vec3 ts_normal[];
+in vec4 ts_colour[];
+in vec3 ts_emit[];
+in float ts_shift[];
+in float ts_ok[];
+out vec3 te_world;
+out vec3 te_normal;
+out vec4 te_colour;
+out vec3 te_emit;
+out float te_shift;
+out float te_ok;
+
+layout(std430, binding = 0) buffer BhlutStats { uint bhlut_stats[]; };  // see scene_classify
+const int BHLUT_STAT_SUB_DRAWN = 6, BHLUT_STAT_SUB_DROPPED = 7;
+
+BhlutPoint bhlut_corner_point(int i) {
+    return BhlutPoint(gl_in[i].gl_Position, ts_ok[i] > 0.5 ? vec3(1.0) : vec3(0.0));
+}
+
+void main() {
+    for (int e = 0; e < 3; ++e) {
+        int a = (e + 1) % 3, b = (e + 2) % 3;
+        BhlutPoint m = bhlut_point(bhlut_image(0.5 * (ts_world[a] + ts_world[b])));
+        BhlutPoint pa = bhlut_corner_point(a), pb = bhlut_corner_point(b);
+        // only where all three are in front of the camera (the clipper handles the rest)
+        if (pa.clip.w > 1e-4 && pb.clip.w > 1e-4 && m.clip.w > 1e-4
+                && bhlut_deviation(pa, m, pb) >= bhlut_tol_px) {
+            atomicAdd(bhlut_stats[BHLUT_STAT_SUB_DROPPED], 1u);
+            return;
+        }
+    }
+    atomicAdd(bhlut_stats[BHLUT_STAT_SUB_DRAWN], 1u);
+    for (int i = 0; i < 3; ++i) {
+        te_world = ts_world[i];
+        te_normal = ts_normal[i];
+        te_colour = ts_colour[i];
+        te_emit = ts_emit[i];
+        te_shift = ts_shift[i];
+        te_ok = ts_ok[i];
+        gl_Position = gl_in[i].gl_Position;
+        EmitVertex();
+    }
+    EndPrimitive();
+}
