@@ -58,6 +58,11 @@ def _cmd_demo(args) -> int:
         e = evaluate(tab, "paper", 100_000, order)
         print(f"  order {order}: psi max {e['psi_max_deg']:.3g} deg, mean "
               f"{e['psi_mean_deg']:.3g} deg")
+    from pathlib import Path
+
+    from renderer.commands import demo_render
+
+    demo_render(Path(args.out))
     return 0
 
 
@@ -220,6 +225,18 @@ def _cmd_error_table(args) -> int:
     return 0
 
 
+def _cmd_render(args) -> int:
+    from renderer.commands import cmd_render
+
+    return cmd_render(args)
+
+
+def _cmd_view(args) -> int:
+    from renderer.commands import cmd_view
+
+    return cmd_view(args)
+
+
 def _cmd_inspect(args) -> int:
     from .fileformat import load_table, read_header
 
@@ -272,7 +289,35 @@ def build_parser() -> argparse.ArgumentParser:
     i = sub.add_parser("inspect", help="print a table file's header")
     i.add_argument("file")
     i.set_defaults(func=_cmd_inspect)
-    d = sub.add_parser("demo", help="solve a few rays, build a small table, print its error")
+    r = sub.add_parser("render", help="render a scene (or a model file on the demo orbit) to "
+                       "PNG, or an orbit to MP4")
+    r.add_argument("scene", help="scene .toml/.json, a model file (obj, stl, ply, gltf, glb, "
+                   "3ds) or a built-in model (apollo, shuttle, sphere)")
+    r.add_argument("--out", required=True, help="frame.png, or orbit.mp4 with --frames N")
+    r.add_argument("--frames", type=int, default=1, help="frames over one orbit (default 1)")
+    r.add_argument("--fps", type=float, default=24.0, help="video frame rate (default 24)")
+    r.add_argument("--time", type=float, default=0.0,
+                   help="coordinate time of the (first) frame (default 0)")
+    r.add_argument("--size", default=None, help="image size WxH (default: the scene's)")
+    r.add_argument("--orders", default=None, help="ray orders drawn, e.g. 1 or 1,2")
+    r.add_argument("--table", default=None, help=".bhlut table (default: the scene's, or the "
+                   "cached default built on first use)")
+    r.add_argument("--no-colour-shift", action="store_true", help="no red/blue shift")
+    r.add_argument("--quiet", action="store_true", help="no progress bars")
+    r.set_defaults(func=_cmd_render)
+    w = sub.add_parser("view", help="show a scene in a window (needs a display)")
+    w.add_argument("scene", help="as for render")
+    w.add_argument("--size", default=None, help="window size WxH (default: the scene's)")
+    w.add_argument("--orders", default=None, help="ray orders drawn, e.g. 1 or 1,2")
+    w.add_argument("--table", default=None, help=".bhlut table")
+    w.add_argument("--no-colour-shift", action="store_true", help="no red/blue shift")
+    w.add_argument("--seconds-per-orbit", type=float, default=10.0,
+                   help="wall-clock seconds an orbit takes (default 10)")
+    w.add_argument("--quiet", action="store_true", help="no progress bars")
+    w.set_defaults(func=_cmd_view)
+    d = sub.add_parser("demo", help="solve a few rays, build small tables, render the Apollo-like "
+                       "model orbiting the hole to out/demo.png and out/demo.mp4")
+    d.add_argument("--out", default="out", help="output folder (default out/)")
     d.set_defaults(func=_cmd_demo)
     return parser
 

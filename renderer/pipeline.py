@@ -200,8 +200,10 @@ class Renderer:
             put(prog, "bhlut_use_tint", 1.0)
 
     def render(self, camera: Camera, items, *, background=(0.02, 0.02, 0.05),
-               light=None, ambient: float = 0.25, colour_shift: bool = True) -> Frame:
-        """Draw one frame; returns the image, tessellation statistics and the wall time."""
+               light=None, ambient: float = 0.25, colour_shift: bool = True,
+               read: bool = True) -> Frame:
+        """Draw one frame; returns the image (None with read=False: the frame stays in
+        `self.fbo`), the tessellation statistics and the wall time to the finished frame."""
         if tuple(camera.size) != self.size:
             raise ValueError(f"camera size {camera.size} differs from the renderer's {self.size}")
         ctx = self.ctx
@@ -249,14 +251,18 @@ class Renderer:
                     mesh.vaos[o, "tess"].render(moderngl.PATCHES, vertices=3 * n_tess)
                     counts = np.frombuffer(self.stats_buf.read(), np.uint32)
                 totals += counts.astype(np.int64)
-        raw = self.fbo.read(components=3, alignment=1)
+        if read:
+            raw = self.fbo.read(components=3, alignment=1)
+            img = np.frombuffer(raw, np.uint8).reshape(self.size[1], self.size[0], 3)[::-1]
+            img = np.ascontiguousarray(img)
+        else:
+            ctx.finish()
+            img = None
         seconds = time.perf_counter() - t0
         err = ctx.error
         if err != "GL_NO_ERROR":
             raise RuntimeError(f"OpenGL error while rendering: {err}")
-        img = np.frombuffer(raw, np.uint8).reshape(self.size[1], self.size[0], 3)[::-1]
-        return Frame(np.ascontiguousarray(img), dict(zip(STATS, (int(c) for c in totals))),
-                     seconds)
+        return Frame(img, dict(zip(STATS, (int(c) for c in totals))), seconds)
 
     def release(self):
         self.ctx.release()

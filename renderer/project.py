@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-P_MAX = 1000.0
+P_MAX = 1.0e8   # the table nodes are solved out to r = 1e8 (bvp.solve_nodes)
 P_MIN = 1.0001
 B_WEAK = 30.0
 
@@ -57,16 +57,16 @@ def image(table, order: int, viewer, points):
     tang = _unit_or(vh - (vh * ph).sum(-1, keepdims=True) * ph, _perp(ph))
     s = 1.0 if order == 1 else -1.0
     ok = p > P_MIN
-    pl = np.clip(p, P_MIN, 1e8)
+    pl = np.clip(p, P_MIN, P_MAX)
     psi, gamma, d, e = (np.asarray(x, np.float64) for x in
                         table.sample(np.full_like(pl, v), pl, theta, order))
     if order == 1:
         chord = V - P
         b = np.linalg.norm(np.cross(P, chord / np.linalg.norm(chord, axis=-1, keepdims=True)),
                            axis=-1)
-        weak = (pl > P_MAX) & (b > B_WEAK)
+        weak = (p > P_MAX) & (b > B_WEAK)
         if np.any(weak):
-            wpsi, wd = weak_field(V, P, v, pl, theta)
+            wpsi, wd = weak_field(V, P, v, p, theta)
             cg = np.clip((_unit_or(chord, ph) * ph).sum(-1), -1.0, 1.0)
             psi = np.where(weak, wpsi, psi)
             d = np.where(weak, wd, d)

@@ -13,7 +13,7 @@ uniform vec2 bhlut_viewport;    // image size in pixels
 uniform int bhlut_order;        // 1: primary image, 2: secondary image
 uniform float bhlut_depth_log;  // log(1 + d_max): depth d in [0, d_max] maps to [-1, 1]
 
-const float BHLUT_P_MAX = 1000.0;   // the table's vertex range; beyond it order 1 is weak-field
+const float BHLUT_P_MAX = 1.0e8;    // the table nodes' range (solved to r = 1e8); beyond it: weak field
 const float BHLUT_P_MIN = 1.0001;   // vertices closer to the horizon are not drawn
 const float BHLUT_B_WEAK = 30.0;    // weak field only where the straight ray misses by this much
 
@@ -67,13 +67,13 @@ BhlutImage bhlut_image(vec3 P) {
     tang = tl > 1e-7 ? tang / tl : bhlut_any_perp(ph);
     float s = bhlut_order == 1 ? 1.0 : -1.0;
     img.ok = p > BHLUT_P_MIN;
-    float pl = clamp(p, BHLUT_P_MIN, 1.0e8);
+    float pl = clamp(p, BHLUT_P_MIN, BHLUT_P_MAX);
     vec4 r;
-    if (bhlut_order == 1 && pl > BHLUT_P_MAX
+    if (bhlut_order == 1 && p > BHLUT_P_MAX
             && length(cross(P, normalize(V - P))) > BHLUT_B_WEAK) {
-        vec2 w = bhlut_weak_field(V, P, v, pl, theta);
+        vec2 w = bhlut_weak_field(V, P, v, p, theta);
         vec3 chord = normalize(V - P);
-        r = vec4(w.x, acos(clamp(dot(chord, ph), -1.0, 1.0)), w.y, bhlut_redshift(v, pl));
+        r = vec4(w.x, acos(clamp(dot(chord, ph), -1.0, 1.0)), w.y, bhlut_redshift(v, p));
     } else {
         r = bhlut_lookup(bhlut_table, v, pl, theta);
     }
