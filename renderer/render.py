@@ -16,7 +16,7 @@ from .pipeline import DrawItem, Renderer
 class SceneRenderer:
     def __init__(self, scene, *, ctx=None, quiet: bool = False, table=None, **renderer_kw):
         self.scene = scene
-        self.table = table or tablecache.load(scene.table_file, scene.table_memory, quiet)
+        self.table = table or tablecache.for_scene(scene, quiet)
         self.renderer = Renderer(self.table, scene.camera.size, orders=scene.orders, ctx=ctx,
                                  **renderer_kw)
         self._meshes = {}

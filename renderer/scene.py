@@ -17,8 +17,11 @@ Schwarzschild radius). Example (TOML; every field has a default):
     size = [800, 600]
 
     [table]
-    file = "scene.bhlut"                # built there when absent; default: the cached 4 MB table
+    file = "scene.bhlut"                # a 3D table, built there when absent (default: none)
     memory = "4MB"                      # per order, for a table built on demand
+    slice = true                        # render from a slice of the table at the observer's
+                                        # distance (bhlut.viewer_slice, finer and exact in v);
+                                        # false: the 3D table (default: the cached 4 MB one)
 
     [[objects]]
     model = "apollo"                    # apollo, shuttle, sphere, or a model file
@@ -114,6 +117,7 @@ class Scene:
     objects: list
     table_file: str | None = None
     table_memory: int = 4 << 20
+    table_slice: bool = True
     background: tuple = (0.02, 0.02, 0.05)
     light: tuple | None = None
     ambient: float = 0.25
@@ -249,7 +253,10 @@ def from_dict(doc: dict, source: str = "", base: Path | None = None) -> Scene:
             p = Path(o.model)
             o.model = str(p if p.is_absolute() else base / p)
     table = doc.get("table", {})
-    _known(table, ("file", "memory"), "table")
+    _known(table, ("file", "memory", "slice"), "table")
+    tslice = table.get("slice", True)
+    if not isinstance(tslice, bool):
+        raise ValueError(f"table.slice must be true or false, got {tslice!r}")
     tfile = table.get("file")
     if tfile is not None:
         if not isinstance(tfile, str):
@@ -268,7 +275,7 @@ def from_dict(doc: dict, source: str = "", base: Path | None = None) -> Scene:
         raise ValueError(f"scene: colour_shift must be true or false, got {shift!r}")
     light = doc.get("light")
     duration = doc.get("duration")
-    return Scene(cam, objects, tfile, memory,
+    return Scene(cam, objects, tfile, memory, tslice,
                  _colour(doc, "background", "scene", [0.02, 0.02, 0.05]),
                  None if light is None else tuple(_vec(doc, "light", "scene")),
                  _num(doc, "ambient", "scene", 0.25, 0.0, 1.0, lo_open=False), orders, shift,

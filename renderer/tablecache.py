@@ -57,3 +57,68 @@ def load(path=None, memory: int = DEFAULT_MEMORY, quiet: bool = False):
     if not quiet:
         print(f"table {p} is absent: building it", file=sys.stderr)
     return build_default(memory, p, quiet)
+
+
+SLICE_REFINE = 2
+
+
+def _slice_key(meshes, v: float, refine: int) -> str:
+    import hashlib
+
+    from bhlut.bvp import SOLVER_VERSION
+
+    text = repr((sorted((o, tuple(g), tuple(float(x) for x in p)) for o, (g, p) in meshes.items()),
+                 float(v), refine, SOLVER_VERSION))
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def viewer_slice(meshes, v: float, refine: int = SLICE_REFINE, quiet: bool = False):
+    """The (cached) `bhlut.viewer_slice.at_viewer` table of `meshes` at viewer radius v."""
+    import numpy as np
+
+    from bhlut.atomic import atomic_write
+    from bhlut.table import Table
+    from bhlut.viewer_slice import at_viewer
+
+    path = cache_dir() / f"slice-v{v:.6g}-{_slice_key(meshes, v, refine)}.npz"
+    if path.is_file():
+        try:
+            z = np.load(path)
+            data = {int(k[5:]): z[k] for k in z.files if k.startswith("order")}
+            if set(data) == set(meshes):
+                from bhlut.mesh import Grid
+
+                parts = [Table(grid=Grid(*data[o].shape[:3]), params=meshes[o][1],
+                               data={o: data[o]}, info={}) for o in sorted(data)]
+                out = Table.merge(*parts)
+                out.info = {"viewer": float(v), "refine": refine, "cached": str(path)}
+                return out
+        except (OSError, ValueError, KeyError):
+            pass   # a damaged cache file is rebuilt
+    if not quiet:
+        print(f"solving the table slice at the viewer's distance v = {v:g} "
+              f"(orders {sorted(meshes)}, refine {refine}) ...", file=sys.stderr)
+    table = at_viewer(meshes, v, refine=refine)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    atomic_write(path, lambda f: np.savez(f, **{f"order{o}": table.data[o] for o in table.orders}))
+    return table
+
+
+def for_scene(scene, quiet: bool = False):
+    """The table a scene renders with: by default a slice at the observer's distance of the
+    scene's table file's meshes (or the shipped meshes of the scene's memory); with
+    `table.slice = false` the 3D table itself (the file, or the cached default)."""
+    import numpy as np
+
+    from bhlut.meshfile import default_mesh
+
+    v = float(np.linalg.norm(np.asarray(scene.camera.position, np.float64)))
+    base = None
+    if scene.table_file is not None or not scene.table_slice:
+        base = load(scene.table_file, scene.table_memory, quiet)
+        if not scene.table_slice:
+            return base
+        meshes = {o: base.mesh(o) for o in base.orders if o in scene.orders}
+    else:
+        meshes = {o: default_mesh(scene.table_memory, o)[:2] for o in scene.orders}
+    return viewer_slice(meshes, v, quiet=quiet)
