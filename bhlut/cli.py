@@ -41,23 +41,6 @@ def _cmd_demo(args) -> int:
             print(f"{math.degrees(t):10.1f} {order:5d} {math.degrees(float(sol.psi[i])):12.6f} "
                   f"{math.degrees(float(sol.gamma[i])):12.6f} {float(sol.d[i]):10.4f} "
                   f"{float(sol.e[i]):8.5f}")
-    from .errors import evaluate
-    from .meshfile import default_mesh
-    from .table import Table, build
-
-    memory = 1 << 20
-    meshes = {o: default_mesh(memory, o) for o in (1, 2)}
-    print(f"\nbuilding a {memory / 2**20:.0f} MB-per-order lookup table for both orders "
-          f"(grids {[tuple(m[0]) for m in meshes.values()]}; {meshes[1][2]}) ...")
-    parts = [build(g, prm, (o,)) for o, (g, prm, _) in meshes.items()]
-    tab = Table.merge(*parts)
-    secs = sum(t.info["build_seconds"] for t in parts)
-    print(f"built in {secs:.1f} s; interpolation error of the lookup path "
-          "(paper protocol, 100,000 samples):")
-    for order in (1, 2):
-        e = evaluate(tab, "paper", 100_000, order)
-        print(f"  order {order}: psi max {e['psi_max_deg']:.3g} deg, mean "
-              f"{e['psi_mean_deg']:.3g} deg")
     from pathlib import Path
 
     from renderer.commands import demo_render

@@ -160,26 +160,41 @@ def cmd_view(args) -> int:
     return 0
 
 
-def demo_render(out_dir: Path, quiet: bool = False) -> None:
-    """The demo's rendering: the cached default table's error, out/demo.png, out/demo.mp4."""
-    from bhlut.errors import evaluate
+def slice_errors(table, v: float, order: int, n: int = 20_000, seed: int = 0) -> dict:
+    """psi error (deg) of a table at viewer radius v over n points of the paper's protocol
+    (p uniform in (1, 1000], theta uniform in [0, pi]) against the float64 solver."""
+    import bhlut
 
+    rng = np.random.default_rng(seed)
+    p = rng.uniform(1.0 + 1e-6, 1000.0, n)
+    th = rng.uniform(0.0, np.pi, n)
+    ref = bhlut.solve(v, p, th, order=order, dtype="float64", steps=256)
+    got = np.asarray(table.sample(np.full(n, v), p, th, order)[0], np.float64)
+    err = np.degrees(np.abs(got - np.asarray(ref.psi)))
+    return {"max_deg": float(err.max()), "mean_deg": float(err.mean()), "samples": n}
+
+
+def demo_render(out_dir: Path, quiet: bool = False) -> None:
+    """The demo's rendering: the table at the viewer's distance (built once, cached), its
+    error, out/demo.png and out/demo.mp4 with their frame rate."""
     from . import scene as scene_mod, tablecache
 
-    table = tablecache.load(quiet=quiet)
-    print("\ndefault table (cached in " f"{tablecache.default_path()}):")
-    for order in (1, 2):
-        e = evaluate(table, "paper", 100_000, order, progress=False)
-        print(f"  order {order}: grid {tuple(table.mesh(order)[0])}, psi max "
-              f"{e['psi_max_deg']:.3g} deg, mean {e['psi_mean_deg']:.3g} deg "
-              "(paper protocol, 100,000 samples)")
     sc = scene_mod.load("apollo")
+    v = float(np.linalg.norm(sc.camera.position))
+    table = tablecache.for_scene(sc, quiet=quiet)
+    print(f"\nrender table: the shipped 4 MB meshes solved at the viewer's distance v = {v:.4g} "
+          f"(cache: {tablecache.cache_dir()}):")
+    for order in sc.orders:
+        e = slice_errors(table, v, order)
+        print(f"  order {order}: grid {tuple(table.mesh(order)[0])}, psi max "
+              f"{e['max_deg']:.3g} deg, mean {e['mean_deg']:.3g} deg ({e['samples']:,} "
+              "paper-protocol points at this v, against the float64 solver)")
     # a moment just past alignment: arcs of the Einstein ring and the secondary image
     t0 = sc.period() * 0.01
     png = render_scene(sc, out_dir / "demo.png", 1, t0=t0, quiet=True)
     mp4 = render_scene(sc, out_dir / "demo.mp4", 48, fps=24, quiet=quiet)
     print(f"\nrendered the Apollo-like model ({png['triangles']} triangles) orbiting the hole "
-          f"at r = 8, viewer at r = 25, 800x600, both ray orders:")
+          f"at r = 8, viewer at r = {v:.4g}, 800x600, both ray orders:")
     print(f"  {png['out']}: one frame, {png['ms_per_frame']:.0f} ms")
     print(f"  {mp4['out']}: {mp4['frames']} frames over one orbit, {mp4['fps']:.1f} fps "
           f"({mp4['source_triangles_per_s'] / 1e6:.2f} M source triangles/s), tessellated "

@@ -63,6 +63,15 @@ def _programs(ctx) -> dict:
         for k in (1, 2, 3)}
 
 
+def shadow_cos(camera: Camera) -> float:
+    """cos of the hole shadow's angular radius psi_c for a static viewer, a = 1:
+    sin(psi_c) = (3 sqrt(3) / 2) sqrt(1 - 1/v) / v, psi_c > 90 deg inside the photon sphere."""
+    v = float(np.linalg.norm(np.asarray(camera.position, np.float64)))
+    s = min(1.5 * np.sqrt(3.0) * np.sqrt(1.0 - 1.0 / v) / v, 1.0)
+    c = float(np.sqrt(1.0 - s * s))
+    return c if v >= 1.5 else -c
+
+
 def put(prog, name, value):
     """Set a uniform where the linker kept it."""
     if name in prog:
@@ -119,7 +128,7 @@ class GpuMesh:
         self.levels = ctx.buffer(reserve=16 * max(n, 1))
         edges, tri_edges = edge_lists(model.faces)
         self.edges = int(len(edges))
-        self.vimg = ctx.buffer(reserve=32 * max(self.vertices, 1))
+        self.vimg = ctx.buffer(reserve=48 * max(self.vertices, 1))
         self.edge_buf = ctx.buffer(np.ascontiguousarray(edges, np.uint32).tobytes())
         self.tri_edges = ctx.buffer(np.ascontiguousarray(tri_edges, np.uint32).tobytes())
         self.edge_depth = ctx.buffer(reserve=4 * max(self.edges, 1))
@@ -142,7 +151,11 @@ class Renderer:
     """Draws DrawItems for a Camera from a bhlut Table (the orders it has, or `orders`)."""
 
     def __init__(self, table, size, *, orders=None, ctx=None, max_depth: int = MAX_DEPTH,
-                 tol_px: float = 1.0, cull: bool = True):
+                 tol_px: float = 1.0, cull: bool = True, all_tess: bool = False,
+                 sub_check: bool = True):
+        """`all_tess` sends every triangle through the tessellation stages and `sub_check=False`
+        skips the rule on generated triangles: both only to measure the alternatives
+        (benchmarks/render_fps.py)."""
         self.ctx = ctx or create_context()
         self.size = (int(size[0]), int(size[1]))
         self.orders = tuple(orders or table.orders)
@@ -165,6 +178,8 @@ class Renderer:
                 put(prog, "bhlut_max_depth", int(max_depth))
                 put(prog, "bhlut_tol_px", float(tol_px))
                 put(prog, "bhlut_cull", 1.0 if cull else 0.0)
+                put(prog, "bhlut_all_tess", 1.0 if all_tess else 0.0)
+                put(prog, "bhlut_sub_check", 1.0 if sub_check else 0.0)
                 put(prog, "bhlut_depth_log", float(np.log1p(D_MAX)))
                 put(prog, "bhlut_bb_log_range", rng)
                 put(prog, "bhlut_table", 0)
@@ -214,6 +229,7 @@ class Renderer:
         ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         self._camera_uniforms(self.background, camera)
         put(self.background, "bhlut_background", tuple(float(c) for c in background))
+        put(self.background, "bhlut_cos_shadow", shadow_cos(camera))
         self.bg_vao.render(moderngl.TRIANGLES, vertices=3)
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.depth_func = "<"

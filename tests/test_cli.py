@@ -44,7 +44,13 @@ def test_bad_input_one_line_exit_2(args, needle):
     assert len(r.stderr.strip().splitlines()) == 1
 
 
-def test_demo_runs():
-    r = run("demo")
+def test_demo_runs(tmp_path):
+    import os
+
+    env = dict(os.environ, BHLUT_CACHE=str(tmp_path / "cache"))
+    r = subprocess.run([*BHLUT, "demo", "--out", str(tmp_path / "out")], capture_output=True,
+                       text=True, timeout=600, env=env)
     assert r.returncode == 0, r.stderr
-    assert "psi_deg" in r.stdout
+    assert "psi_deg" in r.stdout and "fps" in r.stdout
+    assert (tmp_path / "out" / "demo.png").stat().st_size > 1000
+    assert (tmp_path / "out" / "demo.mp4").read_bytes()[4:8] == b"ftyp"

@@ -246,7 +246,7 @@ def test_glsl_projection_matches_host_twin(gl, renderers, render_table):
         r = renderers(size, orders=(order,))
         mesh = r.upload(model)
         r.render(cam, [DrawItem(mesh, np.eye(4))])
-        vimg = np.frombuffer(mesh.vimg.read(), np.float32).reshape(-1, 8)
+        vimg = np.frombuffer(mesh.vimg.read(), np.float32).reshape(-1, 12)
         clip = vimg[:, :4].astype(np.float64)
         direction, _, _, _, ok = project.image(render_table, order, cam.position, pts)
         front = (clip[:, 3] > 0.05) & ok
@@ -496,3 +496,34 @@ def test_cli_render_png_mp4_and_model_file(tmp_path, render_table):
     assert not (tmp_path / "x.png").exists() and not (tmp_path / "x.mp4").exists()
     r = run_cli("view", "apollo", env={**env, "DISPLAY": "", "WAYLAND_DISPLAY": ""})
     assert r.returncode == 2 and "needs a display" in r.stderr
+
+
+def test_model_behind_the_hole_draws_no_chords(renderers, render_table):
+    """The Einstein-ring case (the demo model exactly behind the hole, 800x600): every lit pixel
+    lies in the annulus spanned by the images of points sampled over the model's surface (28 a
+    triangle, host twin), give or take 3 px (the rule's 1 px, the samples missing the true
+    extreme, pixel centres). A triangle drawn straight across the ring (a chord) falls far
+    inside it: without the rule on generated triangles the lit pixels reach 60 px from the
+    hole's centre against the surface's 183 px."""
+    size = (800, 600)
+    sc = scene_mod.load("apollo")
+    cam = Camera(sc.camera.position, sc.camera.forward, sc.camera.up, 40.0, size)
+    model = models.apollo()
+    m, vel, spin = sc.objects[0].placement(0.0)
+    W = (np.c_[model.vertices, np.ones(len(model.vertices))] @ m.T)[:, :3]
+    g = np.array([(i, j) for i in range(7) for j in range(7 - i)]) / 6.0
+    bary = np.c_[g, 1.0 - g.sum(1)]
+    surface = np.einsum("kb,fbd->fkd", bary, W[model.faces.astype(int)]).reshape(-1, 3)
+    hole = cam.pixel(-np.asarray(cam.position) / np.linalg.norm(cam.position))
+    for order in (1, 2):
+        r = renderers(size, orders=(order,))
+        frame = r.render(cam, [DrawItem(r.upload(model), m)], background=(0, 0, 0),
+                         ambient=1.0, colour_shift=False)
+        assert frame.stats["sub_dropped"] > 0 or frame.stats["dropped"] > 0
+        d, _, _, _, ok = project.image(render_table, order, cam.position, surface)
+        rs = np.linalg.norm(cam.pixel(d[ok]) - hole, axis=1)
+        ys, xs = np.nonzero(frame.image.max(-1) > 40)
+        rp = np.hypot(xs + 0.5 - hole[0], ys + 0.5 - hole[1])
+        assert rp.size > 500
+        assert rp.min() >= rs.min() - 3.0 and rp.max() <= rs.max() + 3.0, (
+            order, rp.min(), rs.min(), rp.max(), rs.max())

@@ -1,6 +1,7 @@
 // Compute passes run before drawing an object for one ray order (compiled three times, with
 // BHLUT_PASS 1, 2, 3):
-// 1. every vertex: model to world, table lookup and projection (bhlut_vimg);
+// 1. every vertex: model to world, table lookup, projection and frequency ratio (bhlut_vimg,
+//    read by the plain list's vertex stage);
 // 2. every edge (each shared edge once, so neighbours agree and the mesh stays closed): the
 //    paper's edge rule (bhlut_edge.glsl) gives its depth;
 // 3. every triangle: triangles whose edges all stay straight on screen go to the plain list
@@ -25,7 +26,7 @@ layout(std430, binding = 2) readonly buffer BhlutFaces { uint bhlut_faces[]; };
 layout(std430, binding = 3) writeonly buffer BhlutPlain { uint bhlut_plain[]; };
 layout(std430, binding = 4) writeonly buffer BhlutTess { uint bhlut_tess[]; };
 layout(std430, binding = 5) writeonly buffer BhlutLevels { vec4 bhlut_levels[]; };
-layout(std430, binding = 6) buffer BhlutVimg { vec4 bhlut_vimg[]; };     // clip, dir (w: ok)
+layout(std430, binding = 6) buffer BhlutVimg { vec4 bhlut_vimg[]; };  // clip, (dir, ok), (emit, shift)
 layout(std430, binding = 7) readonly buffer BhlutEdges { uint bhlut_edges[]; };  // 2 an edge
 layout(std430, binding = 8) readonly buffer BhlutTriEdges { uint bhlut_tri_edges[]; };
 layout(std430, binding = 9) buffer BhlutEdgeDepth { int bhlut_edge_depths[]; };
@@ -33,6 +34,7 @@ layout(std430, binding = 9) buffer BhlutEdgeDepth { int bhlut_edge_depths[]; };
 uniform mat4 bhlut_model;
 uniform uint bhlut_count;     // vertices, edges or triangles of the pass
 uniform float bhlut_cull;     // 1: cull triangles wholly outside the view
+uniform float bhlut_all_tess; // 1: every drawn triangle through the tessellator (for comparison)
 
 vec3 bhlut_vertex(uint i) {
     uint b = 10u * i;
@@ -41,8 +43,8 @@ vec3 bhlut_vertex(uint i) {
 
 BhlutImage bhlut_stored(uint i) {
     BhlutImage im;
-    im.clip = bhlut_vimg[2u * i];
-    vec4 d = bhlut_vimg[2u * i + 1u];
+    im.clip = bhlut_vimg[3u * i];
+    vec4 d = bhlut_vimg[3u * i + 1u];
     im.dir = d.xyz;
     im.ok = d.w > 0.5;
     return im;
@@ -64,6 +66,12 @@ bool bhlut_pierced(vec3 a, vec3 b, vec3 c, vec3 d) {
     return dot(e2, qv) * inv > 0.0;
 }
 
+// Distance of P from the half-line from the hole's centre along the unit vector d.
+float bhlut_ray_distance(vec3 P, vec3 d) {
+    float t = dot(P, d);
+    return t > 0.0 ? length(P - t * d) : length(P);
+}
+
 bool bhlut_outside(vec4 a, vec4 b, vec4 c) {
     return (a.x > a.w && b.x > b.w && c.x > c.w) || (a.x < -a.w && b.x < -b.w && c.x < -c.w)
         || (a.y > a.w && b.y > b.w && c.y > c.w) || (a.y < -a.w && b.y < -b.w && c.y < -c.w)
@@ -74,9 +82,11 @@ void main() {
     uint t = gl_GlobalInvocationID.x;
     if (t >= bhlut_count) return;
 #if BHLUT_PASS == 1
-    BhlutImage im = bhlut_image(bhlut_vertex(t));
-    bhlut_vimg[2u * t] = im.clip;
-    bhlut_vimg[2u * t + 1u] = vec4(im.dir, im.ok ? 1.0 : 0.0);
+    vec3 P = bhlut_vertex(t);
+    BhlutImage im = bhlut_image(P);
+    bhlut_vimg[3u * t] = im.clip;
+    bhlut_vimg[3u * t + 1u] = vec4(im.dir, im.ok ? 1.0 : 0.0);
+    bhlut_vimg[3u * t + 2u] = vec4(im.emit, bhlut_shift(P, im));
 #elif BHLUT_PASS == 2
     uint a = bhlut_edges[2u * t], b = bhlut_edges[2u * t + 1u];
     bhlut_edge_depths[t] = bhlut_edge_depth(bhlut_vertex(a), bhlut_vertex(b), bhlut_stored(a),
@@ -98,7 +108,7 @@ void main() {
     vec3 A = bhlut_vertex(i0), B = bhlut_vertex(i1), C = bhlut_vertex(i2);
     bool ring = bhlut_pierced(A, B, C, -axis) || (bhlut_order == 2 && bhlut_pierced(A, B, C, axis));
     if (kmax > bhlut_max_depth || ring) { atomicAdd(n_dropped, 1u); return; }
-    if (kmax == 0) {
+    if (kmax == 0 && bhlut_all_tess < 0.5) {
         if (bhlut_cull > 0.5 && bhlut_outside(a.clip, b.clip, c.clip)) {
             atomicAdd(n_culled, 1u);
             return;
@@ -114,6 +124,15 @@ void main() {
     bhlut_tess[3u * s] = i0;
     bhlut_tess[3u * s + 1u] = i1;
     bhlut_tess[3u * s + 2u] = i2;
-    bhlut_levels[s] = vec4(float(1 << k0), float(1 << k1), float(1 << k2), float(1 << kmax));
+    // Near the axis the map bends faster inside a triangle than along its edges: only there
+    // does the geometry stage check the generated triangles (inner level stored negative).
+    float size = max(length(A - B), max(length(B - C), length(C - A)));
+    float near = min(bhlut_ray_distance(A, -axis), min(bhlut_ray_distance(B, -axis),
+                                                       bhlut_ray_distance(C, -axis)));
+    if (bhlut_order == 2)
+        near = min(near, min(bhlut_ray_distance(A, axis), min(bhlut_ray_distance(B, axis),
+                                                              bhlut_ray_distance(C, axis))));
+    float inner = float(1 << kmax) * (near < 4.0 * size ? -1.0 : 1.0);
+    bhlut_levels[s] = vec4(float(1 << k0), float(1 << k1), float(1 << k2), inner);
 #endif
 }

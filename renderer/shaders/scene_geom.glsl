@@ -1,5 +1,5 @@
 // Geometry stage of the tessellation path: the paper's rule applied to every generated
-// triangle. A triangle one of whose edges still bends by a pixel or more needs a depth beyond
+// triangle of a patch near the axis (elsewhere the edges' levels suffice). A triangle one of whose edges still bends by a pixel or more needs a depth beyond
 // the largest (its edges' levels were set for the patch's boundary; inside, near the axis
 // behind the hole, the map bends faster), so it is not drawn, as the paper does at depth 7.
 // Include after bhlut_edge.glsl.
@@ -12,6 +12,7 @@ in vec4 ts_colour[];
 in vec3 ts_emit[];
 in float ts_shift[];
 in float ts_ok[];
+in float ts_check[];          // 1: the patch lies near the axis (scene_tese.glsl)
 out vec3 te_world;
 out vec3 te_normal;
 out vec4 te_colour;
@@ -21,13 +22,16 @@ out float te_ok;
 
 layout(std430, binding = 0) buffer BhlutStats { uint bhlut_stats[]; };  // see scene_classify
 const int BHLUT_STAT_SUB_DRAWN = 6, BHLUT_STAT_SUB_DROPPED = 7;
+uniform float bhlut_sub_check;   // 1: apply the rule to generated triangles (0: for comparison)
 
 BhlutPoint bhlut_corner_point(int i) {
     return BhlutPoint(gl_in[i].gl_Position, ts_ok[i] > 0.5 ? vec3(1.0) : vec3(0.0));
 }
 
 void main() {
-    for (int e = 0; e < 3; ++e) {
+    // patches near the axis only (their inner level is stored negative by the classify pass)
+    bool check = bhlut_sub_check > 0.5 && ts_check[0] > 0.5;
+    for (int e = 0; e < (check ? 3 : 0); ++e) {
         int a = (e + 1) % 3, b = (e + 2) % 3;
         BhlutPoint m = bhlut_point(bhlut_image(0.5 * (ts_world[a] + ts_world[b])));
         BhlutPoint pa = bhlut_corner_point(a), pb = bhlut_corner_point(b);

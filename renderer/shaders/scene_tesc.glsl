@@ -30,6 +30,6 @@ void main() {
         gl_TessLevelOuter[0] = l.x;
         gl_TessLevelOuter[1] = l.y;
         gl_TessLevelOuter[2] = l.z;
-        gl_TessLevelInner[0] = l.w;
+        gl_TessLevelInner[0] = abs(l.w);   // negative: the geometry stage checks (classify)
     }
 }

@@ -13,6 +13,9 @@ out vec4 ts_colour;
 out vec3 ts_emit;
 out float ts_shift;           // nu_observed / nu_emitted: gravitational e times Doppler
 out float ts_ok;
+out float ts_check;           // 1: the patch lies near the axis (negative inner level)
+
+layout(std430, binding = 5) readonly buffer BhlutLevels { vec4 bhlut_levels[]; };
 
 
 void main() {
@@ -30,6 +33,7 @@ void main() {
     } else {
         img = bhlut_image(P);
     }
+    ts_check = bhlut_levels[gl_PrimitiveID].w < 0.0 ? 1.0 : 0.0;
     ts_world = P;
     ts_normal = w.x * tc_normal[0] + w.y * tc_normal[1] + w.z * tc_normal[2];
     ts_colour = w.x * tc_colour[0] + w.y * tc_colour[1] + w.z * tc_colour[2];

@@ -1,7 +1,8 @@
-// Vertex stage: model to world, and the vertex's table lookup and projection (done once per
-// vertex). Two variants: with BHLUT_PLAIN defined it feeds the fragment stage directly (the
-// plain list: triangles whose edges stay straight on screen); without it feeds the
-// tessellation stages, which reuse the lookup at the triangle's corners.
+// Vertex stage: model to world and the vertex's image. Two variants: with BHLUT_PLAIN defined
+// (the plain list: triangles whose edges stay straight on screen) it reads the image the
+// first compute pass stored (scene_classify.glsl) and feeds the fragment stage; without it
+// it looks the vertex up itself and feeds the tessellation stages, which reuse the lookup at
+// the triangle's corners.
 in vec3 in_pos;
 in vec3 in_normal;
 in vec4 in_colour;              // linear RGB and its colour temperature (K)
@@ -12,6 +13,7 @@ uniform vec4 bhlut_tint;        // the object's colour and temperature, where it
 uniform float bhlut_use_tint;   // 1: bhlut_tint, 0: the model's vertex colours
 
 #ifdef BHLUT_PLAIN
+layout(std430, binding = 6) readonly buffer BhlutVimg { vec4 bhlut_vimg[]; };
 out vec3 te_world;
 out vec3 te_normal;
 out vec4 te_colour;
@@ -31,16 +33,19 @@ void main() {
     vec3 P = (bhlut_model * vec4(in_pos, 1.0)).xyz;
     vec3 n = normalize(bhlut_normal_matrix * in_normal);
     vec4 c = bhlut_use_tint > 0.5 ? bhlut_tint : in_colour;
-    BhlutImage img = bhlut_image(P);
 #ifdef BHLUT_PLAIN
+    uint i = 3u * uint(gl_VertexID);
+    vec4 dir = bhlut_vimg[i + 1u];
+    vec4 em = bhlut_vimg[i + 2u];
     te_world = P;
     te_normal = n;
     te_colour = c;
-    te_emit = img.emit;
-    te_shift = bhlut_shift(P, img);
-    te_ok = img.ok ? 1.0 : 0.0;
-    gl_Position = img.ok ? img.clip : vec4(0.0, 0.0, 0.0, 1.0);
+    te_emit = em.xyz;
+    te_shift = em.w;
+    te_ok = dir.w;
+    gl_Position = dir.w > 0.5 ? bhlut_vimg[i] : vec4(0.0, 0.0, 0.0, 1.0);
 #else
+    BhlutImage img = bhlut_image(P);
     vs_world = P;
     vs_normal = n;
     vs_colour = c;

@@ -1,0 +1,140 @@
+"""The paper's Table 3: frame rate of the built-in models orbiting the hole, 800x600, both ray
+orders, averaged over one orbit; and the pipeline choice measured (plain list + tessellation
+stages against everything through the tessellator, and the cost of the rule on generated
+triangles).
+
+Writes benchmarks/results/render_fps.json and .md. Run: .venv/bin/python benchmarks/render_fps.py
+(--frames N per orbit, default 48; --quick: 12 frames, Apollo only).
+
+Frame time: from the first command of a frame to the finished frame (glFinish), as an
+on-screen renderer presents it; the image read-back that `bhlut render` adds is reported apart.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+from common import write  # noqa: E402
+
+PAPER = {"apollo": {"vertices": 4594, "triangles": 9100, "fps": 17.5},
+         "shuttle": {"vertices": 28318, "triangles": 27096, "fps": 6.9}}
+
+
+def orbit(sr, frames: int, read: bool = False) -> dict:
+    times = sr.times(frames)
+    sr.frame(float(times[0]), read=read)   # first use of each program, not counted
+    secs, stats = [], []
+    for t in times:
+        f = sr.frame(float(t), read=read)
+        secs.append(f.seconds)
+        stats.append(f.stats)
+    secs = np.array(secs)
+    tot = {k: int(sum(s[k] for s in stats)) for k in stats[0]}
+    fps = len(secs) / secs.sum()
+    return {
+        "frames": len(secs), "fps": float(fps), "ms_mean": float(1e3 * secs.mean()),
+        "ms_median": float(1e3 * np.median(secs)), "ms_max": float(1e3 * secs.max()),
+        "source_triangles_per_s": float(sr.triangles * fps),
+        "drawn_triangles_per_s": float(sr.triangles * len(sr.scene.orders) * fps),
+        "tessellated_share": tot["tessellated"] / tot["triangles"],
+        "mean_depth": tot["depth_sum"] / max(tot["tessellated"], 1),
+        "dropped_share": tot["dropped"] / tot["triangles"],
+        "culled_share": tot["culled"] / tot["triangles"],
+        "generated_per_frame": tot["sub_drawn"] / len(secs),
+        "generated_dropped_per_frame": tot["sub_dropped"] / len(secs),
+    }
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--frames", type=int, default=48)
+    ap.add_argument("--quick", action="store_true")
+    args = ap.parse_args(argv)
+    frames = 12 if args.quick else args.frames
+    from renderer import scene as scene_mod
+    from renderer.gl import create_context
+    from renderer.render import SceneRenderer
+
+    ctx = create_context()
+    rows, variants = [], []
+    names = ["apollo"] if args.quick else ["apollo", "shuttle"]
+    for name in names:
+        for orders in ((1, 2), (1,)):
+            sc = scene_mod.load(name)
+            sc.orders = orders
+            t0 = time.perf_counter()
+            sr = SceneRenderer(sc, ctx=ctx, quiet=True)
+            setup = time.perf_counter() - t0
+            r = orbit(sr, frames)
+            rb = orbit(sr, max(frames // 4, 4), read=True)
+            r.update(model=name, orders=list(orders), vertices=sr.vertices,
+                     triangles=sr.triangles, setup_seconds=setup,
+                     fps_with_readback=rb["fps"], size=list(sc.camera.size))
+            rows.append(r)
+            print(f"{name} orders {orders}: {r['fps']:.1f} fps ({r['ms_mean']:.1f} ms mean, "
+                  f"{r['ms_max']:.0f} ms max), {r['source_triangles_per_s'] / 1e6:.2f} M source "
+                  f"triangles/s, tessellated {100 * r['tessellated_share']:.2f}%", flush=True)
+    # the pipeline choice, Apollo, both orders
+    sc = scene_mod.load("apollo")
+    for label, kw in [("plain list + tessellation stages + rule on generated triangles "
+                       "(default)", {}),
+                      ("plain list + tessellation stages, no rule on generated triangles",
+                       {"sub_check": False}),
+                      ("every triangle through the tessellation stages", {"all_tess": True})]:
+        sr = SceneRenderer(sc, ctx=ctx, quiet=True, **kw)
+        r = orbit(sr, frames)
+        r["pipeline"] = label
+        variants.append(r)
+        print(f"pipeline: {label}: {r['fps']:.1f} fps", flush=True)
+    payload = {"frames_per_orbit": frames, "paper": PAPER, "rows": rows, "pipelines": variants,
+               "renderer": ctx.info["GL_RENDERER"], "gl_version": ctx.info["GL_VERSION"]}
+    write("render_fps", payload, markdown(payload))
+    return 0
+
+
+def markdown(p) -> str:
+    lines = [
+        "# Render frame rate (the paper's Table 3)",
+        "",
+        f"Renderer: {p['renderer']} ({p['gl_version']}); 800x600; the model on the demo orbit "
+        f"(r = 8, period 100.5 coordinate time, passing behind the hole), viewer at r = 25.1, "
+        f"{p['frames_per_orbit']} frames over one orbit; frame time to the finished frame "
+        "(glFinish), read-back apart. Table: the shipped 4 MB meshes solved at the viewer's "
+        "distance (bhlut.viewer_slice, built once before the orbit).",
+        "",
+        "| model | orders | vertices | triangles | fps (ours) | fps (paper, 2014 GPU) | "
+        "fps with read-back | M source tri/s | tessellated | mean depth | dropped | "
+        "max frame ms |",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
+    ]
+    for r in p["rows"]:
+        pap = p["paper"][r["model"]]
+        lines.append(
+            f"| {r['model']} | {','.join(map(str, r['orders']))} | {r['vertices']} | "
+            f"{r['triangles']} | {r['fps']:.1f} | {pap['fps'] if len(r['orders']) == 2 else '-'} "
+            f"| {r['fps_with_readback']:.1f} | {r['source_triangles_per_s'] / 1e6:.2f} | "
+            f"{100 * r['tessellated_share']:.2f}% | {r['mean_depth']:.2f} | "
+            f"{100 * r['dropped_share']:.3f}% | {r['ms_max']:.0f} |")
+    lines += ["", "Paper's models: Apollo 4,594 vertices / 9,100 polygons, shuttle 28,318 / "
+              "27,096 (ours are procedural with about the same counts).", "",
+              "## Pipeline choice (Apollo, both orders)", "",
+              "| pipeline | fps | ms mean | ms max | generated triangles a frame |",
+              "|---|---|---|---|---|"]
+    for r in p["pipelines"]:
+        lines.append(f"| {r['pipeline']} | {r['fps']:.1f} | {r['ms_mean']:.1f} | "
+                     f"{r['ms_max']:.0f} | {r['generated_per_frame']:.0f} |")
+    lines += ["", "A geometry shader alone cannot reach the rule's depth 6 in one pass (4^6 "
+              "triangles a patch; this driver allows 1,024 output vertices, i.e. depth 4), so "
+              "the tessellation stages cut the edges and a geometry shader only checks (and "
+              "drops) the generated triangles.", ""]
+    return "\n".join(lines)
+
+
+if __name__ == "__main__":
+    sys.exit(main())
