@@ -8,6 +8,9 @@ Writes benchmarks/results/render_fps.json and .md. Run: .venv/bin/python benchma
 
 Frame time: from the first command of a frame to the finished frame (glFinish), as an
 on-screen renderer presents it; the image read-back that `bhlut render` adds is reported apart.
+This machine is shared and noisy (the same configuration measured 17 and 20 fps in two runs),
+so each orbit is run `--repeats` times (default 3): the table shows the best orbit and every
+orbit's figure is in the JSON.
 """
 
 from __future__ import annotations
@@ -24,6 +27,12 @@ from common import write  # noqa: E402
 
 PAPER = {"apollo": {"vertices": 4594, "triangles": 9100, "fps": 17.5},
          "shuttle": {"vertices": 28318, "triangles": 27096, "fps": 6.9}}
+
+
+def best_orbit(sr, frames: int, repeats: int) -> dict:
+    runs = [orbit(sr, frames) for _ in range(repeats)]
+    best = max(runs, key=lambda r: r["fps"])
+    return {**best, "fps_all_orbits": [r["fps"] for r in runs]}
 
 
 def orbit(sr, frames: int, read: bool = False) -> dict:
@@ -54,9 +63,11 @@ def orbit(sr, frames: int, read: bool = False) -> dict:
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--frames", type=int, default=48)
+    ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--quick", action="store_true")
     args = ap.parse_args(argv)
     frames = 12 if args.quick else args.frames
+    repeats = 1 if args.quick else args.repeats
     from renderer import scene as scene_mod
     from renderer.gl import create_context
     from renderer.render import SceneRenderer
@@ -71,8 +82,8 @@ def main(argv=None) -> int:
             t0 = time.perf_counter()
             sr = SceneRenderer(sc, ctx=ctx, quiet=True)
             setup = time.perf_counter() - t0
-            r = orbit(sr, frames)
-            rb = orbit(sr, max(frames // 4, 4), read=True)
+            r = best_orbit(sr, frames, repeats)
+            rb = orbit(sr, frames, read=True)
             r.update(model=name, orders=list(orders), vertices=sr.vertices,
                      triangles=sr.triangles, setup_seconds=setup,
                      fps_with_readback=rb["fps"], size=list(sc.camera.size))
@@ -88,11 +99,11 @@ def main(argv=None) -> int:
                        {"sub_check": False}),
                       ("every triangle through the tessellation stages", {"all_tess": True})]:
         sr = SceneRenderer(sc, ctx=ctx, quiet=True, **kw)
-        r = orbit(sr, frames)
+        r = best_orbit(sr, frames, repeats)
         r["pipeline"] = label
         variants.append(r)
         print(f"pipeline: {label}: {r['fps']:.1f} fps", flush=True)
-    payload = {"frames_per_orbit": frames, "paper": PAPER, "rows": rows, "pipelines": variants,
+    payload = {"frames_per_orbit": frames, "repeats": repeats, "paper": PAPER, "rows": rows, "pipelines": variants,
                "renderer": ctx.info["GL_RENDERER"], "gl_version": ctx.info["GL_VERSION"]}
     write("render_fps", payload, markdown(payload))
     return 0
@@ -104,7 +115,8 @@ def markdown(p) -> str:
         "",
         f"Renderer: {p['renderer']} ({p['gl_version']}); 800x600; the model on the demo orbit "
         f"(r = 8, period 100.5 coordinate time, passing behind the hole), viewer at r = 25.1, "
-        f"{p['frames_per_orbit']} frames over one orbit; frame time to the finished frame "
+        f"{p['frames_per_orbit']} frames over one orbit, best of {p['repeats']} orbits (all in "
+        "the JSON: the machine is shared and noisy); frame time to the finished frame "
         "(glFinish), read-back apart. Table: the shipped 4 MB meshes solved at the viewer's "
         "distance (bhlut.viewer_slice, built once before the orbit).",
         "",

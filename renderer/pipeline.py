@@ -34,6 +34,7 @@ from .lookup_gpu import set_mesh_uniforms, upload_table
 
 MAX_DEPTH = 6        # edges of at most 2^6 = 64 parts (GL's guaranteed tessellation limit)
 D_MAX = 1.0e5        # depth range of d mapped to the depth buffer (log scale)
+STATS_STRIDE = 256   # bytes between the statistics of two draws (SSBO offset alignment)
 STATS = ("triangles", "tessellated", "depth_sum", "dropped", "culled", "plain", "sub_drawn",
          "sub_dropped")
 
@@ -111,7 +112,11 @@ def edge_lists(faces) -> tuple:
 
 
 class GpuMesh:
-    """A model's vertex and index buffers, the classifier's output lists, and vertex arrays."""
+    """A model's vertex and index buffers, its edge lists, and per ray order the classifier's
+    outputs (plain and tessellation lists, edge levels, vertex images, edge depths) and the
+    vertex arrays drawing them."""
+
+    PER_ORDER = ("plain", "tess", "levels", "vimg", "edge_depth")
 
     def __init__(self, renderer, model):
         ctx = renderer.ctx
@@ -121,30 +126,36 @@ class GpuMesh:
         n = len(model.faces)
         self.triangles = int(n)
         self.vertices = int(len(model.vertices))
-        self.vbo = ctx.buffer(np.ascontiguousarray(data).tobytes())
-        self.ibo = ctx.buffer(np.ascontiguousarray(model.faces, np.uint32).tobytes())
-        self.plain = ctx.buffer(reserve=12 * max(n, 1))
-        self.tess = ctx.buffer(reserve=12 * max(n, 1))
-        self.levels = ctx.buffer(reserve=16 * max(n, 1))
         edges, tri_edges = edge_lists(model.faces)
         self.edges = int(len(edges))
-        self.vimg = ctx.buffer(reserve=48 * max(self.vertices, 1))
+        self.vbo = ctx.buffer(np.ascontiguousarray(data).tobytes())
+        self.ibo = ctx.buffer(np.ascontiguousarray(model.faces, np.uint32).tobytes())
         self.edge_buf = ctx.buffer(np.ascontiguousarray(edges, np.uint32).tobytes())
         self.tri_edges = ctx.buffer(np.ascontiguousarray(tri_edges, np.uint32).tobytes())
-        self.edge_depth = ctx.buffer(reserve=4 * max(self.edges, 1))
+        sizes = {"plain": 12 * n, "tess": 12 * n, "levels": 16 * n, "vimg": 48 * self.vertices,
+                 "edge_depth": 4 * self.edges}
+        for name in self.PER_ORDER:
+            setattr(self, name, {o: ctx.buffer(reserve=max(sizes[name], 16))
+                                 for o in renderer.orders})
         fmt = (self.vbo, "3f 3f 4f", "in_pos", "in_normal", "in_colour")
         self.vaos = {}
         for o, progs in renderer.programs.items():
-            self.vaos[o, "plain"] = ctx.vertex_array(progs["plain"], [fmt], self.plain)
-            self.vaos[o, "tess"] = ctx.vertex_array(progs["tess"], [fmt], self.tess)
-        self.buffers = [self.vbo, self.ibo, self.plain, self.tess, self.levels, self.vimg,
-                        self.edge_buf, self.tri_edges, self.edge_depth]
+            self.vaos[o, "plain"] = ctx.vertex_array(progs["plain"], [fmt], self.plain[o])
+            self.vaos[o, "tess"] = ctx.vertex_array(progs["tess"], [fmt], self.tess[o])
+
+    def bindings(self, order: int) -> list:
+        """Storage buffers in the binding order of scene_classify.glsl (from binding 1)."""
+        return [self.vbo, self.ibo, self.plain[order], self.tess[order], self.levels[order],
+                self.vimg[order], self.edge_buf, self.tri_edges, self.edge_depth[order]]
 
     def release(self):
         for vao in self.vaos.values():
             vao.release()
-        for b in self.buffers:
+        for b in (self.vbo, self.ibo, self.edge_buf, self.tri_edges):
             b.release()
+        for name in self.PER_ORDER:
+            for b in getattr(self, name).values():
+                b.release()
 
 
 class Renderer:
@@ -188,7 +199,7 @@ class Renderer:
         self.background = ctx.program(vertex_shader=head + shader_source("background_vert.glsl"),
                                       fragment_shader=head + shader_source("background_frag.glsl"))
         self.bg_vao = ctx.vertex_array(self.background, [])
-        self.stats_buf = ctx.buffer(reserve=4 * len(STATS))
+        self.stats_buf = ctx.buffer(reserve=STATS_STRIDE)
         self.fbo = ctx.framebuffer(color_attachments=[ctx.renderbuffer(self.size, 4)],
                                    depth_attachment=ctx.depth_renderbuffer(self.size))
 
@@ -236,37 +247,51 @@ class Renderer:
         ctx.patch_vertices = 3
         self.blackbody.use(1)
         light = camera.position if light is None else light
-        totals = np.zeros(len(STATS), np.int64)
-        zeros = np.zeros(len(STATS), np.uint32).tobytes()
+        # All classification first (both orders, every object), then all drawing: the
+        # rasteriser's threads then work on one order's triangles while the next is prepared,
+        # and no compute pass waits for pending rasterisation.
+        slots = [(o, i) for o in self.orders for i in range(len(items))]
+        stride = STATS_STRIDE
+        if self.stats_buf.size < stride * max(len(slots), 1):
+            self.stats_buf.release()
+            self.stats_buf = ctx.buffer(reserve=stride * max(len(slots), 1))
+        self.stats_buf.write(bytes(stride * max(len(slots), 1)))
+        frame_uniforms = {"bhlut_light": tuple(float(x) for x in light),
+                          "bhlut_ambient": float(ambient),
+                          "bhlut_colour_shift": 1.0 if colour_shift else 0.0}
         for o in self.orders:
-            progs = self.programs[o]
-            self.textures[o].use(0)
-            for prog in progs.values():
+            for prog in self.programs[o].values():
                 self._camera_uniforms(prog, camera)
-                put(prog, "bhlut_light", tuple(float(x) for x in light))
-                put(prog, "bhlut_ambient", float(ambient))
-                put(prog, "bhlut_colour_shift", 1.0 if colour_shift else 0.0)
-            for it in items:
-                mesh = it.mesh
-                for prog in progs.values():
-                    self._object_uniforms(prog, it)
-                self.stats_buf.write(zeros)
-                self.stats_buf.bind_to_storage_buffer(0)
-                for i, b in enumerate(mesh.buffers):
-                    b.bind_to_storage_buffer(i + 1)
-                for k, count in ((1, mesh.vertices), (2, mesh.edges), (3, mesh.triangles)):
-                    prog = progs[f"pass{k}"]
-                    put(prog, "bhlut_count", count)
-                    prog.run(group_x=(count + 63) // 64)
-                    ctx.memory_barrier()
-                counts = np.frombuffer(self.stats_buf.read(), np.uint32)
-                n_plain, n_tess = int(counts[5]), int(counts[1])
-                if n_plain:
-                    mesh.vaos[o, "plain"].render(moderngl.TRIANGLES, vertices=3 * n_plain)
-                if n_tess:
-                    mesh.vaos[o, "tess"].render(moderngl.PATCHES, vertices=3 * n_tess)
-                    counts = np.frombuffer(self.stats_buf.read(), np.uint32)
-                totals += counts.astype(np.int64)
+                for k, val in frame_uniforms.items():
+                    put(prog, k, val)
+        for s, (o, i) in enumerate(slots):
+            progs, mesh = self.programs[o], items[i].mesh
+            self.textures[o].use(0)
+            self.stats_buf.bind_to_storage_buffer(0, offset=s * stride, size=stride)
+            for j, b in enumerate(mesh.bindings(o)):
+                b.bind_to_storage_buffer(j + 1)
+            for k, count in ((1, mesh.vertices), (2, mesh.edges), (3, mesh.triangles)):
+                prog = progs[f"pass{k}"]
+                self._object_uniforms(prog, items[i])
+                put(prog, "bhlut_count", count)
+                prog.run(group_x=(count + 63) // 64)
+                ctx.memory_barrier()
+        counts = np.frombuffer(self.stats_buf.read(), np.uint32).reshape(-1, stride // 4)
+        tessellated = False
+        for s, (o, i) in enumerate(slots):
+            progs, mesh = self.programs[o], items[i].mesh
+            n_plain, n_tess = int(counts[s, 5]), int(counts[s, 1])
+            self.textures[o].use(0)
+            self.stats_buf.bind_to_storage_buffer(0, offset=s * stride, size=stride)
+            mesh.levels[o].bind_to_storage_buffer(5)
+            mesh.vimg[o].bind_to_storage_buffer(6)
+            if n_plain:
+                self._object_uniforms(progs["plain"], items[i])
+                mesh.vaos[o, "plain"].render(moderngl.TRIANGLES, vertices=3 * n_plain)
+            if n_tess:
+                self._object_uniforms(progs["tess"], items[i])
+                mesh.vaos[o, "tess"].render(moderngl.PATCHES, vertices=3 * n_tess)
+                tessellated = True
         if read:
             raw = self.fbo.read(components=3, alignment=1)
             img = np.frombuffer(raw, np.uint8).reshape(self.size[1], self.size[0], 3)[::-1]
@@ -278,6 +303,9 @@ class Renderer:
         err = ctx.error
         if err != "GL_NO_ERROR":
             raise RuntimeError(f"OpenGL error while rendering: {err}")
+        if tessellated:   # the geometry stage's counts (after the frame: no wait)
+            counts = np.frombuffer(self.stats_buf.read(), np.uint32).reshape(-1, stride // 4)
+        totals = counts[:len(slots), :len(STATS)].astype(np.int64).sum(0)
         return Frame(img, dict(zip(STATS, (int(c) for c in totals))), seconds)
 
     def release(self):

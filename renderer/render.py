@@ -16,19 +16,17 @@ from .pipeline import DrawItem, Renderer
 class SceneRenderer:
     def __init__(self, scene, *, ctx=None, quiet: bool = False, table=None, **renderer_kw):
         self.scene = scene
+        loaded = {}
+        for obj in scene.objects:   # models first: a bad file fails before any table work
+            key = (obj.model, obj.fit)
+            if key not in loaded:
+                m = models.load(obj.model)
+                loaded[key] = m.centred(obj.fit) if obj.fit is not None else m
         self.table = table or tablecache.for_scene(scene, quiet)
         self.renderer = Renderer(self.table, scene.camera.size, orders=scene.orders, ctx=ctx,
                                  **renderer_kw)
-        self._meshes = {}
-        self.items = []
-        for obj in scene.objects:
-            key = (obj.model, obj.fit)
-            if key not in self._meshes:
-                m = models.load(obj.model)
-                if obj.fit is not None:
-                    m = m.centred(obj.fit)
-                self._meshes[key] = self.renderer.upload(m)
-            self.items.append((obj, self._meshes[key]))
+        self._meshes = {key: self.renderer.upload(m) for key, m in loaded.items()}
+        self.items = [(obj, self._meshes[(obj.model, obj.fit)]) for obj in scene.objects]
 
     @property
     def triangles(self) -> int:

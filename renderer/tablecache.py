@@ -1,10 +1,9 @@
 """The renderer's table: a .bhlut file given by the scene, or the default one, built on demand
 (both orders, the shipped optimised meshes of that memory) and cached in the user cache
-directory (`BHLUT_CACHE` overrides it)."""
+directory (`BHLUT_CACHE_DIR` overrides it, as for the error ground truth)."""
 
 from __future__ import annotations
 
-import os
 import sys
 from pathlib import Path
 
@@ -12,12 +11,9 @@ DEFAULT_MEMORY = 4 << 20      # bytes per order
 
 
 def cache_dir() -> Path:
-    env = os.environ.get("BHLUT_CACHE")
-    if env:
-        return Path(env)
-    import platformdirs
+    from bhlut.errors import cache_dir as shared
 
-    return Path(platformdirs.user_cache_dir("bhlut"))
+    return shared()
 
 
 def default_path(memory: int = DEFAULT_MEMORY) -> Path:
@@ -72,15 +68,17 @@ def _slice_key(meshes, v: float, refine: int) -> str:
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
-def viewer_slice(meshes, v: float, refine: int = SLICE_REFINE, quiet: bool = False):
-    """The (cached) `bhlut.viewer_slice.at_viewer` table of `meshes` at viewer radius v."""
+def viewer_slice(meshes, v: float, refine: int = SLICE_REFINE, quiet: bool = False,
+                 cache: Path | None = None):
+    """The (cached, in `cache` or `cache_dir()`) `bhlut.viewer_slice.at_viewer` table of
+    `meshes` at viewer radius v."""
     import numpy as np
 
     from bhlut.atomic import atomic_write
     from bhlut.table import Table
     from bhlut.viewer_slice import at_viewer
 
-    path = cache_dir() / f"slice-v{v:.6g}-{_slice_key(meshes, v, refine)}.npz"
+    path = Path(cache or cache_dir()) / f"slice-v{v:.6g}-{_slice_key(meshes, v, refine)}.npz"
     if path.is_file():
         try:
             z = np.load(path)

@@ -47,7 +47,7 @@ def test_bad_input_one_line_exit_2(args, needle):
 def test_demo_runs(tmp_path):
     import os
 
-    env = dict(os.environ, BHLUT_CACHE=str(tmp_path / "cache"))
+    env = dict(os.environ, BHLUT_CACHE_DIR=str(tmp_path / "cache"))
     r = subprocess.run([*BHLUT, "demo", "--out", str(tmp_path / "out")], capture_output=True,
                        text=True, timeout=600, env=env)
     assert r.returncode == 0, r.stderr

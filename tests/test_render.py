@@ -26,14 +26,17 @@ BHLUT = [sys.executable, "-m", "bhlut"]
 
 
 @pytest.fixture(scope="session")
-def render_table(tmp_path_factory):
-    """The renderer's default table (4 MB an order, the shipped meshes), built once into a
-    private cache so the tests never depend on the user's cache."""
-    cache = tmp_path_factory.mktemp("bhlut-cache")
-    os.environ["BHLUT_CACHE"] = str(cache)
+def render_cache(tmp_path_factory):
+    """A private cache folder, so the tests never depend on the user's cache."""
+    return tmp_path_factory.mktemp("bhlut-cache")
+
+
+@pytest.fixture(scope="session")
+def render_table(render_cache):
+    """The renderer's default 3D table (4 MB an order, the shipped meshes), built once."""
     from renderer import tablecache
 
-    return tablecache.load(quiet=True)
+    return tablecache.load(render_cache / tablecache.default_path().name, quiet=True)
 
 
 @pytest.fixture(scope="session")
@@ -123,7 +126,7 @@ def lit_radii(img, centre, bins=90, level=40):
     return lo, hi
 
 
-def test_einstein_ring_matches_traced_rays_and_solver(gl_ctx, render_table):
+def test_einstein_ring_matches_traced_rays_and_solver(gl_ctx, render_table, render_cache):
     """A small sphere exactly behind the hole appears as a ring: its mid radius (median over
     azimuth of the lit band's mid) within 1 px of an independent ray tracer's, and within 1 px
     of the Einstein angle bhlut's solver gives for the sphere's centre. 1 px is the issue's
@@ -138,7 +141,8 @@ def test_einstein_ring_matches_traced_rays_and_solver(gl_ctx, render_table):
     v, p, R = 20.0, 20.0, 0.25
     size = (400, 400)
     cam = looking_at((0.0, 0.0, -v), fov_deg=40.0, size=size)
-    table = tablecache.viewer_slice({1: render_table.mesh(1)}, v, quiet=True)
+    table = tablecache.viewer_slice({1: render_table.mesh(1)}, v, quiet=True,
+                                    cache=render_cache)
     r = Renderer(table, size, orders=(1,), ctx=gl_ctx)
     mesh = r.upload(models.sphere(colour=(1.0, 1.0, 1.0)))
     frame = r.render(cam, [DrawItem(mesh, place((0.0, 0.0, p), R, rot_x(90.0)))],
@@ -246,7 +250,7 @@ def test_glsl_projection_matches_host_twin(gl, renderers, render_table):
         r = renderers(size, orders=(order,))
         mesh = r.upload(model)
         r.render(cam, [DrawItem(mesh, np.eye(4))])
-        vimg = np.frombuffer(mesh.vimg.read(), np.float32).reshape(-1, 12)
+        vimg = np.frombuffer(mesh.vimg[order].read(), np.float32).reshape(-1, 12)
         clip = vimg[:, :4].astype(np.float64)
         direction, _, _, _, ok = project.image(render_table, order, cam.position, pts)
         front = (clip[:, 3] > 0.05) & ok
@@ -291,7 +295,7 @@ def test_edge_rule_matches_host_twin(gl, renderers, render_table):
     r = renderers(size, orders=(1,))
     mesh = r.upload(model)
     frame = r.render(cam, [DrawItem(mesh, m)])
-    gpu = np.frombuffer(mesh.edge_depth.read(), np.int32)
+    gpu = np.frombuffer(mesh.edge_depth[1].read(), np.int32)
     edges, _ = edge_lists(model.faces)
     W = (np.c_[model.vertices, np.ones(len(model.vertices))] @ m.T)[:, :3]
     A, B = W[edges[:, 0]], W[edges[:, 1]]
@@ -399,10 +403,11 @@ def _assimp_models():
     return base
 
 
-def test_3ds_reader_on_real_files(tmp_path):
-    """Debian's assimp-testmodels .3DS files: the cube files are closed cubes (8 distinct
-    corners, equal extents, every edge shared by two triangles); every file reads with
-    finite vertices and valid faces; a truncated file is refused with a one-line error."""
+def test_3ds_reader_on_real_files(tmp_path, render_cache):
+    """Debian's assimp-testmodels .3DS files: the rotating cube file is a closed box (8
+    distinct corners, every edge shared by two triangles, sides and face diagonals of a box);
+    every file reads with finite vertices and valid faces; `bhlut render file.3ds` renders it
+    on the demo orbit; a truncated file is refused with a one-line error."""
     from renderer.tds import load_3ds
 
     base = _assimp_models()
@@ -431,6 +436,18 @@ def test_3ds_reader_on_real_files(tmp_path):
     bad.write_bytes((base / "fels.3ds").read_bytes()[:1000])
     with pytest.raises(ValueError, match="not a readable .3DS file"):
         load_3ds(bad)
+    env = {"BHLUT_CACHE_DIR": str(render_cache)}
+    out = tmp_path / "fels.png"
+    r = run_cli("render", str(base / "fels.3ds"), "--size", "160x120", "--time", "5",
+                "--out", str(out), env=env)
+    assert r.returncode == 0, r.stderr
+    from PIL import Image
+
+    assert (np.asarray(Image.open(out)).max(-1) > 60).sum() > 20
+    r = run_cli("render", str(bad), "--size", "160x120", "--out", str(tmp_path / "b.png"),
+                env=env)
+    assert r.returncode == 2 and "not a readable .3DS file" in r.stderr
+    assert len(r.stderr.strip().splitlines()) == 1 and not (tmp_path / "b.png").exists()
 
 
 # ---------------------------------------------------------------- scenes and the CLI
@@ -462,13 +479,13 @@ def run_cli(*args, env=None):
                           timeout=600)
 
 
-def test_cli_render_png_mp4_and_model_file(tmp_path, render_table):
+def test_cli_render_png_mp4_and_model_file(tmp_path, render_cache):
     """`bhlut render` writes a PNG of a scene, an MP4 of an orbit and a PNG of a bare model
     file on the demo orbit; bad input exits 2 with one line and writes nothing."""
     import trimesh
     from PIL import Image
 
-    env = {"BHLUT_CACHE": os.environ["BHLUT_CACHE"]}
+    env = {"BHLUT_CACHE_DIR": str(render_cache)}
     png = tmp_path / "f.png"
     r = run_cli("render", str(README_SCENE), "--size", "320x240", "--out", str(png), env=env)
     assert r.returncode == 0, r.stderr
