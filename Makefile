@@ -4,7 +4,7 @@ PY ?= python3
 VENV := .venv
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test install bench clean
+.PHONY: demo test install bench bench-render clean
 
 $(VENV)/bin/python:
 	$(PY) -m venv $(VENV)
@@ -24,6 +24,9 @@ test: $(STAMP)
 
 bench: $(STAMP)
 	$(VENV)/bin/python benchmarks/bvp.py
+
+bench-render: $(STAMP)
+	$(VENV)/bin/python benchmarks/render_fps.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info
