@@ -3,8 +3,6 @@ animation, and PNG and MP4 output."""
 
 from __future__ import annotations
 
-import os
-import tempfile
 from pathlib import Path
 
 import numpy as np
@@ -63,12 +61,9 @@ def write_video(frames, path, size, fps: float = 24.0) -> Path:
     the file appears only when complete."""
     import imageio_ffmpeg
 
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=path.name + ".", suffix=".tmp.mp4", dir=path.parent)
-    os.close(fd)
-    os.chmod(tmp, 0o644)
-    try:
+    from bhlut.atomic import atomic_target
+
+    with atomic_target(path, suffix=".tmp.mp4") as tmp:
         w = imageio_ffmpeg.write_frames(tmp, tuple(size), fps=fps, codec="libx264",
                                         pix_fmt_out="yuv420p", macro_block_size=2, quality=7,
                                         ffmpeg_log_level="error")
@@ -76,9 +71,4 @@ def write_video(frames, path, size, fps: float = 24.0) -> Path:
         for img in frames:
             w.send(np.ascontiguousarray(img))
         w.close()
-        os.replace(tmp, path)
-    except BaseException:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
-        raise
-    return path
+    return Path(path)
