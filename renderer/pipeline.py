@@ -12,7 +12,8 @@ Per object and ray order:
    camera (`scene_vert.glsl` with BHLUT_PLAIN);
 3. the tessellation list goes through the tessellation stages (`scene_tesc.glsl` with the
    levels, `scene_tese.glsl` looking up every generated vertex).
-The fragment stage (`scene_frag.glsl`) shades (Lambert) and shifts the colour temperature.
+Shading (Lambert and the colour-temperature shift, `bhlut_shade.glsl`) is per vertex; the
+fragment stage (`scene_frag.glsl`) interpolates.
 The depth test on d sorts the images of both orders. A background pass draws the hole's
 shadow. Splitting the work this way is measured in benchmarks/render_fps.py: Mesa's
 tessellator runs on one thread and costs about 5 us a patch even with no cuts, so most
@@ -47,14 +48,15 @@ def _sources():
 
 def _programs(ctx) -> dict:
     head, lib = _sources()
+    shade = shader_source("bhlut_shade.glsl")
     frag = head + shader_source("scene_frag.glsl")
+    plain = lib.replace("#version 430\n", "#version 430\n#define BHLUT_PLAIN 1\n", 1)
     return {
-        "plain": ctx.program(vertex_shader=lib.replace("#version 430\n", "#version 430\n"
-                                                       "#define BHLUT_PLAIN 1\n", 1)
-                             + shader_source("scene_vert.glsl"), fragment_shader=frag),
+        "plain": ctx.program(vertex_shader=plain + shade + shader_source("scene_vert.glsl"),
+                             fragment_shader=frag),
         "tess": ctx.program(vertex_shader=lib + shader_source("scene_vert.glsl"),
                             tess_control_shader=head + shader_source("scene_tesc.glsl"),
-                            tess_evaluation_shader=lib + shader_source("scene_tese.glsl"),
+                            tess_evaluation_shader=lib + shade + shader_source("scene_tese.glsl"),
                             geometry_shader=lib + shader_source("bhlut_edge.glsl")
                             + shader_source("scene_geom.glsl"),
                             fragment_shader=frag),

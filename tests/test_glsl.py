@@ -70,3 +70,33 @@ def test_fixed_function_filter_on_this_driver(gl, small_table):
     _, manual, hw = gpu_lookup(gl, small_table, 1, v, p, t)
     step = np.max(np.abs(np.diff(small_table.data[1][..., 0], axis=2)))
     assert np.max(np.abs(hw[:, 0] - manual[:, 0])) < 1e-3 * step
+
+
+def test_viewer_slice_lookup_agrees_and_is_exact_in_v(gl, small_table):
+    """A viewer slice (nv = 1, the shader's four-fetch path) looked up in GLSL equals
+    Table.sample within float32 rounding (the same bound as above); and at its nodes the
+    slice holds the solver's values at exactly that v (1e-6 rad: float32 storage)."""
+    import bhlut
+    from bhlut.viewer_slice import at_viewer, slice_nodes
+
+    v0 = 7.5
+    sl = at_viewer({o: small_table.mesh(o) for o in (1, 2)}, v0, refine=0)
+    rng = np.random.default_rng(3)
+    n = 20_000
+    v = np.full(n, v0, np.float32)
+    p = np.exp(rng.uniform(np.log(1.0005), np.log(1000), n)).astype(np.float32)
+    t = rng.uniform(0, np.pi, n).astype(np.float32)
+    for order in (1, 2):
+        _, val, _ = gpu_lookup(gl, sl, order, v, p, t)
+        ref = np.stack([np.asarray(a) for a in sl.sample(v, p, t, order)], -1)
+        bound = _spread(sl, order, v, p, t, 4e-6) + 1e-6 * (1 + np.abs(ref))
+        if sl.flat(order):
+            bound[:, 0] += 3e-6
+        assert np.all(np.abs(val - ref) <= bound)
+    g, prm = sl.mesh(2)
+    vv, pp, tt, _, _ = (np.asarray(a) for a in slice_nodes(g, prm, v0))
+    pick = np.s_[5:-5:7, 3:-3:5]
+    sol = bhlut.solve(vv[pick].ravel(), pp[pick].ravel(), tt[pick].ravel(), order=2,
+                      dtype="float64", steps=64)
+    stored = sl.data[2][0][pick][..., 0].ravel()
+    assert np.max(np.abs(stored - np.asarray(sol.psi))) < 1e-6

@@ -515,8 +515,10 @@ def test_cli_render_png_mp4_and_model_file(tmp_path, render_cache):
     assert r.returncode == 2 and "needs a display" in r.stderr
 
 
-def test_model_behind_the_hole_draws_no_chords(renderers, render_table):
-    """The Einstein-ring case (the demo model exactly behind the hole, 800x600): every lit pixel
+@pytest.mark.parametrize("t", [0.0, 4.0])
+def test_model_behind_the_hole_draws_no_chords(renderers, render_table, t):
+    """The Einstein-ring case (the demo model exactly behind the hole at t = 0, and just past
+    it at t = 4; 800x600): every lit pixel
     lies in the annulus spanned by the images of points sampled over the model's surface (28 a
     triangle, host twin), give or take 3 px (the rule's 1 px, the samples missing the true
     extreme, pixel centres). A triangle drawn straight across the ring (a chord) falls far
@@ -526,7 +528,7 @@ def test_model_behind_the_hole_draws_no_chords(renderers, render_table):
     sc = scene_mod.load("apollo")
     cam = Camera(sc.camera.position, sc.camera.forward, sc.camera.up, 40.0, size)
     model = models.apollo()
-    m, vel, spin = sc.objects[0].placement(0.0)
+    m, vel, spin = sc.objects[0].placement(t)
     W = (np.c_[model.vertices, np.ones(len(model.vertices))] @ m.T)[:, :3]
     g = np.array([(i, j) for i in range(7) for j in range(7 - i)]) / 6.0
     bary = np.c_[g, 1.0 - g.sum(1)]

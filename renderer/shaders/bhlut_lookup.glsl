@@ -81,6 +81,13 @@ vec4 bhlut_trilinear(sampler3D tex, vec3 tc) {
     ivec3 hi = bhlut_size - 1;
     ivec3 i0 = clamp(ivec3(i0f), ivec3(0), hi);
     ivec3 i1 = clamp(ivec3(i0f) + 1, ivec3(0), hi);
+    if (bhlut_size.z == 1) {   // a viewer slice (bhlut.viewer_slice): bilinear, four fetches
+        vec4 b0 = texelFetch(tex, ivec3(i0.x, i0.y, 0), 0) * (1.0 - f.x)
+                + texelFetch(tex, ivec3(i1.x, i0.y, 0), 0) * f.x;
+        vec4 b1 = texelFetch(tex, ivec3(i0.x, i1.y, 0), 0) * (1.0 - f.x)
+                + texelFetch(tex, ivec3(i1.x, i1.y, 0), 0) * f.x;
+        return b0 * (1.0 - f.y) + b1 * f.y;
+    }
     vec4 c00 = texelFetch(tex, ivec3(i0.x, i0.y, i0.z), 0) * (1.0 - f.x)
              + texelFetch(tex, ivec3(i1.x, i0.y, i0.z), 0) * f.x;
     vec4 c01 = texelFetch(tex, ivec3(i0.x, i1.y, i0.z), 0) * (1.0 - f.x)

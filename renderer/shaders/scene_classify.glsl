@@ -35,6 +35,9 @@ uniform mat4 bhlut_model;
 uniform uint bhlut_count;     // vertices, edges or triangles of the pass
 uniform float bhlut_cull;     // 1: cull triangles wholly outside the view
 uniform float bhlut_all_tess; // 1: every drawn triangle through the tessellator (for comparison)
+// a tessellated triangle closer to the axis than this many times its size has its generated
+// triangles checked by the geometry stage
+const float BHLUT_NEAR_AXIS = 16.0;
 
 vec3 bhlut_vertex(uint i) {
     uint b = 10u * i;
@@ -127,12 +130,13 @@ void main() {
     // Near the axis the map bends faster inside a triangle than along its edges: only there
     // does the geometry stage check the generated triangles (inner level stored negative).
     float size = max(length(A - B), max(length(B - C), length(C - A)));
-    float near = min(bhlut_ray_distance(A, -axis), min(bhlut_ray_distance(B, -axis),
-                                                       bhlut_ray_distance(C, -axis)));
-    if (bhlut_order == 2)
-        near = min(near, min(bhlut_ray_distance(A, axis), min(bhlut_ray_distance(B, axis),
-                                                              bhlut_ray_distance(C, axis))));
-    float inner = float(1 << kmax) * (near < 4.0 * size ? -1.0 : 1.0);
+    vec3 Q[7] = vec3[7](A, B, C, 0.5 * (A + B), 0.5 * (B + C), 0.5 * (C + A), (A + B + C) / 3.0);
+    float near = 1e30;
+    for (int q = 0; q < 7; ++q) {
+        near = min(near, bhlut_ray_distance(Q[q], -axis));
+        if (bhlut_order == 2) near = min(near, bhlut_ray_distance(Q[q], axis));
+    }
+    float inner = float(1 << kmax) * (near < BHLUT_NEAR_AXIS * size ? -1.0 : 1.0);
     bhlut_levels[s] = vec4(float(1 << k0), float(1 << k1), float(1 << k2), inner);
 #endif
 }

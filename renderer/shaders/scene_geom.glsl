@@ -7,25 +7,16 @@ layout(triangles) in;
 layout(triangle_strip, max_vertices = 3) out;
 
 in vec3 ts_world[];
-in vec3 ts_normal[];
-in vec4 ts_colour[];
-in vec3 ts_emit[];
-in float ts_shift[];
-in float ts_ok[];
+in vec4 ts_colour[];          // alpha 0: not drawn (inside the horizon)
 in float ts_check[];          // 1: the patch lies near the axis (scene_tese.glsl)
-out vec3 te_world;
-out vec3 te_normal;
 out vec4 te_colour;
-out vec3 te_emit;
-out float te_shift;
-out float te_ok;
 
 layout(std430, binding = 0) buffer BhlutStats { uint bhlut_stats[]; };  // see scene_classify
 const int BHLUT_STAT_SUB_DRAWN = 6, BHLUT_STAT_SUB_DROPPED = 7;
 uniform float bhlut_sub_check;   // 1: apply the rule to generated triangles (0: for comparison)
 
 BhlutPoint bhlut_corner_point(int i) {
-    return BhlutPoint(gl_in[i].gl_Position, ts_ok[i] > 0.5 ? vec3(1.0) : vec3(0.0));
+    return BhlutPoint(gl_in[i].gl_Position, ts_colour[i].a > 0.5 ? vec3(1.0) : vec3(0.0));
 }
 
 void main() {
@@ -44,12 +35,7 @@ void main() {
     }
     atomicAdd(bhlut_stats[BHLUT_STAT_SUB_DRAWN], 1u);
     for (int i = 0; i < 3; ++i) {
-        te_world = ts_world[i];
-        te_normal = ts_normal[i];
         te_colour = ts_colour[i];
-        te_emit = ts_emit[i];
-        te_shift = ts_shift[i];
-        te_ok = ts_ok[i];
         gl_Position = gl_in[i].gl_Position;
         EmitVertex();
     }

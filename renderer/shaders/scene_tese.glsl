@@ -7,12 +7,8 @@ in vec4 tc_colour[];
 in vec4 tc_clip[];
 in vec3 tc_dir[];
 in vec4 tc_emit[];
-out vec3 ts_world;
-out vec3 ts_normal;
-out vec4 ts_colour;
-out vec3 ts_emit;
-out float ts_shift;           // nu_observed / nu_emitted: gravitational e times Doppler
-out float ts_ok;
+out vec3 ts_world;            // for the geometry stage's rule
+out vec4 ts_colour;           // shaded (bhlut_shade.glsl); alpha 0: not drawn
 out float ts_check;           // 1: the patch lies near the axis (negative inner level)
 
 layout(std430, binding = 5) readonly buffer BhlutLevels { vec4 bhlut_levels[]; };
@@ -35,10 +31,8 @@ void main() {
     }
     ts_check = bhlut_levels[gl_PrimitiveID].w < 0.0 ? 1.0 : 0.0;
     ts_world = P;
-    ts_normal = w.x * tc_normal[0] + w.y * tc_normal[1] + w.z * tc_normal[2];
-    ts_colour = w.x * tc_colour[0] + w.y * tc_colour[1] + w.z * tc_colour[2];
-    ts_emit = img.emit;
-    ts_ok = img.ok ? 1.0 : 0.0;
-    ts_shift = bhlut_shift(P, img);
+    vec3 n = w.x * tc_normal[0] + w.y * tc_normal[1] + w.z * tc_normal[2];
+    vec4 c = w.x * tc_colour[0] + w.y * tc_colour[1] + w.z * tc_colour[2];
+    ts_colour = bhlut_shade(P, n, c, img.emit, bhlut_shift(P, img), img.ok);
     gl_Position = img.ok ? img.clip : vec4(0.0, 0.0, 0.0, 1.0);
 }

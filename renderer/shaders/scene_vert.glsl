@@ -14,12 +14,7 @@ uniform float bhlut_use_tint;   // 1: bhlut_tint, 0: the model's vertex colours
 
 #ifdef BHLUT_PLAIN
 layout(std430, binding = 6) readonly buffer BhlutVimg { vec4 bhlut_vimg[]; };
-out vec3 te_world;
-out vec3 te_normal;
-out vec4 te_colour;
-out vec3 te_emit;
-out float te_shift;
-out float te_ok;
+out vec4 te_colour;             // shaded (bhlut_shade.glsl); alpha 0: not drawn
 #else
 out vec3 vs_world;
 out vec3 vs_normal;
@@ -37,12 +32,7 @@ void main() {
     uint i = 3u * uint(gl_VertexID);
     vec4 dir = bhlut_vimg[i + 1u];
     vec4 em = bhlut_vimg[i + 2u];
-    te_world = P;
-    te_normal = n;
-    te_colour = c;
-    te_emit = em.xyz;
-    te_shift = em.w;
-    te_ok = dir.w;
+    te_colour = bhlut_shade(P, n, c, em.xyz, em.w, dir.w > 0.5);
     gl_Position = dir.w > 0.5 ? bhlut_vimg[i] : vec4(0.0, 0.0, 0.0, 1.0);
 #else
     BhlutImage img = bhlut_image(P);
