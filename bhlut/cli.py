@@ -305,6 +305,20 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def _compilation_cache() -> None:
+    """JAX's persistent compilation cache in the bhlut cache folder: a second run of a command
+    reuses the compiled solver (most of a viewer slice's 12 s is compilation)."""
+    import jax
+
+    from .errors import cache_dir
+
+    try:
+        jax.config.update("jax_compilation_cache_dir", str(cache_dir() / "jax"))
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+    except Exception:   # an older JAX without the options: compile as before
+        pass
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
@@ -312,6 +326,7 @@ def main(argv=None) -> int:
         parser.error(f"--steps must be at least 1, got {args.steps}")
     if args.command == "solve" and not (0.0 <= args.theta_deg <= 180.0):
         parser.error(f"THETA_DEG must be in [0, 180], got {args.theta_deg:g}")
+    _compilation_cache()
     try:
         return args.func(args)
     except ValueError as exc:
