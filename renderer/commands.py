@@ -132,6 +132,7 @@ def cmd_view(args) -> int:
         glfw.window_hint(glfw.CONTEXT_VERSION_MAJOR, 4)
         glfw.window_hint(glfw.CONTEXT_VERSION_MINOR, 3)
         glfw.window_hint(glfw.OPENGL_PROFILE, glfw.OPENGL_CORE_PROFILE)
+        glfw.window_hint(glfw.RESIZABLE, False)   # the renderer draws at the scene's size
         w, h = sc.camera.size
         win = glfw.create_window(w, h, f"bhlut: {sc.source}", None, None)
         if not win:
