@@ -49,16 +49,22 @@ def test_lookup_agrees_with_table_sample(gl, small_table):
     # step of the coordinate moves it by ~1e-3 deg there (reported in the issue note).
     v, p, t = _samples(100_000, 2)
     for order in (1, 2):
-        _, val, _ = gpu_lookup(gl, small_table, order, v, p, t)
-        ref = np.stack([np.asarray(a) for a in small_table.sample(v, p, t, order)], -1)
-        bound = _spread(small_table, order, v, p, t, 4e-6) + 1e-6 * (1 + np.abs(ref))
-        if small_table.flat(order):
-            # the flat-space psi added back (sin, atan in float32): GLSL's built-ins are not
-            # correctly rounded (llvmpipe measured: up to 1.5e-6 rad off XLA's); allow 3e-6
-            bound[:, 0] += 3e-6
-        assert np.all(np.abs(val - ref) <= bound)
+        val, ref = _assert_matches_sample(gl, small_table, order, v, p, t)
         within = np.degrees(np.abs(val[:, 0] - ref[:, 0])) <= 1e-4
         assert np.mean(within) > 0.9
+
+
+def _assert_matches_sample(gl, table, order, v, p, t):
+    """GLSL lookup against Table.sample within the bound explained above; returns both."""
+    _, val, _ = gpu_lookup(gl, table, order, v, p, t)
+    ref = np.stack([np.asarray(a) for a in table.sample(v, p, t, order)], -1)
+    bound = _spread(table, order, v, p, t, 4e-6) + 1e-6 * (1 + np.abs(ref))
+    if table.flat(order):
+        # the flat-space psi added back (sin, atan in float32): GLSL's built-ins are not
+        # correctly rounded (llvmpipe measured: up to 1.5e-6 rad off XLA's); allow 3e-6
+        bound[:, 0] += 3e-6
+    assert np.all(np.abs(val - ref) <= bound)
+    return val, ref
 
 
 def test_fixed_function_filter_on_this_driver(gl, small_table):
@@ -87,12 +93,7 @@ def test_viewer_slice_lookup_agrees_and_is_exact_in_v(gl, small_table):
     p = np.exp(rng.uniform(np.log(1.0005), np.log(1000), n)).astype(np.float32)
     t = rng.uniform(0, np.pi, n).astype(np.float32)
     for order in (1, 2):
-        _, val, _ = gpu_lookup(gl, sl, order, v, p, t)
-        ref = np.stack([np.asarray(a) for a in sl.sample(v, p, t, order)], -1)
-        bound = _spread(sl, order, v, p, t, 4e-6) + 1e-6 * (1 + np.abs(ref))
-        if sl.flat(order):
-            bound[:, 0] += 3e-6
-        assert np.all(np.abs(val - ref) <= bound)
+        _assert_matches_sample(gl, sl, order, v, p, t)
     g, prm = sl.mesh(2)
     vv, pp, tt, _, _ = (np.asarray(a) for a in slice_nodes(g, prm, v0))
     pick = np.s_[5:-5:7, 3:-3:5]
