@@ -546,3 +546,48 @@ def test_model_behind_the_hole_draws_no_chords(renderers, render_table, t):
         assert rp.size > 500
         assert rp.min() >= rs.min() - 3.0 and rp.max() <= rs.max() + 3.0, (
             order, rp.min(), rs.min(), rp.max(), rs.max())
+
+
+def traced_capture_angle(v):
+    """The angle from the hole within which a static viewer at v sees only the hole: rays
+    traced back (scipy DOP853, Binet equation, a = 1) are captured (u reaches 1) for psi below
+    it and escape for psi above; bisection to 1e-10 rad. Shares no code with bhlut."""
+
+    def captured(psi):
+        b = v * math.sin(psi) / math.sqrt(1.0 - 1.0 / v)
+        u0 = 1.0 / v
+        w0 = math.sqrt(max(1.0 / b ** 2 - u0 ** 2 + u0 ** 3, 0.0))
+        w0 = w0 if psi < math.pi / 2 else -w0
+
+        def horizon(phi, y):
+            return y[0] - 1.0
+
+        def escape(phi, y):
+            return y[0] - 0.02 * u0
+
+        horizon.terminal = escape.terminal = True
+        sol = solve_ivp(lambda phi, y: [y[1], -y[0] + 1.5 * y[0] ** 2], (0.0, 40.0), [u0, w0],
+                        method="DOP853", rtol=1e-12, atol=1e-14, events=(horizon, escape))
+        return len(sol.t_events[0]) > 0
+
+    lo, hi = 1e-3, math.pi - 1e-3
+    for _ in range(40):
+        mid = 0.5 * (lo + hi)
+        lo, hi = (mid, hi) if captured(mid) else (lo, mid)
+    return 0.5 * (lo + hi)
+
+
+@pytest.mark.parametrize("v", [3.0, 30.0])
+def test_shadow_radius_matches_traced_capture_angle(renderers, v):
+    """The hole's shadow (background pass) has the angular radius of the traced capture angle
+    (independent integrator) within 1 px along the image's horizontal axis."""
+    size = (400, 300)
+    fov = 120.0 if v < 10 else 30.0
+    cam = looking_at((0.0, 0.0, -v), fov_deg=fov, size=size)
+    r = renderers(size)
+    frame = r.render(cam, [], background=(1.0, 1.0, 1.0))
+    row = frame.image[size[1] // 2, :, 0]
+    dark = np.flatnonzero(row < 128)
+    measured = 0.5 * (dark.max() + 1 - dark.min())          # half the dark run, in pixels
+    expected = cam.focal_px * math.tan(traced_capture_angle(v))
+    assert abs(measured - expected) <= 1.0, (measured, expected)
