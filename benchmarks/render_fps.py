@@ -97,7 +97,9 @@ def main(argv=None) -> int:
                        "(default)", {}),
                       ("plain list + tessellation stages, no rule on generated triangles",
                        {"sub_check": False}),
-                      ("every triangle through the tessellation stages", {"all_tess": True})]:
+                      ("every triangle through the tessellation stages", {"all_tess": True}),
+                      ("plain list + geometry-shader cutting (depth <= 3, no rule on the parts)",
+                       {"gs_tessellator": True})]:
         sr = SceneRenderer(sc, ctx=ctx, quiet=True, **kw)
         r = best_orbit(sr, frames, repeats)
         r["pipeline"] = label
@@ -141,10 +143,13 @@ def markdown(p) -> str:
     for r in p["pipelines"]:
         lines.append(f"| {r['pipeline']} | {r['fps']:.1f} | {r['ms_mean']:.1f} | "
                      f"{r['ms_max']:.0f} | {r['generated_per_frame']:.0f} |")
-    lines += ["", "A geometry shader alone cannot reach the rule's depth 6 in one pass (4^6 "
-              "triangles a patch; this driver allows 1,024 output vertices, i.e. depth 4), so "
-              "the tessellation stages cut the edges and a geometry shader only checks (and "
-              "drops) the generated triangles.", ""]
+    lines += ["", "A geometry shader cannot reach the rule's depth 6 in one pass (4^6 "
+              "triangles a patch; this driver's output limits allow depth 3 with 8 "
+              "colour-and-position components a vertex), so the geometry-shader variant cuts "
+              "at most to depth 3 and cannot apply the rule to its parts: it is faster on the "
+              "frames behind the hole but draws chords across the Einstein ring there (seen in "
+              "its images), so the tessellation stages cut the edges and a geometry shader "
+              "only checks (and drops) the generated triangles near the axis.", ""]
     return "\n".join(lines)
 
 

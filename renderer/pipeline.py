@@ -46,7 +46,7 @@ def _sources():
     return head, lib
 
 
-def _programs(ctx) -> dict:
+def _programs(ctx, gs_tessellator: bool = False) -> dict:
     head, lib = _sources()
     shade = shader_source("bhlut_shade.glsl")
     frag = head + shader_source("scene_frag.glsl")
@@ -60,7 +60,10 @@ def _programs(ctx) -> dict:
                             geometry_shader=lib + shader_source("bhlut_edge.glsl")
                             + shader_source("scene_geom.glsl"),
                             fragment_shader=frag),
-    } | {f"pass{k}": ctx.compute_shader(
+    } | ({"gs": ctx.program(vertex_shader=lib + shader_source("scene_vert.glsl"),
+                            geometry_shader=lib + shade + shader_source("scene_gs_tess.glsl"),
+                            fragment_shader=frag)} if gs_tessellator else {}) | {
+        f"pass{k}": ctx.compute_shader(
         lib.replace("#version 430\n", f"#version 430\n#define BHLUT_PASS {k}\n", 1)
         + shader_source("bhlut_edge.glsl") + shader_source("scene_classify.glsl"))
         for k in (1, 2, 3)}
@@ -144,6 +147,8 @@ class GpuMesh:
         for o, progs in renderer.programs.items():
             self.vaos[o, "plain"] = ctx.vertex_array(progs["plain"], [fmt], self.plain[o])
             self.vaos[o, "tess"] = ctx.vertex_array(progs["tess"], [fmt], self.tess[o])
+            if "gs" in progs:
+                self.vaos[o, "gs"] = ctx.vertex_array(progs["gs"], [fmt], self.tess[o])
 
     def bindings(self, order: int) -> list:
         """Storage buffers in the binding order of scene_classify.glsl (from binding 1)."""
@@ -165,10 +170,11 @@ class Renderer:
 
     def __init__(self, table, size, *, orders=None, ctx=None, max_depth: int = MAX_DEPTH,
                  tol_px: float = 1.0, cull: bool = True, all_tess: bool = False,
-                 sub_check: bool = True):
+                 sub_check: bool = True, gs_tessellator: bool = False):
         """`all_tess` sends every triangle through the tessellation stages and `sub_check=False`
         skips the rule on generated triangles: both only to measure the alternatives
-        (benchmarks/render_fps.py)."""
+        (benchmarks/render_fps.py), as is `gs_tessellator` (the tessellation list cut by a
+        geometry shader, at most depth 3, instead of the tessellation stages)."""
         self.ctx = ctx or create_context()
         self.size = (int(size[0]), int(size[1]))
         self.orders = tuple(orders or table.orders)
@@ -179,7 +185,8 @@ class Renderer:
             raise ValueError(f"max_depth must be in [0, {MAX_DEPTH}], got {max_depth}")
         self.table = table
         ctx = self.ctx
-        self.programs = {o: _programs(ctx) for o in self.orders}
+        self.gs_tessellator = bool(gs_tessellator)
+        self.programs = {o: _programs(ctx, self.gs_tessellator) for o in self.orders}
         self.textures = {o: upload_table(ctx, table, o, linear=False) for o in self.orders}
         rgb, rng = colour.table()
         self.blackbody = ctx.texture((len(rgb), 1), 3, rgb.tobytes(), dtype="f4")
@@ -290,7 +297,10 @@ class Renderer:
             if n_plain:
                 self._object_uniforms(progs["plain"], items[i])
                 mesh.vaos[o, "plain"].render(moderngl.TRIANGLES, vertices=3 * n_plain)
-            if n_tess:
+            if n_tess and self.gs_tessellator:
+                self._object_uniforms(progs["gs"], items[i])
+                mesh.vaos[o, "gs"].render(moderngl.TRIANGLES, vertices=3 * n_tess)
+            elif n_tess:
                 self._object_uniforms(progs["tess"], items[i])
                 mesh.vaos[o, "tess"].render(moderngl.PATCHES, vertices=3 * n_tess)
                 tessellated = True
