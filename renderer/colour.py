@@ -10,6 +10,8 @@ bb(T f) / bb(T) for a frequency ratio f, so a colour is kept where f = 1.
 
 from __future__ import annotations
 
+import functools
+
 import numpy as np
 
 T_MIN, T_MAX, N_T = 1000.0, 40000.0, 256
@@ -42,10 +44,14 @@ def blackbody_rgb(T) -> np.ndarray:
     return rgb / xyz[..., 1:2]
 
 
+@functools.lru_cache(maxsize=1)
 def table() -> tuple:
-    """(rgb (N_T, 3) float32 over log T, (log T_min, log T_max)) for the shader's 1D texture."""
+    """(rgb (N_T, 3) float32 over log T, (log T_min, log T_max)) for the shader's 1D texture;
+    computed once (read-only array)."""
     logs = np.linspace(np.log(T_MIN), np.log(T_MAX), N_T)
-    return blackbody_rgb(np.exp(logs)).astype(np.float32), (float(logs[0]), float(logs[-1]))
+    rgb = blackbody_rgb(np.exp(logs)).astype(np.float32)
+    rgb.flags.writeable = False
+    return rgb, (float(logs[0]), float(logs[-1]))
 
 
 def temperature(rgb) -> np.ndarray:

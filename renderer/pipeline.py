@@ -221,18 +221,19 @@ class Renderer:
         put(prog, "bhlut_focal", cam.focal)
         put(prog, "bhlut_viewport", tuple(float(x) for x in self.size))
 
-    def _object_uniforms(self, prog, it: DrawItem):
+    @staticmethod
+    def _object_values(it: DrawItem) -> dict:
+        """An object's uniforms, formed once a frame and set on each program that draws it."""
         m = np.asarray(it.model, np.float64)
-        put(prog, "bhlut_model", tuple(m.T.ravel()))
-        put(prog, "bhlut_normal_matrix", _mat3(np.linalg.inv(m[:3, :3]).T))
-        put(prog, "bhlut_velocity", tuple(float(x) for x in it.velocity))
-        put(prog, "bhlut_spin", tuple(float(x) for x in it.spin))
-        if it.tint is None:
-            put(prog, "bhlut_use_tint", 0.0)
-        else:
+        vals = {"bhlut_model": tuple(m.T.ravel()),
+                "bhlut_normal_matrix": _mat3(np.linalg.inv(m[:3, :3]).T),
+                "bhlut_velocity": tuple(float(x) for x in it.velocity),
+                "bhlut_spin": tuple(float(x) for x in it.spin),
+                "bhlut_use_tint": 0.0 if it.tint is None else 1.0}
+        if it.tint is not None:
             t = float(colour.temperature(np.asarray(it.tint, np.float64)))
-            put(prog, "bhlut_tint", (*(float(c) for c in it.tint), t))
-            put(prog, "bhlut_use_tint", 1.0)
+            vals["bhlut_tint"] = (*(float(c) for c in it.tint), t)
+        return vals
 
     def render(self, camera: Camera, items, *, background=(0.02, 0.02, 0.05),
                light=None, ambient: float = 0.25, colour_shift: bool = True,
@@ -273,6 +274,12 @@ class Renderer:
                 self._camera_uniforms(prog, camera)
                 for k, val in frame_uniforms.items():
                     put(prog, k, val)
+        objects = [self._object_values(it) for it in items]
+
+        def set_object(prog, i):
+            for k, val in objects[i].items():
+                put(prog, k, val)
+
         for s, (o, i) in enumerate(slots):
             progs, mesh = self.programs[o], items[i].mesh
             self.textures[o].use(0)
@@ -281,7 +288,7 @@ class Renderer:
                 b.bind_to_storage_buffer(j + 1)
             for k, count in ((1, mesh.vertices), (2, mesh.edges), (3, mesh.triangles)):
                 prog = progs[f"pass{k}"]
-                self._object_uniforms(prog, items[i])
+                set_object(prog, i)
                 put(prog, "bhlut_count", count)
                 prog.run(group_x=(count + 63) // 64)
                 ctx.memory_barrier()
@@ -295,13 +302,13 @@ class Renderer:
             mesh.levels[o].bind_to_storage_buffer(5)
             mesh.vimg[o].bind_to_storage_buffer(6)
             if n_plain:
-                self._object_uniforms(progs["plain"], items[i])
+                set_object(progs["plain"], i)
                 mesh.vaos[o, "plain"].render(moderngl.TRIANGLES, vertices=3 * n_plain)
             if n_tess and self.gs_tessellator:
-                self._object_uniforms(progs["gs"], items[i])
+                set_object(progs["gs"], i)
                 mesh.vaos[o, "gs"].render(moderngl.TRIANGLES, vertices=3 * n_tess)
             elif n_tess:
-                self._object_uniforms(progs["tess"], items[i])
+                set_object(progs["tess"], i)
                 mesh.vaos[o, "tess"].render(moderngl.PATCHES, vertices=3 * n_tess)
                 tessellated = True
         if read:
