@@ -36,28 +36,19 @@ def best_orbit(sr, frames: int, repeats: int) -> dict:
 
 
 def orbit(sr, frames: int, read: bool = False) -> dict:
+    """`bhlut render`'s summary of one orbit, with the frame-time spread and per-frame counts."""
+    from renderer.commands import summary
+
     times = sr.times(frames)
     sr.frame(float(times[0]), read=read)   # first use of each program, not counted
-    secs, stats = [], []
-    for t in times:
-        f = sr.frame(float(t), read=read)
-        secs.append(f.seconds)
-        stats.append(f.stats)
-    secs = np.array(secs)
-    tot = {k: int(sum(s[k] for s in stats)) for k in stats[0]}
-    fps = len(secs) / secs.sum()
-    return {
-        "frames": len(secs), "fps": float(fps), "ms_mean": float(1e3 * secs.mean()),
-        "ms_median": float(1e3 * np.median(secs)), "ms_max": float(1e3 * secs.max()),
-        "source_triangles_per_s": float(sr.triangles * fps),
-        "drawn_triangles_per_s": float(sr.triangles * len(sr.scene.orders) * fps),
-        "tessellated_share": tot["tessellated"] / tot["triangles"],
-        "mean_depth": tot["depth_sum"] / max(tot["tessellated"], 1),
-        "dropped_share": tot["dropped"] / tot["triangles"],
-        "culled_share": tot["culled"] / tot["triangles"],
-        "generated_per_frame": tot["sub_drawn"] / len(secs),
-        "generated_dropped_per_frame": tot["sub_dropped"] / len(secs),
-    }
+    rendered = [sr.frame(float(t), read=read) for t in times]
+    secs = np.array([f.seconds for f in rendered])
+    s = summary(sr, rendered)
+    return {**s, "ms_mean": s["ms_per_frame"], "ms_median": float(1e3 * np.median(secs)),
+            "ms_max": float(1e3 * secs.max()),
+            "drawn_triangles_per_s": s["source_triangles_per_s"] * len(sr.scene.orders),
+            "generated_per_frame": sum(f.stats["sub_drawn"] for f in rendered) / len(rendered),
+            "generated_dropped_per_frame": s["generated_dropped"] / len(rendered)}
 
 
 def main(argv=None) -> int:
