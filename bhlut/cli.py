@@ -101,11 +101,11 @@ def _cmd_export(args) -> int:
     from .errors import evaluate
     from .fileformat import save_table
     from .meshfile import default_mesh, load_mesh
-    from .table import Table, build, split_for_memory
+    from .table import build_orders, split_for_memory
 
     memory = parse_memory(args.memory)
     orders = parse_orders(args.orders)
-    parts = []
+    meshes = {}
     for order in orders:
         if args.mesh is None:
             grid, params, source = default_mesh(memory, order)
@@ -116,9 +116,8 @@ def _cmd_export(args) -> int:
                 grid = split_for_memory(memory)
         if not args.quiet:
             print(f"order {order}: grid {tuple(grid)}, mesh from {source}", file=sys.stderr)
-        parts.append(build(grid, params, (order,), steps=args.steps, progress=not args.quiet))
-    table = Table.merge(*parts)
-    table.info["build_seconds"] = sum(t.info["build_seconds"] for t in parts)
+        meshes[order] = (grid, params)
+    table = build_orders(meshes, steps=args.steps, progress=not args.quiet)
     if args.errors:
         table.info["errors"] = [evaluate(table, "paper", args.errors, o, progress=not args.quiet)
                                 for o in orders]

@@ -175,6 +175,16 @@ def _node_values(v, p, theta, u, tc, order, steps, dtype):
     return vals, ok
 
 
+def build_orders(meshes, *, steps: int = 64, progress: bool = True) -> Table:
+    """One table of several orders, each built on its own mesh ({order: (Grid, MeshParams)});
+    `info["build_seconds"]` is the sum over the orders."""
+    parts = [build(g, prm, (o,), steps=steps, progress=progress)
+             for o, (g, prm) in sorted(meshes.items())]
+    table = Table.merge(*parts)
+    table.info["build_seconds"] = sum(t.info["build_seconds"] for t in parts)
+    return table
+
+
 def build(grid: Grid, params: MeshParams = MeshParams(), orders=(1, 2), *, steps: int = 64,
           dtype: str = "float64", chunk_nodes: int = 1 << 20, progress: bool = True,
           devices=None) -> Table:

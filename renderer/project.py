@@ -7,6 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from bhlut.geodesic import flat_psi
+
 P_MAX = 1.0e8   # the table nodes are solved out to r = 1e8 (bvp.solve_nodes)
 P_MIN = 1.0001
 B_WEAK = 30.0
@@ -23,11 +25,6 @@ def _unit_or(x, fallback):
     return np.where(n > 1e-7, x / np.where(n > 0, n, 1.0), fallback)
 
 
-def flat_psi(v, p, theta):
-    s = np.sin(0.5 * theta)
-    return np.arctan2(p * np.sin(theta), (v - p) + 2.0 * p * s * s)
-
-
 def weak_field(V, P, v, p, theta):
     """(psi, d) of the weak-field order-1 ray (Born approximation, Shapiro delay), a = 1."""
     c = V - P
@@ -40,7 +37,7 @@ def weak_field(V, P, v, p, theta):
     hV = np.hypot(b, sV)
     delta = ((-b / hV + b / hP) - (sP / b) * (sV / hV - sP / hP)) / L
     d = L + np.log((p + v + L) / np.maximum(p + v - L, 1e-6))
-    return flat_psi(v, p, theta) + delta, d
+    return np.asarray(flat_psi(v, p, theta), np.float64) + delta, d
 
 
 def image(table, order: int, viewer, points):

@@ -25,17 +25,16 @@ def default_path(memory: int = DEFAULT_MEMORY) -> Path:
 def build_default(memory: int, path: Path, quiet: bool = False):
     from bhlut.fileformat import save_table
     from bhlut.meshfile import default_mesh
-    from bhlut.table import Table, build
+    from bhlut.table import build_orders
 
-    parts = []
+    meshes = {}
     for order in (1, 2):
         grid, params, source = default_mesh(memory, order)
         if not quiet:
             print(f"building the default table, order {order}: grid {tuple(grid)} ({source})",
                   file=sys.stderr)
-        parts.append(build(grid, params, (order,), progress=not quiet))
-    table = Table.merge(*parts)
-    table.info["build_seconds"] = sum(t.info["build_seconds"] for t in parts)
+        meshes[order] = (grid, params)
+    table = build_orders(meshes, progress=not quiet)
     path.parent.mkdir(parents=True, exist_ok=True)
     save_table(table, path)
     return table

@@ -65,6 +65,21 @@ def rot_x(deg):
 
 
 # ---------------------------------------------------------------- independent ray tracing
+def binet(phi, y):
+    """The Binet equation u'' = -u + 3/2 u^2 (u = 1/r, a = 1) as a first-order system."""
+    return [y[1], -y[0] + 1.5 * y[0] ** 2]
+
+
+def backward_ray_start(v, psi):
+    """(u, u') at a static viewer at radius v of the ray it sees at angle psi from the hole,
+    traced backwards: impact parameter b = v sin(psi) / sqrt(1 - 1/v) (the static frame's
+    aberration), u' = +-sqrt(1/b^2 - u^2 + u^3), inwards for psi < 90 deg."""
+    b = v * math.sin(psi) / math.sqrt(1.0 - 1.0 / v)
+    u0 = 1.0 / v
+    w0 = math.sqrt(max(1.0 / b ** 2 - u0 ** 2 + u0 ** 3, 0.0))
+    return [u0, w0 if psi < math.pi / 2 else -w0]
+
+
 def traced_ring(v, p, radius):
     """(psi_in, psi_out): the angles from the hole at which a static viewer at radius v sees
     the order-1 image of a sphere (radius `radius`, centre at radius p exactly behind the hole)
@@ -74,20 +89,12 @@ def traced_ring(v, p, radius):
     hits when it comes within `radius` of the centre. Shares no code with bhlut."""
 
     def hits(psi):
-        b = v * math.sin(psi) / math.sqrt(1.0 - 1.0 / v)
-        u0 = 1.0 / v
-        w0 = math.sqrt(max(1.0 / b ** 2 - u0 ** 2 + u0 ** 3, 0.0))
-        w0 = w0 if psi < math.pi / 2 else -w0
-
-        def rhs(phi, y):
-            return [y[1], -y[0] + 1.5 * y[0] ** 2]
-
         def captured(phi, y):
             return y[0] - 1.0
 
         captured.terminal = True
-        sol = solve_ivp(rhs, (0.0, math.pi), [u0, w0], method="DOP853", rtol=1e-11,
-                        atol=1e-14, dense_output=True, events=captured)
+        sol = solve_ivp(binet, (0.0, math.pi), backward_ray_start(v, psi), method="DOP853",
+                        rtol=1e-11, atol=1e-14, dense_output=True, events=captured)
         phi = np.linspace(0.0, sol.t[-1], 20001)
         u = sol.sol(phi)[0]
         r = 1.0 / np.maximum(u, 1e-12)
@@ -554,20 +561,15 @@ def traced_capture_angle(v):
     it and escape for psi above; bisection to 1e-10 rad. Shares no code with bhlut."""
 
     def captured(psi):
-        b = v * math.sin(psi) / math.sqrt(1.0 - 1.0 / v)
-        u0 = 1.0 / v
-        w0 = math.sqrt(max(1.0 / b ** 2 - u0 ** 2 + u0 ** 3, 0.0))
-        w0 = w0 if psi < math.pi / 2 else -w0
-
         def horizon(phi, y):
             return y[0] - 1.0
 
         def escape(phi, y):
-            return y[0] - 0.02 * u0
+            return y[0] - 0.02 / v
 
         horizon.terminal = escape.terminal = True
-        sol = solve_ivp(lambda phi, y: [y[1], -y[0] + 1.5 * y[0] ** 2], (0.0, 40.0), [u0, w0],
-                        method="DOP853", rtol=1e-12, atol=1e-14, events=(horizon, escape))
+        sol = solve_ivp(binet, (0.0, 40.0), backward_ray_start(v, psi), method="DOP853",
+                        rtol=1e-12, atol=1e-14, events=(horizon, escape))
         return len(sol.t_events[0]) > 0
 
     lo, hi = 1e-3, math.pi - 1e-3
