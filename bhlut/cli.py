@@ -106,11 +106,13 @@ def _cmd_export(args) -> int:
     memory = parse_memory(args.memory)
     orders = parse_orders(args.orders)
     meshes = {}
+    given = load_mesh(args.mesh) if args.mesh is not None else None
     for order in orders:
-        if args.mesh is None:
+        if given is None or given[2] not in (None, order):
+            # (a mesh file of one order leaves the other order its default mesh)
             grid, params, source = default_mesh(memory, order)
         else:
-            params, grid, _ = load_mesh(args.mesh)
+            params, grid, _ = given
             source = args.mesh
             if grid is None or grid.nodes * 16 != memory:
                 grid = split_for_memory(memory)
@@ -144,7 +146,10 @@ def _cmd_optimize(args) -> int:
     if out.suffix.lower() != ".json":
         raise ValueError(f"--out must be a .json file, got {args.out!r}")
     if args.start is not None:
-        params, grid, _ = load_mesh(args.start)
+        params, grid, start_order = load_mesh(args.start)
+        if start_order not in (None, args.order):
+            raise ValueError(f"--start {args.start} is a mesh of order {start_order}, not "
+                             f"{args.order}")
         source = args.start
     else:
         grid, params, source = default_mesh(memory, args.order)

@@ -12,10 +12,14 @@ Layout (little-endian):
 | ... | payload: for each entry of `layers`, nv * nu * nt * 4 float32 (C order, shape (nv, nu, nt, 4), the RGBA texel (psi, gamma, d, e)) |
 
 Header fields: `format`, `version`, `layers` (one per ray order, in payload order: `order`,
-`grid` {nv, nu, nt}, `mesh` (the MeshParams fields); each order has its own mesh), `constants`
-(the fixed mesh constants r_bh, v_lo, r_max), `orders`, `encoding` ("flat1": psi, gamma in
-radians, d coordinate time, e frequency ratio, in the texel's RGBA, except that the order-1 psi
-channel holds psi minus the flat-space psi, `geodesic.flat_psi`), `dtype` ("<f4"), `payload_bytes`,
+`grid` {nv, nu, nt}, `mesh` (the MeshParams fields), `mapping` and `base` (what the encoding
+says for that order, written for readers; the encoding decides); each order has its own mesh),
+`constants` (the fixed mesh constants r_bh, v_lo, r_max), `orders`, `encoding` (psi, gamma in
+radians, d coordinate time, e frequency ratio, in the texel's RGBA, psi minus a base:
+"flat1-rel2", written now: order 1 on the A.1 mapping minus the flat-space psi
+`geodesic.flat_psi`, order 2 on the "rel" mapping minus the shadow radius `geodesic.shadow_psi`;
+"flat1", read: both orders on A.1, order 2 raw; see `table.ENCODINGS`), `dtype` ("<f4"),
+`payload_bytes`,
 `sha256` (of the payload), `solver` (steps, version), `errors` (figures measured at export, if
 any), `created`. Version 1 (one mesh for all orders) is not read.
 """
@@ -33,7 +37,7 @@ import numpy as np
 from . import mesh
 from .atomic import atomic_write
 from .mesh import Grid, MeshParams
-from .table import ENCODING, Table
+from .table import ENCODINGS, Table, layout
 
 MAGIC = b"BHLUT\x00\r\n"
 VERSION = 2
@@ -45,8 +49,10 @@ class TableFileError(ValueError):
 
 def _layer(table: Table, order: int) -> dict:
     g, prm = table.mesh(order)
+    mapping, base = layout(order, table.encoding)
     return {"order": order, "grid": {"nv": g.nv, "nu": g.nu, "nt": g.nt},
-            "mesh": {k: float(x) for k, x in prm._asdict().items()}}
+            "mesh": {k: float(x) for k, x in prm._asdict().items()},
+            "mapping": mapping, "base": base}
 
 
 def _header(table: Table) -> dict:
@@ -124,7 +130,7 @@ def load_table(path) -> Table:
     if not orders or any(o not in (1, 2) for o in orders) or len(set(orders)) != len(orders) \
             or orders != [int(o) for o in head["orders"]]:
         raise TableFileError(f"{path}: bad orders {head['orders']!r}")
-    if head.get("dtype") != "<f4" or head.get("encoding") != ENCODING:
+    if head.get("dtype") != "<f4" or head.get("encoding") not in ENCODINGS:
         raise TableFileError(f"{path}: unsupported dtype/encoding {head.get('dtype')!r}/"
                              f"{head.get('encoding')!r}")
     meshes = {}
@@ -158,4 +164,5 @@ def load_table(path) -> Table:
         start += n
     info = {"errors": head.get("errors"), **head.get("solver", {})}
     first = meshes[orders[0]]
-    return Table(grid=first[0], params=first[1], data=data, info=info, meshes=meshes)
+    return Table(grid=first[0], params=first[1], data=data, info=info, meshes=meshes,
+                 encoding=head["encoding"])

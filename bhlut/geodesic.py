@@ -146,3 +146,16 @@ def flat_psi(v, p, theta):
     """
     s = jnp.sin(0.5 * theta)
     return jnp.arctan2(p * jnp.sin(theta), (v - p) + 2.0 * p * s * s)
+
+
+def shadow_psi(v):
+    """Angular radius psi_c of the hole's shadow for a static viewer at v (the critical ray,
+    impact parameter B_CRIT, seen from v): sin psi_c = B_CRIT sqrt(1 - 1/v) / v, psi_c > pi/2
+    inside the photon sphere. Written as atan2(3 sqrt(3) sqrt(v - 1), (2v - 3) sqrt(v + 3)),
+    using 1 - sin^2 psi_c = (2v - 3)^2 (v + 3) / (4 v^3): smooth in v, no branch at v = 1.5.
+
+    The order-2 texture stores psi minus this: a secondary image lies just outside the shadow
+    for most vertices, so what is left varies little with v (GLSL `bhlut_shadow_psi`).
+    """
+    return jnp.arctan2(3.0 * jnp.sqrt(3.0) * jnp.sqrt(jnp.maximum(v - 1.0, 0.0)),
+                       (2.0 * v - 3.0) * jnp.sqrt(v + 3.0))

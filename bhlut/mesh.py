@@ -1,6 +1,22 @@
-"""The table's mesh: viewer-distance axis plus the Appendix A.1 mapping of the vertex plane.
+"""The table's mesh: viewer-distance axis plus a mapping of the vertex plane.
 
-Texture axes (x, y, z) = (viewer distance, A.1 u, A.1 theta_c / pi):
+Two mappings of the plane (`MAPPINGS`); a table says which one each ray order uses
+(`bhlut.table.ENCODINGS`):
+
+- "a1", the paper's Appendix A.1 (primary rays): texture axes (x, y, z) = (viewer distance,
+  A.1 u, A.1 theta_c / pi);
+- "rel" (secondary rays): (viewer distance, y = (p - r_bh) / (p - r_bh + v), theta / pi).
+  The secondary psi is smooth at the viewer (the secondary ray of the viewer's own position
+  goes once round the hole), so the A.1 blow-up of the viewer point buys it nothing, while
+  A.1 squeezes all of infinity into one point, where the secondary psi (the image of a far
+  point, a function of its direction) is discontinuous. y keeps every direction at infinity
+  apart (y = 1 is the far circle) and measures distance relative to the viewer's: far from the
+  hole psi depends on p through v / p (the lens geometry), and y is linear in p / (p + v)
+  there. Measured at 4 MB (32 x 128 x 64, 5M paper-protocol samples, start densities):
+  secondary psi max 0.156 deg on A.1, 0.050 deg on "rel" (plus the shadow encoding of
+  `bhlut.table`).
+
+Axes of the "a1" mapping:
 
 - viewer axis: l = log(v - 1), linear between log(V_LO - 1) and log(R_MAX - 1), so that the
   region next to the horizon (where the DIGEST found a log(v) axis empty) has texels;
@@ -30,6 +46,9 @@ from typing import NamedTuple
 import jax
 import jax.numpy as jnp
 import numpy as np
+
+MAPPINGS = ("a1", "rel")
+FAR = 1e7  # the radius of the far nodes (A.1's point at infinity, the "rel" circle y = 1)
 
 R_MAX = 1000.0
 R_BH = 1.0 + 1e-5  # the hole boundary of the mapping (p closer to the horizon is clamped)
@@ -132,28 +151,64 @@ class Grid(NamedTuple):
         return self.nv * self.nu * self.nt
 
 
-def to_unit(v, p, theta, params: MeshParams):
-    """(v, p, theta) -> unwarped unit coordinates (l01, u, theta_c / pi), clamped to [0, 1]."""
+def plane_y(p, v, rbh=R_BH):
+    """The "rel" mapping's distance coordinate (p - rbh) / (p - rbh + v) in [0, 1]."""
+    d = jnp.maximum(p - rbh, 0.0)
+    return d / (d + v)
+
+
+def _check_mapping(mapping):
+    if mapping not in MAPPINGS:
+        raise ValueError(f"mapping must be one of {MAPPINGS}, got {mapping!r}")
+
+
+def to_unit(v, p, theta, params: MeshParams, mapping: str = "a1"):
+    """(v, p, theta) -> unwarped unit coordinates, clamped to [0, 1]: (l01, u, theta_c / pi)
+    ("a1") or (l01, y, theta / pi) ("rel")."""
+    _check_mapping(mapping)
     l01 = (jnp.log(jnp.maximum(v - 1.0, V_LO - 1.0)) - L_LO) / (L_HI - L_LO)
+    if mapping == "rel":
+        return (jnp.clip(l01, 0.0, 1.0), jnp.clip(plane_y(p, v), 0.0, 1.0),
+                jnp.clip(theta / jnp.pi, 0.0, 1.0))
     u = plane_u(p, theta, v)
     t01 = plane_theta_c(p, theta, v) / jnp.pi
     return jnp.clip(l01, 0.0, 1.0), u, jnp.clip(t01, 0.0, 1.0)
 
 
-def warped(v, p, theta, params: MeshParams):
+def warped(v, p, theta, params: MeshParams, mapping: str = "a1"):
     """(v, p, theta) -> warped axis coordinates s in [0, 1]^3 (node i of n sits at i / (n - 1))."""
-    a, b, c = to_unit(v, p, theta, params)
+    a, b, c = to_unit(v, p, theta, params, mapping)
     return tuple(jnp.clip(warp(x, ck, kk), 0.0, 1.0) for x, ck, kk in
                  ((a, params.v_c, params.v_k), (b, params.u_c, params.u_k),
                   (c, params.t_c, params.t_k)))
 
 
-def texcoord(v, p, theta, params: MeshParams, grid: Grid):
+def texcoord(v, p, theta, params: MeshParams, grid: Grid, mapping: str = "a1"):
     """Forward map (v, p, theta) -> texture coordinates in [0, 1]^3 (texel-centred)."""
-    return tuple((0.5 + si * (n - 1)) / n for si, n in zip(warped(v, p, theta, params), grid))
+    return tuple((0.5 + si * (n - 1)) / n
+                 for si, n in zip(warped(v, p, theta, params, mapping), grid))
 
 
-def from_unit(l01, u, t01, rbh=R_BH, far=1e7):
+def _viewer(l01):
+    return jnp.minimum(1.0 + jnp.exp(L_LO + l01 * (L_HI - L_LO)), R_MAX)  # exp may round up
+
+
+def from_unit(l01, u, t01, rbh=R_BH, far=FAR, mapping: str = "a1"):
+    """Inverse map: unwarped unit coordinates -> (v, p, theta), in closed form.
+
+    "rel": p = rbh + v y / (1 - y) (y = 1, and p past `far`: p = `far`), theta = pi t01.
+    "a1": see `_from_unit_a1`."""
+    _check_mapping(mapping)
+    if mapping == "a1":
+        return _from_unit_a1(l01, u, t01, rbh, far)
+    v = _viewer(l01)
+    one_minus = 1.0 - u
+    at_far = one_minus * (far - rbh) <= v * u
+    p = jnp.where(at_far, far, rbh + v * u / jnp.where(at_far, 1.0, one_minus))
+    return v, p, jnp.clip(t01 * jnp.pi, 0.0, jnp.pi)
+
+
+def _from_unit_a1(l01, u, t01, rbh=R_BH, far=FAR):
     """Inverse map: unwarped unit coordinates -> (v, p, theta), in closed form.
 
     Inversion in the unit circle about the hole (w = z / |z|^2, z = x + i y) maps the A.1
@@ -163,7 +218,7 @@ def from_unit(l01, u, t01, rbh=R_BH, far=1e7):
     constant term is <= 0, so exactly one root t >= 0. Then p = 1 / |w|, theta = arg w. The
     point at infinity (u = 1/2, theta_c = 0) becomes p = `far`.
     """
-    v = jnp.minimum(1.0 + jnp.exp(L_LO + l01 * (L_HI - L_LO)), R_MAX)  # exp may round up
+    v = _viewer(l01)
     tc = t01 * jnp.pi
     c, s = jnp.cos(tc), jnp.sin(tc)
     a = u * rbh + (1.0 - u) * v
@@ -185,8 +240,9 @@ def from_unit(l01, u, t01, rbh=R_BH, far=1e7):
     return v, jnp.maximum(p, rbh), jnp.clip(theta, 0.0, jnp.pi)
 
 
-def node_position(iv, iu, it, grid: Grid, params: MeshParams):
-    """(v, p, theta, u, theta_c) of the nodes with integer indices (iv, iu, it) (broadcast).
+def node_position(iv, iu, it, grid: Grid, params: MeshParams, mapping: str = "a1"):
+    """(v, p, theta, u, theta_c) of the nodes with integer indices (iv, iu, it) (broadcast);
+    for the "rel" mapping (v, p, theta, y, theta).
 
     Differentiable in `params` (the optimiser's node positions, `bhlut.mesh_opt`)."""
     def unit(i, n, c, k):
@@ -198,12 +254,12 @@ def node_position(iv, iu, it, grid: Grid, params: MeshParams):
     b = unit(iu, grid.nu, params.u_c, params.u_k)
     c = unit(it, grid.nt, params.t_c, params.t_k)
     a, b, c = jnp.broadcast_arrays(a, b, c)
-    v, p, theta = from_unit(a, b, c)
+    v, p, theta = from_unit(a, b, c, mapping=mapping)
     return v, p, theta, b, c * jnp.pi
 
 
-def node_coords(grid: Grid, params: MeshParams, iv):
+def node_coords(grid: Grid, params: MeshParams, iv, mapping: str = "a1"):
     """(v, p, theta, u, theta_c) of every node in viewer slice(s) `iv` (float64 arrays)."""
     iv = jnp.atleast_1d(jnp.asarray(iv))
     return node_position(iv[:, None, None], jnp.arange(grid.nu)[None, :, None],
-                         jnp.arange(grid.nt)[None, None, :], grid, params)
+                         jnp.arange(grid.nt)[None, None, :], grid, params, mapping)

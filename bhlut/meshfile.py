@@ -17,16 +17,31 @@ from .atomic import atomic_write
 from .mesh import Grid, MeshParams
 from .table import split_for_memory
 
-# The start of the optimiser, and the mesh of a memory with no shipped mesh nearby: viewer
-# density peaked at v ~ 4, strong log-like density into the A.1 point at infinity (measured at
-# 4 MB: primary max 0.53 deg against 44 deg for the uniform mesh).
+# The start of the optimiser, and the mesh of a memory with no shipped mesh nearby, per order.
+# Order 1 (A.1 mapping): viewer density peaked at v ~ 4, strong log-like density into the A.1
+# point at infinity (measured at 4 MB: primary max 0.53 deg against 44 deg for the uniform
+# mesh). Order 2 ("rel" mapping): log-like density into the hole's boundary y = 0 and density
+# at the axis behind the hole theta = pi (measured at 4 MB, 64^3: secondary max 0.014 deg).
 START = MeshParams(v_c=0.62, v_k=5.0, u_c=0.5, u_k=3000.0, t_c=0.0, t_k=30000.0)
+START2 = MeshParams(v_c=0.62, v_k=5.0, u_c=0.0, u_k=30.0, t_c=1.0, t_k=20.0)
+
+
+def start_mesh(order: int) -> MeshParams:
+    """The starting mesh of an order's mapping."""
+    return START2 if order == 2 else START
+
+
+def mapping_of(order: int) -> str:
+    from .table import layout
+
+    return layout(order)[0]
 
 
 def mesh_doc(grid: Grid | None, params: MeshParams, order: int | None = None, **extra) -> dict:
     doc = {"format": "bhlut-mesh", "version": 1}
     if order is not None:
         doc["order"] = int(order)
+        doc["mapping"] = mapping_of(order)
     if grid is not None:
         doc["memory_bytes"] = grid.nodes * 16
         doc["grid"] = {"nv": grid.nv, "nu": grid.nu, "nt": grid.nt}
@@ -55,6 +70,10 @@ def parse_mesh(doc, source="mesh") -> tuple:
         raise ValueError(f"{source}: mesh parameters must be >= 0, got {tuple(params)}")
     if order not in (None, 1, 2):
         raise ValueError(f"{source}: order must be 1 or 2, got {order}")
+    mapping = doc.get("mapping", "a1")
+    if order is not None and mapping != mapping_of(order):
+        raise ValueError(f"{source}: a mesh of the {mapping!r} mapping; order {order} tables use "
+                         f"the {mapping_of(order)!r} mapping")
     return params, grid, order
 
 
@@ -83,7 +102,8 @@ def default_mesh(memory_bytes: int, order: int) -> tuple:
     """(Grid, MeshParams, source) for a memory and order: the shipped mesh of that memory and
     order if there is one, else the params of the nearest shipped memory (or START) on the
     default split."""
-    docs = [d for d in shipped() if int(d.get("order", 0)) == order]
+    docs = [d for d in shipped() if int(d.get("order", 0)) == order
+            and d.get("mapping", "a1") == mapping_of(order)]
     for d in docs:
         if int(d["memory_bytes"]) == memory_bytes:
             params, grid, _ = parse_mesh(d, "shipped mesh")
@@ -96,4 +116,4 @@ def default_mesh(memory_bytes: int, order: int) -> tuple:
         params, _, _ = parse_mesh(d, "shipped mesh")
         return grid, params, (f"params of the shipped {int(d['memory_bytes']) // 2**20} MB "
                               f"order {order} mesh on the default split")
-    return grid, START, "built-in start mesh on the default split"
+    return grid, start_mesh(order), "built-in start mesh on the default split"

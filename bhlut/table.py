@@ -26,9 +26,37 @@ from . import geodesic, mesh
 from .bvp import solve_nodes
 from .mesh import Grid, MeshParams
 
-# psi, gamma in radians, d coordinate time, e frequency ratio; the order-1 psi channel holds psi
-# minus its flat-space value (geodesic.flat_psi), added back by the lookup
-ENCODING = "flat1"
+# psi, gamma in radians, d coordinate time, e frequency ratio. An encoding says, per order, the
+# plane mapping of the mesh (`bhlut.mesh.MAPPINGS`) and what the psi channel holds: psi minus a
+# known base, added back by the lookup: "flat" the flat-space psi (geodesic.flat_psi), "shadow"
+# the shadow's radius (geodesic.shadow_psi), "raw" nothing.
+ENCODINGS = {
+    "flat1": {1: ("a1", "flat"), 2: ("a1", "raw")},            # the first tables (read only)
+    "flat1-rel2": {1: ("a1", "flat"), 2: ("rel", "shadow")},   # written now
+}
+ENCODING = "flat1-rel2"
+
+
+def layout(order: int, encoding: str = ENCODING) -> tuple:
+    """(mapping, base) of an order's texture in an encoding."""
+    return ENCODINGS[encoding][order]
+
+
+def base_psi(base: str, v, p, theta):
+    """The base psi of samples (added to the interpolated channel)."""
+    if base == "flat":
+        return geodesic.flat_psi(v, p, theta)
+    if base == "shadow":
+        return geodesic.shadow_psi(v)
+    return jnp.zeros_like(v)
+
+
+def base_at_nodes(base: str, v, p, theta, u, tc):
+    """The base psi of nodes (`mesh.node_position` outputs): as `base_psi`, but the flat-space
+    psi at the A.1 viewer edge u = 0 is its limit there (`flat_at_nodes`)."""
+    if base == "flat":
+        return flat_at_nodes(v, p, theta, u, tc)
+    return base_psi(base, v, p, theta)
 
 
 @dataclasses.dataclass
@@ -52,17 +80,28 @@ class Table:
     def orders(self) -> tuple:
         return tuple(sorted(self.data))
 
-    def flat(self, order: int) -> bool:
-        """Whether the order's psi channel is stored minus the flat-space psi."""
-        return self.encoding == "flat1" and order == 1
+    def mapping(self, order: int) -> str:
+        """The plane mapping of the order's mesh ("a1" or "rel", `bhlut.mesh`)."""
+        return layout(order, self.encoding)[0]
+
+    def base(self, order: int) -> str:
+        """What the order's psi channel is stored minus ("flat", "shadow" or "raw")."""
+        return layout(order, self.encoding)[1]
 
     def values(self, order: int):
         """The order's texels with psi decoded (float64 (nv, nu, nt, 4)): the node values."""
         out = np.asarray(self.data[order], np.float64).copy()
-        if self.flat(order):
-            grid, params = self.mesh(order)
-            v, p, theta, u, tc = mesh.node_coords(grid, params, np.arange(grid.nv))
-            out[..., 0] += np.asarray(flat_at_nodes(v, p, theta, u, tc))
+        grid, params = self.mesh(order)
+        if grid.nv == 1 and "viewer" in self.info:
+            # a viewer slice (bhlut.viewer_slice): its nodes sit at exactly that v
+            from .viewer_slice import slice_nodes
+
+            v, p, theta, u, tc = (x[None] for x in slice_nodes(grid, params, self.info["viewer"],
+                                                                self.mapping(order)))
+        else:
+            v, p, theta, u, tc = mesh.node_coords(grid, params, np.arange(grid.nv),
+                                                  self.mapping(order))
+        out[..., 0] += np.asarray(base_at_nodes(self.base(order), v, p, theta, u, tc))
         return out
 
     def mesh(self, order: int) -> tuple:
@@ -79,8 +118,12 @@ class Table:
                     raise ValueError(f"order {o} is in more than one table")
                 data[o], meshes[o] = t.data[o], t.mesh(o)
             info.update(t.info)
+        encodings = {t.encoding for t in tables}
+        if len(encodings) > 1:
+            raise ValueError(f"cannot merge tables of encodings {sorted(encodings)}")
         first = meshes[min(meshes)]
-        return Table(grid=first[0], params=first[1], data=data, info=info, meshes=meshes)
+        return Table(grid=first[0], params=first[1], data=data, info=info, meshes=meshes,
+                     encoding=encodings.pop())
 
     def texture(self, order: int):
         """The order's texels as a JAX array, transferred once and kept."""
@@ -96,7 +139,7 @@ class Table:
         f32 = jnp.float32
         grid, params = self.mesh(order)
         return _sample(tex, jnp.asarray(v, f32), jnp.asarray(p, f32), jnp.asarray(theta, f32),
-                       tuple(float(x) for x in params), grid, self.flat(order))
+                       tuple(float(x) for x in params), grid, *layout(order, self.encoding))
 
 
 @jax.jit
@@ -127,10 +170,10 @@ def _trilinear(tex, tx, ty, tz):
     return c0 * (1 - fz)[..., None] + c1 * fz[..., None]
 
 
-def _sample(tex, v, p, theta, params, grid, flat):
-    tz, ty, tx = mesh.texcoord(v, p, theta, MeshParams(*params), grid)
+def _sample(tex, v, p, theta, params, grid, mapping, base):
+    tz, ty, tx = mesh.texcoord(v, p, theta, MeshParams(*params), grid, mapping)
     out = _trilinear(tex, tx, ty, tz)
-    psi = out[..., 0] + geodesic.flat_psi(v, p, theta) if flat else out[..., 0]
+    psi = out[..., 0] + base_psi(base, v, p, theta)
     return psi, out[..., 1], out[..., 2], geodesic.redshift(v, p)
 
 
@@ -153,12 +196,15 @@ def split_for_memory(memory_bytes: int) -> Grid:
     return Grid(2**i, 2**j, 2**k)
 
 
-def _node_values(v, p, theta, u, tc, order, steps, dtype):
-    """(values (n, 4) float32, converged (n,)) of a chunk of nodes."""
+def _node_values(v, p, theta, u, tc, order, steps, dtype, encoding=ENCODING):
+    """(values (n, 4) float32, converged (n,)) of a chunk of nodes (`mesh.node_position`
+    outputs of the order's mapping in `encoding`)."""
+    mapping, base = layout(order, encoding)
     sol = solve_nodes(v.ravel(), p.ravel(), theta.ravel(), order, steps=steps, dtype=dtype)
     vals = np.stack([np.asarray(x, np.float32) for x in sol[:4]], axis=-1)
     ok = np.asarray(sol.converged)
-    if order == 1:
+    psi = np.array(sol.psi, np.float64)
+    if order == 1 and mapping == "a1":
         # u = 0 is the viewer itself: the limit along the A.1 circle (geodesic.viewer_limit),
         # d -> 0, e -> 1.
         at_viewer = np.asarray(u).ravel() == 0.0
@@ -166,12 +212,11 @@ def _node_values(v, p, theta, u, tc, order, steps, dtype):
                                                np.asarray(tc, np.float64).ravel()[at_viewer]))
         vals[at_viewer] = np.stack([lim, lim, 0 * lim, 1 + 0 * lim], -1).astype(np.float32)
         ok = ok | at_viewer
-        # stored minus the flat-space psi (ENCODING), formed in float64 before rounding
-        psi = np.array(sol.psi, np.float64)
         psi[at_viewer] = lim
-        flat = np.asarray(flat_at_nodes(*(np.asarray(a, np.float64).ravel()
-                                            for a in (v, p, theta, u, tc))))
-        vals[:, 0] = (psi - flat).astype(np.float32)
+    # stored minus the base (ENCODINGS), formed in float64 before rounding
+    off = np.asarray(base_at_nodes(base, *(np.asarray(a, np.float64).ravel()
+                                           for a in (v, p, theta, u, tc))))
+    vals[:, 0] = (psi - off).astype(np.float32)
     return vals, ok
 
 
@@ -220,7 +265,7 @@ def build(grid: Grid, params: MeshParams = MeshParams(), orders=(1, 2), *, steps
         out = np.empty((grid.nv, grid.nu, grid.nt, 4), np.float32)
         for start in range(0, grid.nv, slices):
             iv = np.arange(start, min(grid.nv, start + slices))
-            v, p, theta, u, tc = mesh.node_coords(grid, params, iv)
+            v, p, theta, u, tc = mesh.node_coords(grid, params, iv, layout(order)[0])
             if sharding is not None and v.size % len(devices) == 0:
                 v, p, theta = (jax.device_put(x.ravel(), sharding) for x in (v, p, theta))
             vals, ok = _node_values(v, p, theta, u, tc, order, steps, dtype)

@@ -17,11 +17,12 @@ import numpy as np
 
 from . import mesh
 from .mesh import Grid
-from .table import Table, _node_values
+from .table import ENCODING, Table, _node_values, layout
 
 
-def slice_nodes(grid: Grid, params, v: float):
-    """(v, p, theta, u, theta_c) of the (nu, nt) nodes of `params`' mesh at viewer radius v."""
+def slice_nodes(grid: Grid, params, v: float, mapping: str = "a1"):
+    """(v, p, theta, u, theta_c) of the (nu, nt) nodes of `params`' mesh at viewer radius v
+    (`mesh.node_position`'s outputs for the "rel" mapping)."""
     l01 = (np.log(max(v - 1.0, mesh.V_LO - 1.0)) - mesh.L_LO) / (mesh.L_HI - mesh.L_LO)
 
     def unit(i, n, c, k):
@@ -31,18 +32,18 @@ def slice_nodes(grid: Grid, params, v: float):
     c = unit(jnp.arange(grid.nt)[None, :], grid.nt, params.t_c, params.t_k)
     a = jnp.full(jnp.broadcast_shapes(b.shape, c.shape), l01, jnp.float64)
     b, c = jnp.broadcast_arrays(b, c)
-    vv, p, theta = mesh.from_unit(a, b, c)
+    vv, p, theta = mesh.from_unit(a, b, c, mapping=mapping)
     vv = jnp.full_like(vv, v)   # exactly v (from_unit's exp/log round trip may move it)
     return vv, p, theta, b, c * jnp.pi
 
 
 def at_viewer(meshes, v: float, *, refine: int = 2, steps: int = 64,
-              dtype: str = "float64") -> Table:
+              dtype: str = "float64", encoding: str = ENCODING) -> Table:
     """A Table with nv = 1 for each order of `meshes` ({order: (Grid, MeshParams)}, e.g. from
     `Table.mesh`), solved at viewer radius v on the same (u, theta_c) density, each axis
     2**refine times finer (refine = 2, the default: 512 x 256 for the 4 MB meshes, measured
     at v = 20 over 20,000 points: psi max 0.0047 deg order 1, 0.0072 deg order 2, against 0.085
-    and 0.11 deg for the 4 MB 3D table)."""
+    and 0.11 deg for the 4 MB 3D table), in `encoding` (that of the meshes' table)."""
     if not (1.0 + 1e-4 < v <= 1000.0):
         raise ValueError(f"viewer radius must be in (1.0001, 1000], got {v:g}")
     if not (0 <= refine <= 3):
@@ -51,12 +52,12 @@ def at_viewer(meshes, v: float, *, refine: int = 2, steps: int = 64,
     parts = []
     for order, (g, params) in sorted(meshes.items()):
         sg = Grid(1, g.nu << refine, g.nt << refine)
-        vv, p, theta, u, tc = slice_nodes(sg, params, float(v))
-        vals, ok = _node_values(vv, p, theta, u, tc, order, steps, dtype)
+        vv, p, theta, u, tc = slice_nodes(sg, params, float(v), layout(order, encoding)[0])
+        vals, ok = _node_values(vv, p, theta, u, tc, order, steps, dtype, encoding)
         if not ok.all():
             raise RuntimeError(f"{int(np.sum(~ok))} slice nodes did not converge (order {order})")
         parts.append(Table(grid=sg, params=params, data={order: vals.reshape(1, sg.nu, sg.nt, 4)},
-                           info={}))
+                           info={}, encoding=encoding))
     out = Table.merge(*parts)
     out.info = {"build_seconds": time.perf_counter() - t0, "steps": steps, "dtype": dtype,
                 "viewer": float(v), "refine": refine}

@@ -28,7 +28,7 @@ void main() {
     vec3 tc = bhlut_texcoord(q.x, q.y, q.z);
     tc_out[i] = vec4(tc, 0.0);
     val_out[i] = bhlut_lookup(table, q.x, q.y, q.z);
-    hw_out[i] = texture(table, tc) + vec4(bhlut_flat * bhlut_flat_psi(q.x, q.y, q.z), 0.0, 0.0, 0.0);
+    hw_out[i] = texture(table, tc) + vec4(bhlut_base_psi(q.x, q.y, q.z), 0.0, 0.0, 0.0);
 }
 """
 
@@ -46,7 +46,8 @@ def set_mesh_uniforms(prog, table, order: int) -> None:
     put("bhlut_r_bh", mesh.R_BH)
     put("bhlut_l_range", (mesh.L_LO, mesh.L_HI))
     put("bhlut_size", (g.nt, g.nu, g.nv))
-    put("bhlut_flat", 1.0 if table.flat(order) else 0.0)
+    put("bhlut_mapping", {"a1": 0, "rel": 1}[table.mapping(order)])
+    put("bhlut_base", {"raw": 0, "flat": 1, "shadow": 2}[table.base(order)])
 
 
 def upload_table(ctx, table, order: int, *, linear: bool = True):

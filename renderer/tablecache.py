@@ -18,8 +18,9 @@ def cache_dir() -> Path:
 
 def default_path(memory: int = DEFAULT_MEMORY) -> Path:
     from bhlut.bvp import SOLVER_VERSION
+    from bhlut.table import ENCODING
 
-    return cache_dir() / f"default-{memory >> 20}MB-s{SOLVER_VERSION}.bhlut"
+    return cache_dir() / f"default-{memory >> 20}MB-s{SOLVER_VERSION}-{ENCODING}.bhlut"
 
 
 def build_default(memory: int, path: Path, quiet: bool = False):
@@ -57,27 +58,29 @@ def load(path=None, memory: int = DEFAULT_MEMORY, quiet: bool = False):
 SLICE_REFINE = 2
 
 
-def _slice_key(meshes, v: float, refine: int) -> str:
+def _slice_key(meshes, v: float, refine: int, encoding: str) -> str:
     import hashlib
 
     from bhlut.bvp import SOLVER_VERSION
 
     text = repr((sorted((o, tuple(g), tuple(float(x) for x in p)) for o, (g, p) in meshes.items()),
-                 float(v), refine, SOLVER_VERSION))
+                 float(v), refine, SOLVER_VERSION, encoding))
     return hashlib.sha256(text.encode()).hexdigest()[:16]
 
 
 def viewer_slice(meshes, v: float, refine: int = SLICE_REFINE, quiet: bool = False,
-                 cache: Path | None = None):
+                 cache: Path | None = None, encoding: str | None = None):
     """The (cached, in `cache` or `cache_dir()`) `bhlut.viewer_slice.at_viewer` table of
-    `meshes` at viewer radius v."""
+    `meshes` at viewer radius v, in `encoding` (default: the current one)."""
     import numpy as np
 
     from bhlut.atomic import atomic_write
-    from bhlut.table import Table
+    from bhlut.table import ENCODING, Table
     from bhlut.viewer_slice import at_viewer
 
-    path = Path(cache or cache_dir()) / f"slice-v{v:.6g}-{_slice_key(meshes, v, refine)}.npz"
+    encoding = encoding or ENCODING
+    key = _slice_key(meshes, v, refine, encoding)
+    path = Path(cache or cache_dir()) / f"slice-v{v:.6g}-{key}.npz"
     if path.is_file():
         try:
             z = np.load(path)
@@ -86,7 +89,8 @@ def viewer_slice(meshes, v: float, refine: int = SLICE_REFINE, quiet: bool = Fal
                 from bhlut.mesh import Grid
 
                 parts = [Table(grid=Grid(*data[o].shape[:3]), params=meshes[o][1],
-                               data={o: data[o]}, info={}) for o in sorted(data)]
+                               data={o: data[o]}, info={}, encoding=encoding)
+                         for o in sorted(data)]
                 out = Table.merge(*parts)
                 out.info = {"viewer": float(v), "refine": refine, "cached": str(path)}
                 return out
@@ -95,7 +99,7 @@ def viewer_slice(meshes, v: float, refine: int = SLICE_REFINE, quiet: bool = Fal
     if not quiet:
         print(f"solving the table slice at the viewer's distance v = {v:g} "
               f"(orders {sorted(meshes)}, refine {refine}) ...", file=sys.stderr)
-    table = at_viewer(meshes, v, refine=refine)
+    table = at_viewer(meshes, v, refine=refine, encoding=encoding)
     path.parent.mkdir(parents=True, exist_ok=True)
     atomic_write(path, lambda f: np.savez(f, **{f"order{o}": table.data[o] for o in table.orders}))
     return table
@@ -110,12 +114,11 @@ def for_scene(scene, quiet: bool = False):
     from bhlut.meshfile import default_mesh
 
     v = float(np.linalg.norm(np.asarray(scene.camera.position, np.float64)))
-    base = None
     if scene.table_file is not None or not scene.table_slice:
         base = load(scene.table_file, scene.table_memory, quiet)
         if not scene.table_slice:
             return base
         meshes = {o: base.mesh(o) for o in base.orders if o in scene.orders}
-    else:
-        meshes = {o: default_mesh(scene.table_memory, o)[:2] for o in scene.orders}
+        return viewer_slice(meshes, v, quiet=quiet, encoding=base.encoding)
+    meshes = {o: default_mesh(scene.table_memory, o)[:2] for o in scene.orders}
     return viewer_slice(meshes, v, quiet=quiet)

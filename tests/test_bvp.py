@@ -159,3 +159,23 @@ def test_bad_order():
 def test_no_throw_marks_bad_elements():
     sol = bhlut.solve(np.array([0.5, 2.0]), 3.0, 0.1, throw=False)
     assert list(np.asarray(sol.converged)) == [False, True]
+
+
+def test_shadow_radius_closed_form_and_secondary_limit():
+    # geodesic.shadow_psi (the order-2 texture's base) against known values: 90 deg at the
+    # photon sphere v = 1.5, 45 deg at v = 3 (sin = (3 sqrt 3 / 2) sqrt(2/3) / 3 = 1/sqrt 2),
+    # the small-angle limit B_CRIT / v far away, 180 deg at the horizon.
+    from bhlut import geodesic
+
+    got = np.degrees(np.asarray(geodesic.shadow_psi(np.array([1.5, 3.0, 1e6, 1.0]))))
+    np.testing.assert_allclose(got[:2], [90.0, 45.0], atol=1e-12)
+    assert abs(got[2] - np.degrees(1.5 * np.sqrt(3) / 1e6)) < 1e-9
+    assert abs(got[3] - 180.0) < 1e-12
+    # and against the solver: the secondary ray of a far vertex straight behind the viewer
+    # sweeps 2 pi round the hole, so its impact parameter is just above the critical one:
+    # Bozza's strong-deflection limit (deflection pi, both ends far) gives
+    # b / b_c - 1 = exp(-0.4002 - pi) = 2.9 %; psi lies just outside the shadow, by 0 to 4 %.
+    v = np.array([1.2, 2.0, 3.0, 10.0, 100.0])
+    sol = bhlut.solve(v, np.full(5, 999.0), np.zeros(5), 2, dtype="float64", steps=128)
+    psi, psic = np.asarray(sol.psi), np.asarray(geodesic.shadow_psi(v))
+    assert np.all(psi > psic) and np.all(psi - psic < 0.04 * psic)

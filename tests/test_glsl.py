@@ -19,16 +19,20 @@ def _samples(n, seed):
 def test_texcoords_agree_with_jax(gl, small_table):
     # float32 on both sides; the float32 map itself is within 4e-6 of float64 (test_mesh), so
     # shader and JAX agree to that: <= 4e-6 in texture coordinates.
+    # Both mappings: A.1 (order 1) and "rel" (order 2).
     v, p, t = _samples(100_000, 1)
-    tc, _, _ = gpu_lookup(gl, small_table, 1, v, p, t)
-    tz, ty, tx = (np.asarray(a) for a in mesh.texcoord(v, p, t, small_table.params,
-                                                       small_table.grid))
-    assert np.max(np.abs(tc - np.stack([tx, ty, tz], -1))) < 4e-6
+    for order in (1, 2):
+        tc, _, _ = gpu_lookup(gl, small_table, order, v, p, t)
+        g, prm = small_table.mesh(order)
+        tz, ty, tx = (np.asarray(a) for a in mesh.texcoord(v, p, t, prm, g,
+                                                           small_table.mapping(order)))
+        assert np.max(np.abs(tc - np.stack([tx, ty, tz], -1))) < 4e-6, order
 
 
 def _spread(table, order, v, p, t, delta):
     """Largest change of the looked-up values when the texture coordinates move by delta."""
-    tz, ty, tx = (np.asarray(a) for a in mesh.texcoord(v, p, t, table.params, table.grid))
+    g, prm = table.mesh(order)
+    tz, ty, tx = (np.asarray(a) for a in mesh.texcoord(v, p, t, prm, g, table.mapping(order)))
     tex = jnp.asarray(table.data[order])
     base = np.asarray(_trilinear(tex, tx, ty, tz))
     out = np.zeros_like(base)
@@ -59,9 +63,10 @@ def _assert_matches_sample(gl, table, order, v, p, t):
     _, val, _ = gpu_lookup(gl, table, order, v, p, t)
     ref = np.stack([np.asarray(a) for a in table.sample(v, p, t, order)], -1)
     bound = _spread(table, order, v, p, t, 4e-6) + 1e-6 * (1 + np.abs(ref))
-    if table.flat(order):
-        # the flat-space psi added back (sin, atan in float32): GLSL's built-ins are not
-        # correctly rounded (llvmpipe measured: up to 1.5e-6 rad off XLA's); allow 3e-6
+    if table.base(order) != "raw":
+        # the base psi added back (flat-space psi: sin, atan; shadow radius: sqrt, atan; in
+        # float32): GLSL's built-ins are not correctly rounded (llvmpipe measured: up to
+        # 1.5e-6 rad off XLA's); allow 3e-6
         bound[:, 0] += 3e-6
     assert np.all(np.abs(val - ref) <= bound)
     return val, ref
@@ -95,9 +100,9 @@ def test_viewer_slice_lookup_agrees_and_is_exact_in_v(gl, small_table):
     for order in (1, 2):
         _assert_matches_sample(gl, sl, order, v, p, t)
     g, prm = sl.mesh(2)
-    vv, pp, tt, _, _ = (np.asarray(a) for a in slice_nodes(g, prm, v0))
+    vv, pp, tt, _, _ = (np.asarray(a) for a in slice_nodes(g, prm, v0, sl.mapping(2)))
     pick = np.s_[5:-5:7, 3:-3:5]
     sol = bhlut.solve(vv[pick].ravel(), pp[pick].ravel(), tt[pick].ravel(), order=2,
                       dtype="float64", steps=64)
-    stored = sl.data[2][0][pick][..., 0].ravel()
+    stored = sl.values(2)[0][pick][..., 0].ravel()
     assert np.max(np.abs(stored - np.asarray(sol.psi))) < 1e-6

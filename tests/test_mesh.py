@@ -1,4 +1,4 @@
-"""The A.1 mesh mapping: inverse, texel centres, warps, float32 conditioning."""
+"""The mesh mappings (A.1 and "rel"): inverse, texel centres, warps, float32 conditioning."""
 
 import jax.numpy as jnp
 import numpy as np
@@ -20,6 +20,23 @@ def test_forward_then_inverse_is_identity():
     np.testing.assert_allclose(np.asarray(v2), V, rtol=1e-12)
     np.testing.assert_allclose(np.asarray(p2), P, rtol=1e-9)
     np.testing.assert_allclose(np.asarray(t2), T, atol=1e-9)
+
+
+def test_rel_mapping_forward_inverse_and_definition():
+    # "rel": y = (p - r_bh) / (p - r_bh + v), theta / pi; float64 round trip, and y's meaning
+    # checked from its definition (y = 1/2 at p - r_bh = v, y -> 1 far away, 0 at the hole).
+    l, y, t = (np.asarray(x) for x in mesh.to_unit(V, P, T, MeshParams(), "rel"))
+    np.testing.assert_allclose(y * (P - mesh.R_BH + V), P - mesh.R_BH, rtol=1e-12)
+    np.testing.assert_allclose(t, T / np.pi, rtol=1e-15)
+    v2, p2, t2 = mesh.from_unit(l, y, t, mapping="rel")
+    np.testing.assert_allclose(np.asarray(v2), V, rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(p2), P, rtol=1e-9)
+    np.testing.assert_allclose(np.asarray(t2), T, atol=1e-12)
+    v = np.array([2.0, 20.0, 200.0])
+    assert np.allclose(mesh.plane_y(mesh.R_BH + v, v), 0.5)
+    assert np.all(np.asarray(mesh.plane_y(np.full(3, mesh.R_BH), v)) == 0.0)
+    _, far, _ = mesh.from_unit(np.full(3, 0.5), np.ones(3), np.full(3, 0.3), mapping="rel")
+    assert np.all(np.asarray(far) == mesh.FAR)
 
 
 def test_vertex_lies_on_its_a1_circles():
@@ -76,10 +93,12 @@ def test_float32_mapping_is_well_conditioned():
     g = Grid(64, 256, 256)
     prm = MeshParams(u_k=4.0, t_k=3.0)
     v, p, t = (x.astype(np.float32) for x in (V, P, T))
-    a = np.stack([np.asarray(x) for x in mesh.texcoord(v, p, t, prm, g)])
-    b = np.stack([np.asarray(x) for x in mesh.texcoord(*(x.astype(float) for x in (v, p, t)),
-                                                       prm, g)])
-    assert np.max(np.abs(a - b)) < 4e-6
+    for mapping, params in (("a1", prm), ("rel", MeshParams(u_c=0.0, u_k=30.0, t_c=1.0,
+                                                            t_k=20.0))):
+        a = np.stack([np.asarray(x) for x in mesh.texcoord(v, p, t, params, g, mapping)])
+        b = np.stack([np.asarray(x) for x in mesh.texcoord(*(x.astype(float) for x in (v, p, t)),
+                                                           params, g, mapping)])
+        assert np.max(np.abs(a - b)) < 4e-6, mapping
 
 
 def test_unwarp_is_exact_at_the_ends():

@@ -13,7 +13,7 @@ import pytest
 import bhlut
 from bhlut import errors, geodesic, mesh
 from bhlut.bvp import solve_nodes
-from bhlut.meshfile import START, default_mesh, load_mesh, mesh_doc, save_mesh
+from bhlut.meshfile import START, default_mesh, load_mesh, mesh_doc, save_mesh, start_mesh
 from bhlut.mesh_opt import objective as ob
 from bhlut.mesh_opt.optimize import optimize
 
@@ -22,35 +22,42 @@ GRID = bhlut.Grid(8, 32, 64)
 
 def real_interpolation(params, cell, v, p, theta, order):
     """Trilinear psi with every corner node solved afresh (float64, 64 steps) at `params`:
-    the quantity the surrogate differentiates, computed without it."""
+    the quantity the surrogate differentiates, computed without it. Order 1 on the A.1 mapping,
+    stored minus the flat-space psi; order 2 on the "rel" mapping, minus the shadow radius."""
+    mapping = "a1" if order == 1 else "rel"
     ijk = cell[:, None, :] + ob.CORNERS[None]
     cv, cp, ct, cu, ctc = (np.asarray(a) for a in
-                           mesh.node_position(ijk[..., 0], ijk[..., 1], ijk[..., 2], GRID, params))
+                           mesh.node_position(ijk[..., 0], ijk[..., 1], ijk[..., 2], GRID, params,
+                                              mapping))
     psi = np.asarray(solve_nodes(cv.ravel(), cp.ravel(), ct.ravel(), order, steps=64,
                                  dtype="float64").psi).reshape(cv.shape)
     if order == 1:  # the table's encoding: the bending, psi minus the flat-space psi
         psi = np.where(cu == 0, np.asarray(geodesic.viewer_limit(cv, ctc)), psi)
         psi = psi - np.where(cu == 0, np.pi - ctc, np.asarray(geodesic.flat_psi(cv, cp, ct)))
-    unit = mesh.to_unit(v, p, theta, params)
+    else:
+        psi = psi - np.asarray(geodesic.shadow_psi(cv))
+    unit = mesh.to_unit(v, p, theta, params, mapping)
     warps = ((params.v_c, params.v_k), (params.u_c, params.u_k), (params.t_c, params.t_k))
     w = np.ones(psi.shape)
     for a, (x, (c, k), n) in enumerate(zip(unit, warps, GRID)):
         f = np.clip(np.asarray(mesh.warp(x, c, k)), 0, 1) * (n - 1) - cell[:, a]
         w *= np.where(ob.CORNERS[None, :, a] == 1, f[:, None], 1 - f[:, None])
     out = (w * psi).sum(-1)
-    return out + np.asarray(geodesic.flat_psi(v, p, theta)) if order == 1 else out
+    return out + np.asarray(geodesic.flat_psi(v, p, theta) if order == 1
+                            else geodesic.shadow_psi(v))
 
 
 @pytest.mark.parametrize("order", [1, 2])
 def test_gradients_agree_with_finite_differences(order):
-    table = bhlut.build(GRID, START, (order,), progress=False)
+    start = start_mesh(order)
+    table = bhlut.build(GRID, start, (order,), progress=False)
     v, p, theta = (x[:40] for x in errors.samples("paper", 1000, seed=7))
-    cell = ob.cells(START, GRID, v, p, theta)
+    cell = ob.cells(start, GRID, v, p, theta, table.mapping(order))
     psi0 = ob.corner_values(table, order, cell)
-    z0 = ob.to_vector(START)
+    z0 = ob.to_vector(start)
 
     def f(z):
-        return ob.interpolated_psi(ob.from_vector(z, START), jnp.asarray(GRID, jnp.float64),
+        return ob.interpolated_psi(ob.from_vector(z, start), jnp.asarray(GRID, jnp.float64),
                                    cell, psi0, v, p, theta, order)
 
     # at the table's own mesh the surrogate is the lookup (float32 table values: 1e-5 rad)
@@ -62,8 +69,8 @@ def test_gradients_agree_with_finite_differences(order):
         zp, zm = np.array(z0), np.array(z0)
         zp[a] += h
         zm[a] -= h
-        fd = (real_interpolation(ob.from_vector(zp, START), cell, v, p, theta, order)
-              - real_interpolation(ob.from_vector(zm, START), cell, v, p, theta, order)) / (2 * h)
+        fd = (real_interpolation(ob.from_vector(zp, start), cell, v, p, theta, order)
+              - real_interpolation(ob.from_vector(zm, start), cell, v, p, theta, order)) / (2 * h)
         # central differences of re-solved nodes: truncation O(h^2) and Newton-termination noise
         # ~1e-12 / h;
         # 1e-4 of the largest derivative separates agreement from any missing term
@@ -102,7 +109,10 @@ def test_mesh_file_refusals(tmp_path):
 def test_default_mesh_is_the_shipped_one():
     from bhlut.meshfile import shipped
 
-    docs = shipped()
+    from bhlut.meshfile import mapping_of
+
+    docs = [d for d in shipped() if d.get("mapping", "a1") == mapping_of(int(d["order"]))]
+    assert {int(d["order"]) for d in docs} == {1, 2}
     for d in docs:
         grid, params, source = default_mesh(int(d["memory_bytes"]), int(d["order"]))
         assert "shipped" in source

@@ -16,10 +16,12 @@ from bhlut.fileformat import TableFileError, load_table, save_table
 
 def test_nodes_hold_the_solver_values(small_table):
     # At texel centres the lookup returns the node itself: compare with a fresh float64 solve.
-    g, prm = small_table.grid, small_table.params
-    v, p, t, u, _ = (np.asarray(a) for a in mesh.node_coords(g, prm, [3, 11]))
-    sel = (np.asarray(p) < 999) & (u > 0)
     for order in (1, 2):
+        # (each order's nodes on its own mapping: A.1 for order 1, "rel" for order 2)
+        g, prm = small_table.mesh(order)
+        v, p, t, u, _ = (np.asarray(a) for a in mesh.node_coords(g, prm, [3, 11],
+                                                                 small_table.mapping(order)))
+        sel = (np.asarray(p) < 999) & (u > 0)
         ref = bhlut.solve(v[sel], p[sel], t[sel], order, dtype="float64", steps=256)
         got = small_table.values(order)[[3, 11]][sel]
         # 1e-4 deg: the float32 64-step solver's accuracy (benchmarks/results/bvp.md)

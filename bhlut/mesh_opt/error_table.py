@@ -18,7 +18,7 @@ import time
 import numpy as np
 
 from .. import errors
-from ..meshfile import START, mesh_doc
+from ..meshfile import mesh_doc, start_mesh
 from ..table import build
 from .optimize import candidate_splits, optimize, refine, search_split
 
@@ -38,12 +38,15 @@ def opt_data(order: int, n_opt: int, n_eval: int):
 
 def run(sizes_mb=(4, 8, 16, 32, 64, 128, 256, 512), orders=(1, 2), *, secondary_max_mb=32,
         n_eval=5_000_000, n_opt=1_000_000, optimize_max_mb=32, search_max_mb=64, outer=4,
-        start=START, progress=True, log=print) -> list:
-    """Rows of the error table (dicts), one per order and memory; see the module doc."""
+        start=None, scan_orders=(2,), progress=True, log=print) -> list:
+    """Rows of the error table (dicts), one per order and memory; see the module doc. For the
+    orders in `scan_orders` the smallest memory's optimisation begins with the coarse scan of
+    each density parameter (`optimize(scan=True)`: 16 builds, cheap for order 2, whose max
+    error is flat to gradient steps there)."""
     rows = []
     for order in orders:
         data = opt_data(order, n_opt, n_eval)
-        grid, params, choices = None, start, []
+        grid, params, choices = None, start or start_mesh(order), []
         for mb in sizes_mb:
             if order == 2 and mb > secondary_max_mb:
                 continue
@@ -62,7 +65,8 @@ def run(sizes_mb=(4, 8, 16, 32, 64, 128, 256, 512), orders=(1, 2), *, secondary_
                 grid = refine(grid)[axis]
             history = []
             if mb <= optimize_max_mb:
-                res = optimize(grid, order, data, params, outer=outer)
+                res = optimize(grid, order, data, params, outer=outer,
+                               scan=order in scan_orders and mb == sizes_mb[0])
                 params, table, history = res.params, res.table, res.history
             opt_s = time.perf_counter() - t0
             if table is None:

@@ -27,12 +27,14 @@ import numpy as np
 
 from .. import geodesic, mesh
 from ..mesh import Grid, MeshParams
-from ..table import flat_at_nodes
+from ..table import base_at_nodes, base_psi, layout
 from .implicit import refined_psi
 
 # Parameters the optimiser moves, and how each is kept in range: centres through a logistic,
-# strengths through exp. u_c = 1/2 and t_c = 0 stay fixed: that is the A.1 mapping's point at
-# infinity, the singular point where all far directions meet and the density must peak.
+# strengths through exp. u_c and t_c stay fixed: on the A.1 mapping (order 1) at 1/2 and 0, the
+# point at infinity, the singular point where all far directions meet and the density must
+# peak; on the "rel" mapping (order 2) at 0 and 1, the hole's boundary (for far viewers the
+# whole hole sits next to y = 0) and the axis behind the hole (the Einstein ring).
 FREE = ("v_c", "v_k", "u_k", "t_k")
 
 
@@ -55,10 +57,10 @@ def from_vector(z, base: MeshParams, free=FREE) -> MeshParams:
     return MeshParams(**vals)
 
 
-def cells(params: MeshParams, grid: Grid, v, p, theta):
+def cells(params: MeshParams, grid: Grid, v, p, theta, mapping: str = "a1"):
     """Integer lower-corner indices (n, 3) of the samples' cells (viewer, u, theta_c axes)."""
     idx = [np.clip(np.floor(np.asarray(s) * (n - 1)), 0, n - 2)
-           for s, n in zip(mesh.warped(v, p, theta, params), grid)]
+           for s, n in zip(mesh.warped(v, p, theta, params, mapping), grid)]
     return np.stack(idx, -1).astype(np.int32)
 
 
@@ -70,10 +72,9 @@ def corner_values(table, order, cell):
     ijk = cell[:, None, :] + CORNERS[None]
     grid, params = table.mesh(order)
     psi = np.asarray(table.data[order][..., 0], np.float64)[ijk[..., 0], ijk[..., 1], ijk[..., 2]]
-    if table.flat(order):
-        v, p, theta, u, tc = mesh.node_position(ijk[..., 0], ijk[..., 1], ijk[..., 2], grid, params)
-        psi = psi + np.asarray(flat_at_nodes(v, p, theta, u, tc))
-    return psi
+    v, p, theta, u, tc = mesh.node_position(ijk[..., 0], ijk[..., 1], ijk[..., 2], grid, params,
+                                            table.mapping(order))
+    return psi + np.asarray(base_at_nodes(table.base(order), v, p, theta, u, tc))
 
 
 def interpolated_psi(params: MeshParams, sizes, cell, psi0, v, p, theta, order: int,
@@ -85,24 +86,26 @@ def interpolated_psi(params: MeshParams, sizes, cell, psi0, v, p, theta, order: 
     flat-space psi); both are held fixed while `params` moves (the weights then
     extrapolate linearly past the cell, and the corner values follow their nodes by one Newton
     step), which is exact to first order. `sizes`: (nv, nu, nt) as numbers, traced, so one
-    compilation serves every table size.
+    compilation serves every table size. The order's mapping and base are those of the current
+    encoding (`table.layout`).
     """
+    mapping, base = layout(order)
     grid = Grid(*(sizes[a] for a in range(3)))
     frac = [s * (n - 1) - cell[:, a]
-            for a, (s, n) in enumerate(zip(mesh.warped(v, p, theta, params), grid))]
+            for a, (s, n) in enumerate(zip(mesh.warped(v, p, theta, params, mapping), grid))]
     ijk = cell[:, None, :] + CORNERS[None]
-    cv, cp, ct, cu, ctc = mesh.node_position(ijk[..., 0], ijk[..., 1], ijk[..., 2], grid, params)
+    cv, cp, ct, cu, ctc = mesh.node_position(ijk[..., 0], ijk[..., 1], ijk[..., 2], grid, params,
+                                             mapping)
     psi = refined_psi(psi0, cv, cp, ct, order, steps)
-    if order == 1:
-        # as the table stores it: minus the flat-space psi, added back at the sample
+    if order == 1 and mapping == "a1":
         psi = jnp.where(cu == 0, geodesic.viewer_limit(cv, ctc), psi)
-        psi = psi - flat_at_nodes(cv, cp, ct, cu, ctc)
+    # as the table stores it: minus the base, added back at the sample
+    psi = psi - base_at_nodes(base, cv, cp, ct, cu, ctc)
     w = 1.0
     for a in range(3):
         fa = frac[a][:, None]
         w = w * jnp.where(CORNERS[None, :, a] == 1, fa, 1.0 - fa)
-    out = jnp.sum(w * psi, axis=-1)
-    return out + geodesic.flat_psi(v, p, theta) if order == 1 else out
+    return jnp.sum(w * psi, axis=-1) + base_psi(base, v, p, theta)
 
 
 def surrogate(z, args):

@@ -17,8 +17,8 @@ import numpy as np
 import optimistix as optx
 
 from ..mesh import Grid, MeshParams
-from ..meshfile import START, mesh_doc
-from ..table import build
+from ..meshfile import mesh_doc, start_mesh
+from ..table import build, layout
 from . import objective
 
 @dataclasses.dataclass
@@ -54,14 +54,14 @@ def _measure(grid, params, order, data, steps):
     return table, err, time.perf_counter() - t0
 
 
-def optimize(grid: Grid, order: int, data, params: MeshParams = START, *, outer: int = 6,
+def optimize(grid: Grid, order: int, data, params: MeshParams | None = None, *, outer: int = 6,
              inner: int = 8, top: int = 512, active_cap: int = 4096, steps: int = 64,
              beta: float = 30.0, free=objective.FREE, scan: bool = False, log=None) -> Result:
     """Minimise the max |psi error| of the `order` table on `grid` over the samples `data`.
 
     **Arguments:**
     - `data`: (v, p, theta, truth_psi) float64 arrays (the samples the max is taken over).
-    - `params`: starting mesh; `free`: the MeshParams fields moved (see `objective.FREE`).
+    - `params`: starting mesh (default `meshfile.start_mesh(order)`); `free`: the MeshParams fields moved (see `objective.FREE`).
     - `outer`: table builds of the gradient stage at most; `inner`: BFGS steps per surrogate
       solve.
     - `scan`: first scan each free parameter by factors 1/10, 1/3, 3, 10 (16 builds).
@@ -71,6 +71,7 @@ def optimize(grid: Grid, order: int, data, params: MeshParams = START, *, outer:
     **Returns:** the best mesh found (by the real max error) as a `Result`.
     """
     t_start = time.perf_counter()
+    params = start_mesh(order) if params is None else params
     v, p, theta, truth = data
     history = []
 
@@ -110,7 +111,7 @@ def optimize(grid: Grid, order: int, data, params: MeshParams = START, *, outer:
         # and traced sizes keep the surrogate's shapes, so it compiles once per order
         act = active[np.argsort(best[2][active])[-active_cap:]]
         act = np.concatenate([act, np.full(active_cap - len(act), act[-1])])
-        cell = objective.cells(best[1], grid, v[act], p[act], theta[act])
+        cell = objective.cells(best[1], grid, v[act], p[act], theta[act], layout(order)[0])
         psi0 = objective.corner_values(table, order, cell)
         z0 = objective.to_vector(best[1], free)
         base = MeshParams(*(jnp.asarray(x, jnp.float64) for x in best[1]))  # traced, not static

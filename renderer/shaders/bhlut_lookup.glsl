@@ -2,16 +2,18 @@
 // bhlut/table.py, written once for GLSL. Include after `#version`. The host injects the mesh
 // (uniforms below) from the table file; nothing is hard-coded.
 //
-// Texture layout: sampler3D of width nt (theta_c axis), height nu (A.1 u), depth nv (viewer
-// axis log(v - 1)); RGBA32F texels (psi, gamma, d, e). Texel-centred coordinates:
-// tc = (0.5 + s (n - 1)) / n for warped axis coordinate s in [0, 1].
+// Texture layout: sampler3D of width nt (theta_c axis, or theta for the "rel" mapping), height
+// nu (A.1 u, or rel y), depth nv (viewer axis log(v - 1)); RGBA32F texels (psi minus a base,
+// gamma, d, e). Texel-centred coordinates: tc = (0.5 + s (n - 1)) / n for warped axis
+// coordinate s in [0, 1].
 
 uniform vec3 bhlut_warp_c;   // density centres (viewer, u, theta_c)
 uniform vec3 bhlut_warp_k;   // density strengths (0: uniform)
 uniform float bhlut_r_bh;    // hole boundary of the A.1 mapping
 uniform vec2 bhlut_l_range;  // log(v - 1) at the first and last viewer texel
 uniform ivec3 bhlut_size;    // (nt, nu, nv)
-uniform float bhlut_flat;    // 1: psi is stored minus its flat-space value (order 1), 0: raw
+uniform int bhlut_mapping;   // plane mapping: 0 A.1 (u, theta_c), 1 "rel" (y, theta)
+uniform int bhlut_base;      // psi stored minus: 0 nothing, 1 the flat-space psi, 2 the shadow
 
 const float BHLUT_PI = 3.14159265358979;
 
@@ -64,8 +66,15 @@ float bhlut_plane_u(float p, float theta, float rv, float rbh) {
 vec3 bhlut_texcoord(float v, float p, float theta) {
     float l01 = (log(max(v - 1.0, exp(bhlut_l_range.x))) - bhlut_l_range.x)
                 / (bhlut_l_range.y - bhlut_l_range.x);
-    float u = bhlut_plane_u(p, theta, v, bhlut_r_bh);
-    float t01 = atan(v * p * abs(sin(theta)), p * (p - v * cos(theta))) / BHLUT_PI;
+    float u, t01;
+    if (bhlut_mapping == 1) {
+        float d = max(p - bhlut_r_bh, 0.0);
+        u = clamp(d / (d + v), 0.0, 1.0);
+        t01 = theta / BHLUT_PI;
+    } else {
+        u = bhlut_plane_u(p, theta, v, bhlut_r_bh);
+        t01 = atan(v * p * abs(sin(theta)), p * (p - v * cos(theta))) / BHLUT_PI;
+    }
     vec3 s = vec3(bhlut_warp(clamp(t01, 0.0, 1.0), bhlut_warp_c.z, bhlut_warp_k.z),
                   bhlut_warp(u, bhlut_warp_c.y, bhlut_warp_k.y),
                   bhlut_warp(clamp(l01, 0.0, 1.0), bhlut_warp_c.x, bhlut_warp_k.x));
@@ -112,9 +121,21 @@ float bhlut_flat_psi(float v, float p, float theta) {
     return atan(p * sin(theta), (v - p) + 2.0 * p * s * s);
 }
 
+// Shadow radius psi_c seen from v (twin of bhlut.geodesic.shadow_psi).
+float bhlut_shadow_psi(float v) {
+    return atan(5.19615242270663 * sqrt(max(v - 1.0, 0.0)), (2.0 * v - 3.0) * sqrt(v + 3.0));
+}
+
+// What the texture's psi is stored minus (bhlut.table.base_psi).
+float bhlut_base_psi(float v, float p, float theta) {
+    if (bhlut_base == 1) return bhlut_flat_psi(v, p, theta);
+    if (bhlut_base == 2) return bhlut_shadow_psi(v);
+    return 0.0;
+}
+
 // (psi, gamma, d, e) of the ray from the vertex (p, theta) to the viewer at v; e in closed form.
 vec4 bhlut_lookup(sampler3D tex, float v, float p, float theta) {
     vec4 r = bhlut_trilinear(tex, bhlut_texcoord(v, p, theta));
-    float psi = r.x + bhlut_flat * bhlut_flat_psi(v, p, theta);
+    float psi = r.x + bhlut_base_psi(v, p, theta);
     return vec4(psi, r.y, r.z, bhlut_redshift(v, p));
 }
