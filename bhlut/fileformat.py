@@ -36,7 +36,7 @@ import numpy as np
 
 from . import mesh
 from .atomic import atomic_write
-from .mesh import Grid, MeshParams
+from .mesh import Grid
 from .table import ENCODINGS, Table, layout
 
 MAGIC = b"BHLUT\x00\r\n"
@@ -140,7 +140,7 @@ def load_table(path) -> Table:
         if any(n < 2 or n & (n - 1) for n in grid):
             raise TableFileError(f"{path}: grid sizes must be powers of two, got {tuple(grid)}")
         try:
-            params = MeshParams(**{k: float(layer["mesh"][k]) for k in MeshParams._fields})
+            params = mesh.params_from_dict(layer["mesh"])
         except (KeyError, TypeError, ValueError) as exc:
             raise TableFileError(f"{path}: corrupt mesh parameters ({exc})") from exc
         meshes[int(layer["order"])] = (grid, params)

@@ -28,9 +28,13 @@ Axes of the "a1" mapping:
 - A.1 theta_c = atan2(r_v y, x^2 - r_v x + y^2) in [0, pi], the angle at which the circle
   through the hole's centre, the viewer and the vertex meets the axis (also the angle OPV).
 
-Each axis has a density warp w(x) = (asinh(k (x - c)) - asinh(-k c)) /
-(asinh(k (1 - c)) - asinh(-k c)) on [0, 1], densest at x = c with strength k (k -> 0: uniform),
-held in a pytree (`MeshParams`) that an optimiser can differentiate.
+Each axis has a density warp on [0, 1]: a mix (1 - w) W(x; c, k) + w W(x; c2, k2) of two
+single-peak warps W(x; c, k) = (asinh(k (x - c)) - asinh(-k c)) / (asinh(k (1 - c)) -
+asinh(-k c)), densest at x = c with strength k (k -> 0: uniform); w = 0 (the default) is the
+single peak. The second peak serves a second singular place of an axis (A.1 u: the point at
+infinity u = 1/2 and the hole u = 1; measured at 16 MB, order 1: max 0.153 -> 0.102 deg with
+w = 0.15, c2 = 1, k2 = 30). The parameters are a pytree (`MeshParams`) that an optimiser can
+differentiate.
 
 Texel-centre convention: node i of an axis of n texels sits at warped coordinate
 s_i = i / (n - 1); its texture coordinate is (i + 0.5) / n, i.e. tc = (0.5 + s (n - 1)) / n,
@@ -58,7 +62,9 @@ L_HI = float(np.log(R_MAX - 1.0))
 
 
 class MeshParams(NamedTuple):
-    """Density warp of each axis: centre c in [0, 1] and strength k >= 0 (0: uniform)."""
+    """Density warp of each axis (v: viewer, u: the plane's first axis, t: its second): centre
+    c in [0, 1] and strength k >= 0 (0: uniform) of the first peak; weight w in [0, 1) (0: no
+    second peak), centre c2 and strength k2 of the second."""
 
     v_c: float = 0.5
     v_k: float = 0.0
@@ -66,6 +72,32 @@ class MeshParams(NamedTuple):
     u_k: float = 0.0
     t_c: float = 0.0
     t_k: float = 0.0
+    v_w: float = 0.0
+    v_c2: float = 1.0
+    v_k2: float = 0.0
+    u_w: float = 0.0
+    u_c2: float = 1.0
+    u_k2: float = 0.0
+    t_w: float = 0.0
+    t_c2: float = 1.0
+    t_k2: float = 0.0
+
+
+AXES = ("v", "u", "t")
+REQUIRED = ("v_c", "v_k", "u_c", "u_k", "t_c", "t_k")  # the second peaks' fields may be absent
+
+
+def params_from_dict(d) -> MeshParams:
+    """MeshParams of a dict (a file's "mesh"); KeyError / TypeError / ValueError if malformed
+    (a missing first-peak field, a non-number); absent second-peak fields are off."""
+    return MeshParams(**{k: float(d[k]) if k in REQUIRED else
+                         float(d.get(k, MeshParams._field_defaults[k]))
+                         for k in MeshParams._fields})
+
+
+def axis_params(params: MeshParams, axis: str) -> tuple:
+    """(c, k, w, c2, k2) of one axis ("v", "u" or "t")."""
+    return tuple(getattr(params, f"{axis}_{f}") for f in ("c", "k", "w", "c2", "k2"))
 
 
 def _log1p(x):
@@ -89,6 +121,42 @@ def warp(x, c, k):
     a0 = _asinh(-kk * c)
     a1 = _asinh(kk * (1.0 - c))
     return jnp.where(k < K_MIN, x, (_asinh(kk * (x - c)) - a0) / (a1 - a0))
+
+
+def _warp_slope(x, c, k):
+    """d warp / dx."""
+    kk = jnp.maximum(k, K_MIN)
+    a0 = _asinh(-kk * c)
+    a1 = _asinh(kk * (1.0 - c))
+    return jnp.where(k < K_MIN, 1.0, kk / jnp.sqrt(1.0 + (kk * (x - c)) ** 2) / (a1 - a0))
+
+
+def warp2(x, c, k, w, c2, k2):
+    """The two-peak warp (1 - w) warp(x; c, k) + w warp(x; c2, k2) (w = 0: `warp`)."""
+    return (1.0 - w) * warp(x, c, k) + w * warp(x, c2, k2)
+
+
+def unwarp2(s, c, k, w, c2, k2):
+    """Inverse of `warp2`: closed form for w = 0; else bisection (the warp is monotone), then
+    one Newton step whose slope is held constant, so that the result's derivative in the
+    parameters is the implicit one, -d warp2 / d params / (d warp2 / dx)."""
+    s = jnp.asarray(s, jnp.float64)
+    fixed = [jax.lax.stop_gradient(jnp.asarray(a, jnp.float64)) for a in (s, c, k, w, c2, k2)]
+
+    def halve(_, bounds):
+        lo, hi = bounds
+        mid = 0.5 * (lo + hi)
+        below = warp2(mid, *fixed[1:]) < fixed[0]
+        return jnp.where(below, mid, lo), jnp.where(below, hi, mid)
+
+    # 56 halvings: below float64 resolution on [0, 1]; a loop (not unrolled), so that the
+    # optimiser's compiled surrogate stays small
+    lo, hi = jax.lax.fori_loop(0, 56, halve, (jnp.zeros_like(s), jnp.ones_like(s)))
+    x = 0.5 * (lo + hi)
+    slope = jax.lax.stop_gradient((1.0 - w) * _warp_slope(x, c, k) + w * _warp_slope(x, c2, k2))
+    x = x - (warp2(x, c, k, w, c2, k2) - s) / slope
+    x = jnp.where(w == 0, unwarp(s, c, k), x)
+    return jnp.where(s <= 0, 0.0, jnp.where(s >= 1, 1.0, x))
 
 
 def unwarp(s, c, k):
@@ -177,10 +245,8 @@ def to_unit(v, p, theta, params: MeshParams, mapping: str = "a1"):
 
 def warped(v, p, theta, params: MeshParams, mapping: str = "a1"):
     """(v, p, theta) -> warped axis coordinates s in [0, 1]^3 (node i of n sits at i / (n - 1))."""
-    a, b, c = to_unit(v, p, theta, params, mapping)
-    return tuple(jnp.clip(warp(x, ck, kk), 0.0, 1.0) for x, ck, kk in
-                 ((a, params.v_c, params.v_k), (b, params.u_c, params.u_k),
-                  (c, params.t_c, params.t_k)))
+    return tuple(jnp.clip(warp2(x, *axis_params(params, ax)), 0.0, 1.0)
+                 for x, ax in zip(to_unit(v, p, theta, params, mapping), AXES))
 
 
 def texcoord(v, p, theta, params: MeshParams, grid: Grid, mapping: str = "a1"):
@@ -240,19 +306,21 @@ def _from_unit_a1(l01, u, t01, rbh=R_BH, far=FAR):
     return v, jnp.maximum(p, rbh), jnp.clip(theta, 0.0, jnp.pi)
 
 
+def axis_unit(i, n, params: MeshParams, axis: str):
+    """Unwarped unit coordinate of node index i (array) of an axis of n nodes."""
+    # float64 whatever the index dtype (int32 / int would round the position to float32)
+    s = jnp.asarray(i, jnp.float64) / jnp.maximum(n - 1, 1)
+    return jnp.clip(unwarp2(s, *axis_params(params, axis)), 0.0, 1.0)
+
+
 def node_position(iv, iu, it, grid: Grid, params: MeshParams, mapping: str = "a1"):
     """(v, p, theta, u, theta_c) of the nodes with integer indices (iv, iu, it) (broadcast);
     for the "rel" mapping (v, p, theta, y, theta).
 
     Differentiable in `params` (the optimiser's node positions, `bhlut.mesh_opt`)."""
-    def unit(i, n, c, k):
-        # float64 whatever the index dtype (int32 / int would round the position to float32)
-        return jnp.clip(unwarp(jnp.asarray(i, jnp.float64) / jnp.maximum(n - 1, 1), c, k),
-                        0.0, 1.0)
-
-    a = unit(iv, grid.nv, params.v_c, params.v_k)
-    b = unit(iu, grid.nu, params.u_c, params.u_k)
-    c = unit(it, grid.nt, params.t_c, params.t_k)
+    a = axis_unit(iv, grid.nv, params, "v")
+    b = axis_unit(iu, grid.nu, params, "u")
+    c = axis_unit(it, grid.nt, params, "t")
     a, b, c = jnp.broadcast_arrays(a, b, c)
     v, p, theta = from_unit(a, b, c, mapping=mapping)
     return v, p, theta, b, c * jnp.pi

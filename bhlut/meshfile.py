@@ -14,15 +14,16 @@ from importlib import resources
 from pathlib import Path
 
 from .atomic import atomic_write
-from .mesh import Grid, MeshParams
+from .mesh import Grid, MeshParams, params_from_dict
 from .table import split_for_memory
 
 # The start of the optimiser, and the mesh of a memory with no shipped mesh nearby, per order.
 # Order 1 (A.1 mapping): viewer density peaked at v ~ 4, strong log-like density into the A.1
 # point at infinity (measured at 4 MB: primary max 0.53 deg against 44 deg for the uniform
-# mesh). Order 2 ("rel" mapping): log-like density into the hole's boundary y = 0 and density
+# mesh), and a second u peak at the hole (16 MB, shipped mesh: 0.153 -> 0.098 deg). Order 2 ("rel" mapping): log-like density into the hole's boundary y = 0 and density
 # at the axis behind the hole theta = pi (measured at 4 MB, 64^3: secondary max 0.014 deg).
-START = MeshParams(v_c=0.62, v_k=5.0, u_c=0.5, u_k=3000.0, t_c=0.0, t_k=30000.0)
+START = MeshParams(v_c=0.62, v_k=5.0, u_c=0.5, u_k=3000.0, t_c=0.0, t_k=30000.0, u_w=0.15,
+                   u_c2=1.0, u_k2=100.0)
 START2 = MeshParams(v_c=0.62, v_k=5.0, u_c=0.0, u_k=30.0, t_c=1.0, t_k=20.0)
 
 
@@ -58,7 +59,7 @@ def save_mesh(path, doc: dict) -> Path:
 def parse_mesh(doc, source="mesh") -> tuple:
     """(MeshParams, Grid or None, order or None) of a mesh document; ValueError if malformed."""
     try:
-        params = MeshParams(**{k: float(doc["mesh"][k]) for k in MeshParams._fields})
+        params = params_from_dict(doc["mesh"])
         g = doc.get("grid")
         grid = Grid(int(g["nv"]), int(g["nu"]), int(g["nt"])) if g else None
         order = int(doc["order"]) if doc.get("order") is not None else None
@@ -68,6 +69,9 @@ def parse_mesh(doc, source="mesh") -> tuple:
         raise ValueError(f"{source}: grid sizes must be powers of two >= 2, got {tuple(grid)}")
     if any(not (x == x) or x < 0 for x in params):
         raise ValueError(f"{source}: mesh parameters must be >= 0, got {tuple(params)}")
+    if any(not (0 <= w < 1) for w in (params.v_w, params.u_w, params.t_w)):
+        raise ValueError(f"{source}: second-peak weights must be in [0, 1), got "
+                         f"{(params.v_w, params.u_w, params.t_w)}")
     if order not in (None, 1, 2):
         raise ValueError(f"{source}: order must be 1 or 2, got {order}")
     mapping = doc.get("mapping", "a1")

@@ -1,8 +1,9 @@
 """The lookup table: build (chunked, sharded over JAX devices) and the renderer's lookup path.
 
-A table holds, per ray order, float32 RGBA nodes (psi, gamma, d, e) on the mesh of
-`bhlut.mesh`, array shape (nv, nu, nt, 4): in OpenGL terms a 3D texture of width nt
-(theta_c axis), height nu (u axis) and depth nv (viewer axis), 16 bytes a node.
+A table holds, per ray order, float32 RGBA nodes (psi minus a base, gamma, d, e) on that
+order's mesh of `bhlut.mesh` (its mapping and base given by the table's encoding, `ENCODINGS`),
+array shape (nv, nu, nt, 4): in OpenGL terms a 3D texture of width nt (theta_c or theta axis),
+height nu (u or y axis) and depth nv (viewer axis), 16 bytes a node.
 
 `Table.sample` is exactly what the shader in `renderer/shaders/bhlut_lookup.glsl` does (e in
 closed form from the radii, see `geodesic.redshift`; psi, gamma, d from the texture): the same

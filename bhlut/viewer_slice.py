@@ -25,11 +25,8 @@ def slice_nodes(grid: Grid, params, v: float, mapping: str = "a1"):
     (`mesh.node_position`'s outputs for the "rel" mapping)."""
     l01 = (np.log(max(v - 1.0, mesh.V_LO - 1.0)) - mesh.L_LO) / (mesh.L_HI - mesh.L_LO)
 
-    def unit(i, n, c, k):
-        return jnp.clip(mesh.unwarp(jnp.asarray(i, jnp.float64) / max(n - 1, 1), c, k), 0.0, 1.0)
-
-    b = unit(jnp.arange(grid.nu)[:, None], grid.nu, params.u_c, params.u_k)
-    c = unit(jnp.arange(grid.nt)[None, :], grid.nt, params.t_c, params.t_k)
+    b = mesh.axis_unit(jnp.arange(grid.nu)[:, None], grid.nu, params, "u")
+    c = mesh.axis_unit(jnp.arange(grid.nt)[None, :], grid.nt, params, "t")
     a = jnp.full(jnp.broadcast_shapes(b.shape, c.shape), l01, jnp.float64)
     b, c = jnp.broadcast_arrays(b, c)
     vv, p, theta = mesh.from_unit(a, b, c, mapping=mapping)

@@ -43,6 +43,9 @@ def set_mesh_uniforms(prog, table, order: int) -> None:
 
     put("bhlut_warp_c", (p.v_c, p.u_c, p.t_c))
     put("bhlut_warp_k", (p.v_k, p.u_k, p.t_k))
+    put("bhlut_warp_w", (p.v_w, p.u_w, p.t_w))
+    put("bhlut_warp_c2", (p.v_c2, p.u_c2, p.t_c2))
+    put("bhlut_warp_k2", (p.v_k2, p.u_k2, p.t_k2))
     put("bhlut_r_bh", mesh.R_BH)
     put("bhlut_l_range", (mesh.L_LO, mesh.L_HI))
     put("bhlut_size", (g.nt, g.nu, g.nv))

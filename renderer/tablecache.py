@@ -17,10 +17,18 @@ def cache_dir() -> Path:
 
 
 def default_path(memory: int = DEFAULT_MEMORY) -> Path:
+    """The cached default table's path: keyed by memory, solver, encoding and the shipped
+    meshes, so that a new bhlut never reads a default table made with other meshes."""
+    import hashlib
+
     from bhlut.bvp import SOLVER_VERSION
+    from bhlut.meshfile import default_mesh
     from bhlut.table import ENCODING
 
-    return cache_dir() / f"default-{memory >> 20}MB-s{SOLVER_VERSION}-{ENCODING}.bhlut"
+    meshes = repr([(tuple(g), tuple(float(x) for x in p))
+                   for g, p, _ in (default_mesh(memory, o) for o in (1, 2))])
+    key = hashlib.sha256(meshes.encode()).hexdigest()[:10]
+    return cache_dir() / f"default-{memory >> 20}MB-s{SOLVER_VERSION}-{ENCODING}-{key}.bhlut"
 
 
 def build_default(memory: int, path: Path, quiet: bool = False):

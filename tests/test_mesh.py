@@ -109,3 +109,31 @@ def test_unwarp_is_exact_at_the_ends():
         for k in (0.0, 1e-4, 2.0, 5.0, 3000.0, 29999.6157):
             assert float(mesh.unwarp(0.0, c, k)) == 0.0
             assert float(mesh.unwarp(1.0, c, k)) == 1.0
+
+
+def test_two_peak_warp_is_monotone_inverted_and_differentiable():
+    # warp2 = (1 - w) W(c, k) + w W(c2, k2): monotone with exact ends; unwarp2 (bisection plus
+    # one implicit Newton step) inverts it to 1e-12, and its derivative in a parameter is the
+    # implicit one (checked against central differences of the inverse, 1e-6 relative).
+    import jax
+
+    x = jnp.linspace(0, 1, 1001)
+    for prm in [(0.5, 3000.0, 0.15, 1.0, 100.0), (0.62, 5.0, 0.3, 0.2, 10.0),
+                (0.0, 30.0, 0.5, 1.0, 30.0)]:
+        s = np.asarray(mesh.warp2(x, *prm))
+        assert s[0] == 0 and abs(s[-1] - 1) < 1e-12 and np.all(np.diff(s) > 0)
+        np.testing.assert_allclose(np.asarray(mesh.unwarp2(s, *prm)), np.asarray(x), atol=1e-12)
+        s0 = jnp.asarray([0.1, 0.5, 0.93])
+
+        def inv(k2):
+            return mesh.unwarp2(s0, prm[0], prm[1], prm[2], prm[3], k2)
+
+        jac = np.asarray(jax.jacfwd(inv)(prm[4]))
+        h = 1e-4 * prm[4]
+        fd = (np.asarray(inv(prm[4] + h)) - np.asarray(inv(prm[4] - h))) / (2 * h)
+        np.testing.assert_allclose(jac, fd, rtol=1e-6, atol=1e-12)
+    # w = 0 is exactly the single-peak warp and its closed-form inverse
+    np.testing.assert_array_equal(np.asarray(mesh.warp2(x, 0.3, 4.0, 0.0, 1.0, 9.0)),
+                                  np.asarray(mesh.warp(x, 0.3, 4.0)))
+    np.testing.assert_array_equal(np.asarray(mesh.unwarp2(x, 0.3, 4.0, 0.0, 1.0, 9.0)),
+                                  np.asarray(mesh.unwarp(x, 0.3, 4.0)))

@@ -13,7 +13,8 @@ import pytest
 import bhlut
 from bhlut import errors, geodesic, mesh
 from bhlut.bvp import solve_nodes
-from bhlut.meshfile import START, default_mesh, load_mesh, mesh_doc, save_mesh, start_mesh
+from bhlut.meshfile import (START, START2, default_mesh, load_mesh, mesh_doc, save_mesh,
+                            start_mesh)
 from bhlut.mesh_opt import objective as ob
 from bhlut.mesh_opt.optimize import optimize
 
@@ -37,10 +38,11 @@ def real_interpolation(params, cell, v, p, theta, order):
     else:
         psi = psi - np.asarray(geodesic.shadow_psi(cv))
     unit = mesh.to_unit(v, p, theta, params, mapping)
-    warps = ((params.v_c, params.v_k), (params.u_c, params.u_k), (params.t_c, params.t_k))
     w = np.ones(psi.shape)
-    for a, (x, (c, k), n) in enumerate(zip(unit, warps, GRID)):
-        f = np.clip(np.asarray(mesh.warp(x, c, k)), 0, 1) * (n - 1) - cell[:, a]
+    for a, (x, ax, n) in enumerate(zip(unit, mesh.AXES, GRID)):
+        c, k, pw, c2, k2 = mesh.axis_params(params, ax)
+        f = np.clip((1 - pw) * np.asarray(mesh.warp(x, c, k)) + pw * np.asarray(mesh.warp(x, c2, k2)),
+                    0, 1) * (n - 1) - cell[:, a]
         w *= np.where(ob.CORNERS[None, :, a] == 1, f[:, None], 1 - f[:, None])
     out = (w * psi).sum(-1)
     return out + np.asarray(geodesic.flat_psi(v, p, theta) if order == 1
@@ -54,10 +56,11 @@ def test_gradients_agree_with_finite_differences(order):
     v, p, theta = (x[:40] for x in errors.samples("paper", 1000, seed=7))
     cell = ob.cells(start, GRID, v, p, theta, table.mapping(order))
     psi0 = ob.corner_values(table, order, cell)
-    z0 = ob.to_vector(start)
+    free = ob.free_params(order)   # order 1: with the u axis's second peak (weight, strength)
+    z0 = ob.to_vector(start, free)
 
     def f(z):
-        return ob.interpolated_psi(ob.from_vector(z, start), jnp.asarray(GRID, jnp.float64),
+        return ob.interpolated_psi(ob.from_vector(z, start, free), jnp.asarray(GRID, jnp.float64),
                                    cell, psi0, v, p, theta, order)
 
     # at the table's own mesh the surrogate is the lookup (float32 table values: 1e-5 rad)
@@ -69,8 +72,9 @@ def test_gradients_agree_with_finite_differences(order):
         zp, zm = np.array(z0), np.array(z0)
         zp[a] += h
         zm[a] -= h
-        fd = (real_interpolation(ob.from_vector(zp, start), cell, v, p, theta, order)
-              - real_interpolation(ob.from_vector(zm, start), cell, v, p, theta, order)) / (2 * h)
+        fd = (real_interpolation(ob.from_vector(zp, start, free), cell, v, p, theta, order)
+              - real_interpolation(ob.from_vector(zm, start, free), cell, v, p, theta, order)
+              ) / (2 * h)
         # central differences of re-solved nodes: truncation O(h^2) and Newton-termination noise
         # ~1e-12 / h;
         # 1e-4 of the largest derivative separates agreement from any missing term
@@ -100,10 +104,17 @@ def test_optimizer_lowers_the_objective_and_the_mesh_reloads(tmp_path):
 def test_mesh_file_refusals(tmp_path):
     bad = tmp_path / "bad.json"
     for text, needle in [("{", "not JSON"), ('{"mesh": {"v_c": 1}}', "not a bhlut mesh"),
-                         (json.dumps(mesh_doc(bhlut.Grid(8, 12, 16), START)), "powers of two")]:
+                         (json.dumps(mesh_doc(bhlut.Grid(8, 12, 16), START)), "powers of two"),
+                         (json.dumps(mesh_doc(None, START._replace(u_w=1.0))), "weights"),
+                         (json.dumps({**mesh_doc(None, START2, 2), "order": 1}), "mapping")]:
         bad.write_text(text)
         with pytest.raises(ValueError, match=needle):
             load_mesh(bad)
+    # a mesh of the first format (no second-peak fields) reads with the second peaks off
+    old = tmp_path / "old.json"
+    old.write_text(json.dumps({"mesh": {k: 0.5 for k in mesh.REQUIRED}}))
+    params, _, _ = load_mesh(old)
+    assert (params.v_w, params.u_w, params.t_w) == (0.0, 0.0, 0.0)
 
 
 def test_default_mesh_is_the_shipped_one():

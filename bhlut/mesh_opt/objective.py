@@ -34,15 +34,30 @@ from .implicit import refined_psi
 # strengths through exp. u_c and t_c stay fixed: on the A.1 mapping (order 1) at 1/2 and 0, the
 # point at infinity, the singular point where all far directions meet and the density must
 # peak; on the "rel" mapping (order 2) at 0 and 1, the hole's boundary (for far viewers the
-# whole hole sits next to y = 0) and the axis behind the hole (the Einstein ring).
+# whole hole sits next to y = 0) and the axis behind the hole (the Einstein ring). On A.1 the u
+# axis also has a second peak, weight u_w and strength u_k2 free, centre u_c2 = 1 fixed (the
+# hole's boundary, where the primary images of vertices next to the hole crowd at the shadow's
+# edge). Measured, a second peak on any "rel" axis made the order-2 max worse (4 MB: 0.0113 ->
+# 0.013-0.017 deg), so order 2 has none.
 FREE = ("v_c", "v_k", "u_k", "t_k")
+FREE1 = FREE + ("u_w", "u_k2")
+
+
+def free_params(order: int) -> tuple:
+    """The MeshParams fields the optimiser moves for an order."""
+    return FREE1 if order == 1 else FREE
+
+
+def _bounded(name: str) -> bool:
+    """Centres and weights live in (0, 1) (logistic); strengths in (0, inf) (exp)."""
+    return name.endswith("_c") or name.endswith("_w")
 
 
 def to_vector(params: MeshParams, free=FREE):
     out = []
     for name in free:
         x = float(getattr(params, name))
-        if name.endswith("_c"):
+        if _bounded(name):
             x = min(max(x, 1e-6), 1 - 1e-6)
             out.append(np.log(x / (1 - x)))
         else:
@@ -53,7 +68,7 @@ def to_vector(params: MeshParams, free=FREE):
 def from_vector(z, base: MeshParams, free=FREE) -> MeshParams:
     vals = base._asdict()
     for i, name in enumerate(free):
-        vals[name] = jax.nn.sigmoid(z[i]) if name.endswith("_c") else jnp.exp(z[i])
+        vals[name] = jax.nn.sigmoid(z[i]) if _bounded(name) else jnp.exp(z[i])
     return MeshParams(**vals)
 
 

@@ -56,12 +56,13 @@ def _measure(grid, params, order, data, steps):
 
 def optimize(grid: Grid, order: int, data, params: MeshParams | None = None, *, outer: int = 6,
              inner: int = 8, top: int = 512, active_cap: int = 4096, steps: int = 64,
-             beta: float = 30.0, free=objective.FREE, scan: bool = False, log=None) -> Result:
+             beta: float = 30.0, free=None, scan: bool = False, log=None) -> Result:
     """Minimise the max |psi error| of the `order` table on `grid` over the samples `data`.
 
     **Arguments:**
     - `data`: (v, p, theta, truth_psi) float64 arrays (the samples the max is taken over).
-    - `params`: starting mesh (default `meshfile.start_mesh(order)`); `free`: the MeshParams fields moved (see `objective.FREE`).
+    - `params`: starting mesh (default `meshfile.start_mesh(order)`); `free`: the MeshParams
+      fields moved (default `objective.free_params(order)`).
     - `outer`: table builds of the gradient stage at most; `inner`: BFGS steps per surrogate
       solve.
     - `scan`: first scan each free parameter by factors 1/10, 1/3, 3, 10 (16 builds).
@@ -72,6 +73,7 @@ def optimize(grid: Grid, order: int, data, params: MeshParams | None = None, *, 
     """
     t_start = time.perf_counter()
     params = start_mesh(order) if params is None else params
+    free = objective.free_params(order) if free is None else tuple(free)
     v, p, theta, truth = data
     history = []
 
@@ -96,6 +98,8 @@ def optimize(grid: Grid, order: int, data, params: MeshParams | None = None, *, 
             if name.endswith("_c"):
                 x = min(max(x + 0.05 * np.sign(factor - 1) * (1 + (factor in (1 / 10, 10))),
                             0.0), 1.0)
+            elif name.endswith("_w"):
+                x = min(x * factor, 0.6)   # a second peak's weight stays below the first's
             else:
                 x = x * factor
             cand = best[1]._replace(**{name: float(x)})

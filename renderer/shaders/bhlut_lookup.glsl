@@ -9,6 +9,9 @@
 
 uniform vec3 bhlut_warp_c;   // density centres (viewer, u, theta_c)
 uniform vec3 bhlut_warp_k;   // density strengths (0: uniform)
+uniform vec3 bhlut_warp_w;   // weights of the second peaks (0: none)
+uniform vec3 bhlut_warp_c2;  // their centres
+uniform vec3 bhlut_warp_k2;  // their strengths
 uniform float bhlut_r_bh;    // hole boundary of the A.1 mapping
 uniform vec2 bhlut_l_range;  // log(v - 1) at the first and last viewer texel
 uniform ivec3 bhlut_size;    // (nt, nu, nv)
@@ -35,6 +38,12 @@ float bhlut_warp(float x, float c, float k) {
     float a0 = bhlut_asinh(-k * c);
     float a1 = bhlut_asinh(k * (1.0 - c));
     return (bhlut_asinh(k * (x - c)) - a0) / (a1 - a0);
+}
+
+// The two-peak warp of bhlut.mesh.warp2.
+float bhlut_warp2(float x, float c, float k, float w, float c2, float k2) {
+    float one = bhlut_warp(x, c, k);
+    return (w == 0.0) ? one : (1.0 - w) * one + w * bhlut_warp(x, c2, k2);
 }
 
 float bhlut_unit_root(float A, float B, float C) {
@@ -75,9 +84,12 @@ vec3 bhlut_texcoord(float v, float p, float theta) {
         u = bhlut_plane_u(p, theta, v, bhlut_r_bh);
         t01 = atan(v * p * abs(sin(theta)), p * (p - v * cos(theta))) / BHLUT_PI;
     }
-    vec3 s = vec3(bhlut_warp(clamp(t01, 0.0, 1.0), bhlut_warp_c.z, bhlut_warp_k.z),
-                  bhlut_warp(u, bhlut_warp_c.y, bhlut_warp_k.y),
-                  bhlut_warp(clamp(l01, 0.0, 1.0), bhlut_warp_c.x, bhlut_warp_k.x));
+    vec3 s = vec3(bhlut_warp2(clamp(t01, 0.0, 1.0), bhlut_warp_c.z, bhlut_warp_k.z,
+                              bhlut_warp_w.z, bhlut_warp_c2.z, bhlut_warp_k2.z),
+                  bhlut_warp2(u, bhlut_warp_c.y, bhlut_warp_k.y,
+                              bhlut_warp_w.y, bhlut_warp_c2.y, bhlut_warp_k2.y),
+                  bhlut_warp2(clamp(l01, 0.0, 1.0), bhlut_warp_c.x, bhlut_warp_k.x,
+                              bhlut_warp_w.x, bhlut_warp_c2.x, bhlut_warp_k2.x));
     vec3 n = vec3(bhlut_size);
     return (0.5 + clamp(s, 0.0, 1.0) * (n - 1.0)) / n;
 }
