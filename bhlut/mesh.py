@@ -140,6 +140,8 @@ def unwarp2(s, c, k, w, c2, k2):
     """Inverse of `warp2`: closed form for w = 0; else bisection (the warp is monotone), then
     one Newton step whose slope is held constant, so that the result's derivative in the
     parameters is the implicit one, -d warp2 / d params / (d warp2 / dx)."""
+    if not isinstance(w, jax.core.Tracer) and float(w) == 0.0:
+        return unwarp(s, c, k)   # (a known single peak: no bisection to trace or run)
     s = jnp.asarray(s, jnp.float64)
     fixed = [jax.lax.stop_gradient(jnp.asarray(a, jnp.float64)) for a in (s, c, k, w, c2, k2)]
 

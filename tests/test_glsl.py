@@ -31,13 +31,16 @@ def test_texcoords_agree_with_jax(gl, small_table):
 
 def test_two_peak_texcoords_agree_with_jax(gl):
     # The same 4e-6 agreement with a second density peak on every axis (bhlut_warp2), both
-    # mappings; a tiny real table carries the mesh to the shader.
+    # mappings. Texture coordinates do not depend on the texels, so the table carrying the
+    # mesh to the shader holds zeros.
     import bhlut
 
     prm = bhlut.MeshParams(v_c=0.6, v_k=5.0, u_c=0.5, u_k=300.0, t_c=0.0, t_k=30.0, v_w=0.2,
                            v_c2=0.3, v_k2=8.0, u_w=0.15, u_c2=1.0, u_k2=100.0, t_w=0.3,
                            t_c2=1.0, t_k2=5.0)
-    table = bhlut.build(bhlut.Grid(4, 16, 16), prm, orders=(1, 2), progress=False)
+    grid = bhlut.Grid(4, 16, 16)
+    table = bhlut.Table(grid=grid, params=prm,
+                        data={o: np.zeros((*grid, 4), np.float32) for o in (1, 2)})
     v, p, t = _samples(50_000, 4)
     for order in (1, 2):
         tc, _, _ = gpu_lookup(gl, table, order, v, p, t)
