@@ -115,19 +115,21 @@ def _asinh(x):
 K_MIN = 1e-3  # below this strength the warp is the identity (its O(k^2) deviation is < 1e-7)
 
 
+def _warp_ends(c, k):
+    """(effective strength, asinh at x = 0, asinh at x = 1) of a single-peak warp."""
+    kk = jnp.maximum(k, K_MIN)
+    return kk, _asinh(-kk * c), _asinh(kk * (1.0 - c))
+
+
 def warp(x, c, k):
     """Density warp of [0, 1] onto itself (monotone, densest near c; identity for k < K_MIN)."""
-    kk = jnp.maximum(k, K_MIN)
-    a0 = _asinh(-kk * c)
-    a1 = _asinh(kk * (1.0 - c))
+    kk, a0, a1 = _warp_ends(c, k)
     return jnp.where(k < K_MIN, x, (_asinh(kk * (x - c)) - a0) / (a1 - a0))
 
 
 def _warp_slope(x, c, k):
     """d warp / dx."""
-    kk = jnp.maximum(k, K_MIN)
-    a0 = _asinh(-kk * c)
-    a1 = _asinh(kk * (1.0 - c))
+    kk, a0, a1 = _warp_ends(c, k)
     return jnp.where(k < K_MIN, 1.0, kk / jnp.sqrt(1.0 + (kk * (x - c)) ** 2) / (a1 - a0))
 
 
@@ -163,9 +165,7 @@ def unwarp2(s, c, k, w, c2, k2):
 
 def unwarp(s, c, k):
     """Inverse of `warp`."""
-    kk = jnp.maximum(k, K_MIN)
-    a0 = _asinh(-kk * c)
-    a1 = _asinh(kk * (1.0 - c))
+    kk, a0, a1 = _warp_ends(c, k)
     x = jnp.where(k < K_MIN, s, c + jnp.sinh(a0 + s * (a1 - a0)) / kk)
     # exact at the ends (the viewer edge u = 0 is recognised by equality, see table.build)
     return jnp.where(s <= 0, 0.0, jnp.where(s >= 1, 1.0, x))
