@@ -12,13 +12,16 @@ Layout (little-endian):
 | ... | payload: for each entry of `layers`, nv * nu * nt * 4 float32 (C order, shape (nv, nu, nt, 4), the RGBA texel (psi, gamma, d, e)) |
 
 Header fields: `format`, `version`, `layers` (one per ray order, in payload order: `order`,
-`grid` {nv, nu, nt}, `mesh` (the MeshParams fields), `mapping` and `base` (what the encoding
-says for that order, written for readers; the encoding decides); each order has its own mesh),
+`grid` {nv, nu, nt}, `mesh` (the MeshParams fields), `mapping`, `base` and `interpolation`
+(what the encoding says for that order, written for readers; the encoding decides); each order
+has its own mesh),
 `constants` (the fixed mesh constants r_bh, v_lo, r_max), `orders`, `encoding` (psi, gamma in
 radians, d coordinate time, e frequency ratio, in the texel's RGBA, psi minus a base:
-"flat1-rel2", written now: order 1 on the A.1 mapping minus the flat-space psi
-`geodesic.flat_psi`, order 2 on the "rel" mapping minus the shadow radius `geodesic.shadow_psi`;
-"flat1", read: both orders on A.1, order 2 raw; see `table.ENCODINGS`), `dtype` ("<f4"),
+"flat1cv-rel2", written now: order 1 on the A.1 mapping minus the flat-space psi
+`geodesic.flat_psi`, interpolated cubically along the viewer axis ("cubic-v"), order 2 on the
+"rel" mapping minus the shadow radius `geodesic.shadow_psi`, trilinear; read too:
+"flat1-rel2" (the same, order 1 trilinear) and "flat1" (both orders on A.1, order 2 raw,
+trilinear); see `table.ENCODINGS`), `dtype` ("<f4"),
 `payload_bytes`,
 `sha256` (of the payload), `solver` (steps, version), `errors` (figures measured at export, if
 any), `created`. Version 1 (one mesh for all orders) is not read.
@@ -49,10 +52,10 @@ class TableFileError(ValueError):
 
 def _layer(table: Table, order: int) -> dict:
     g, prm = table.mesh(order)
-    mapping, base = layout(order, table.encoding)
+    mapping, base, interpolation = layout(order, table.encoding)
     return {"order": order, "grid": {"nv": g.nv, "nu": g.nu, "nt": g.nt},
             "mesh": {k: float(x) for k, x in prm._asdict().items()},
-            "mapping": mapping, "base": base}
+            "mapping": mapping, "base": base, "interpolation": interpolation}
 
 
 def _header(table: Table) -> dict:

@@ -7,15 +7,27 @@ height nu (u or y axis) and depth nv (viewer axis), 16 bytes a node.
 
 `Table.sample` is exactly what the shader in `renderer/shaders/bhlut_lookup.glsl` does (e in
 closed form from the radii, see `geodesic.redshift`; psi, gamma, d from the texture): the same
-float32 forward map, texel-centred coordinates clamped to the edge texels, and trilinear
-interpolation from the eight neighbouring texels with float32 weights (texelFetch, not the
-fixed-function filter, whose weights are quantised to 8 bits on many GPUs and on llvmpipe; see
-`benchmarks/results/filtering.md`).
+float32 forward map, texel-centred coordinates clamped to the edge texels, and interpolation
+from texelFetch values with float32 weights (not the fixed-function filter, whose weights are
+quantised to 8 bits on many GPUs and on llvmpipe; see `benchmarks/results/filtering.md`), of
+one of two kinds (`INTERPOLATIONS`, chosen per order by the encoding):
+
+- "linear": trilinear, from the eight neighbouring texels;
+- "cubic-v": Catmull-Rom (the interpolating cubic of Keys, a = -1/2) along the viewer axis
+  and bilinear in the plane, from 16 texels (four viewer slices; indices past the edges clamp
+  to the edge texel, as CLAMP_TO_EDGE). Reproduces quadratics in the warped viewer coordinate.
+  The primary psi depends on the viewer smoothly but strongly (next to the horizon the sky
+  shrinks into the escape cone like sqrt(v - 1)); measured on the shipped 64 MB order-1 mesh
+  (5M paper-protocol samples): max 0.0449 -> 0.0259 deg, mean 0.0020 -> 0.00056 deg. Cubic
+  along the plane axes too (64 texels) made the max worse at 4 and 16 MB (overshoot next to
+  the mapping's singular points), and cubic in v made the secondary max worse (4 MB: 0.0113
+  -> 0.018 deg), so order 2 stays trilinear.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import time
 
@@ -28,18 +40,21 @@ from .bvp import solve_nodes
 from .mesh import Grid, MeshParams
 
 # psi, gamma in radians, d coordinate time, e frequency ratio. An encoding says, per order, the
-# plane mapping of the mesh (`bhlut.mesh.MAPPINGS`) and what the psi channel holds: psi minus a
+# plane mapping of the mesh (`bhlut.mesh.MAPPINGS`), what the psi channel holds (psi minus a
 # known base, added back by the lookup: "flat" the flat-space psi (geodesic.flat_psi), "shadow"
-# the shadow's radius (geodesic.shadow_psi), "raw" nothing.
-ENCODINGS = {
-    "flat1": {1: ("a1", "flat"), 2: ("a1", "raw")},            # the first tables (read only)
-    "flat1-rel2": {1: ("a1", "flat"), 2: ("rel", "shadow")},   # written now
+# the shadow's radius (geodesic.shadow_psi), "raw" nothing) and the interpolation
+# (`INTERPOLATIONS`).
+INTERPOLATIONS = ("linear", "cubic-v")
+ENCODINGS = {   # the older ones are still read
+    "flat1": {1: ("a1", "flat", "linear"), 2: ("a1", "raw", "linear")},
+    "flat1-rel2": {1: ("a1", "flat", "linear"), 2: ("rel", "shadow", "linear")},
+    "flat1cv-rel2": {1: ("a1", "flat", "cubic-v"), 2: ("rel", "shadow", "linear")},  # written
 }
-ENCODING = "flat1-rel2"
+ENCODING = "flat1cv-rel2"
 
 
 def layout(order: int, encoding: str = ENCODING) -> tuple:
-    """(mapping, base) of an order's texture in an encoding."""
+    """(mapping, base, interpolation) of an order's texture in an encoding."""
     return ENCODINGS[encoding][order]
 
 
@@ -88,6 +103,10 @@ class Table:
     def base(self, order: int) -> str:
         """What the order's psi channel is stored minus ("flat", "shadow" or "raw")."""
         return layout(order, self.encoding)[1]
+
+    def interpolation(self, order: int) -> str:
+        """How the order's texels are interpolated (`INTERPOLATIONS`)."""
+        return layout(order, self.encoding)[2]
 
     def values(self, order: int):
         """The order's texels with psi decoded (float64 (nv, nu, nt, 4)): the node values."""
@@ -143,37 +162,48 @@ class Table:
                        tuple(float(x) for x in params), grid, *layout(order, self.encoding))
 
 
-@jax.jit
-def _trilinear(tex, tx, ty, tz):
-    """GL_LINEAR + CLAMP_TO_EDGE semantics with float32 weights, from texelFetch values."""
+def catmull_rom(f):
+    """Catmull-Rom weights of the nodes i - 1, i, i + 1, i + 2 at fraction f of the cell [i, i + 1]
+    (sum 1; f = 0 gives (0, 1, 0, 0))."""
+    f2 = f * f
+    f3 = f2 * f
+    return (-0.5 * f3 + f2 - 0.5 * f, 1.5 * f3 - 2.5 * f2 + 1.0,
+            -1.5 * f3 + 2.0 * f2 + 0.5 * f, 0.5 * f3 - 0.5 * f2)
+
+
+def _axis(tc, n):
+    """Lower texel index (unclamped) and fraction of texel-centred coordinates on n texels."""
+    c = tc * n - 0.5
+    i0 = jnp.floor(c)
+    return i0.astype(jnp.int32), c - i0
+
+
+@functools.partial(jax.jit, static_argnames="interpolation")
+def _interpolate(tex, tx, ty, tz, interpolation="linear"):
+    """GL_LINEAR + CLAMP_TO_EDGE semantics with float32 weights, from texelFetch values; for
+    "cubic-v", Catmull-Rom along the viewer axis (tz) over four clamped viewer slices."""
     nv, nu, nt, _ = tex.shape
+    x0, fx = _axis(tx, nt)
+    y0, fy = _axis(ty, nu)
+    z0, fz = _axis(tz, nv)
+    x0, x1 = jnp.clip(x0, 0, nt - 1), jnp.clip(x0 + 1, 0, nt - 1)
+    y0, y1 = jnp.clip(y0, 0, nu - 1), jnp.clip(y0 + 1, 0, nu - 1)
 
-    def axis(tc, n):
-        c = tc * n - 0.5
-        i0 = jnp.floor(c)
-        f = c - i0
-        i0 = i0.astype(jnp.int32)
-        return jnp.clip(i0, 0, n - 1), jnp.clip(i0 + 1, 0, n - 1), f
+    def plane(z):
+        z = jnp.clip(z, 0, nv - 1)
+        c0 = tex[z, y0, x0] * (1 - fx)[..., None] + tex[z, y0, x1] * fx[..., None]
+        c1 = tex[z, y1, x0] * (1 - fx)[..., None] + tex[z, y1, x1] * fx[..., None]
+        return c0 * (1 - fy)[..., None] + c1 * fy[..., None]
 
-    x0, x1, fx = axis(tx, nt)
-    y0, y1, fy = axis(ty, nu)
-    z0, z1, fz = axis(tz, nv)
-
-    def at(z, y, x):
-        return tex[z, y, x]
-
-    c00 = at(z0, y0, x0) * (1 - fx)[..., None] + at(z0, y0, x1) * fx[..., None]
-    c01 = at(z0, y1, x0) * (1 - fx)[..., None] + at(z0, y1, x1) * fx[..., None]
-    c10 = at(z1, y0, x0) * (1 - fx)[..., None] + at(z1, y0, x1) * fx[..., None]
-    c11 = at(z1, y1, x0) * (1 - fx)[..., None] + at(z1, y1, x1) * fx[..., None]
-    c0 = c00 * (1 - fy)[..., None] + c01 * fy[..., None]
-    c1 = c10 * (1 - fy)[..., None] + c11 * fy[..., None]
-    return c0 * (1 - fz)[..., None] + c1 * fz[..., None]
+    if interpolation == "cubic-v" and nv > 1:   # (a viewer slice is bilinear either way)
+        w = catmull_rom(fz)
+        return sum(plane(z0 + (k - 1)) * w[k][..., None] for k in range(4))
+    return plane(z0) * (1 - fz)[..., None] + plane(z0 + 1) * fz[..., None]
 
 
-def _sample(tex, v, p, theta, params, grid, mapping, base):
+def _sample(tex, v, p, theta, params, grid, mapping, base, interpolation):
     tz, ty, tx = mesh.texcoord(v, p, theta, MeshParams(*params), grid, mapping)
-    out = _trilinear(tex, tx, ty, tz)
+    out = _interpolate(tex, tx, ty, tz, interpolation=interpolation)
     psi = out[..., 0] + base_psi(base, v, p, theta)
     return psi, out[..., 1], out[..., 2], geodesic.redshift(v, p)
 
@@ -200,7 +230,7 @@ def split_for_memory(memory_bytes: int) -> Grid:
 def _node_values(v, p, theta, u, tc, order, steps, dtype, encoding=ENCODING):
     """(values (n, 4) float32, converged (n,)) of a chunk of nodes (`mesh.node_position`
     outputs of the order's mapping in `encoding`)."""
-    mapping, base = layout(order, encoding)
+    mapping, base, _ = layout(order, encoding)
     sol = solve_nodes(v.ravel(), p.ravel(), theta.ravel(), order, steps=steps, dtype=dtype)
     vals = np.stack([np.asarray(x, np.float32) for x in sol[:4]], axis=-1)
     ok = np.asarray(sol.converged)

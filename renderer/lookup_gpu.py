@@ -28,7 +28,7 @@ void main() {
     vec3 tc = bhlut_texcoord(q.x, q.y, q.z);
     tc_out[i] = vec4(tc, 0.0);
     val_out[i] = bhlut_lookup(table, q.x, q.y, q.z);
-    hw_out[i] = texture(table, tc) + vec4(bhlut_base_psi(q.x, q.y, q.z), 0.0, 0.0, 0.0);
+    hw_out[i] = texture(table, tc) - bhlut_trilinear(table, tc);
 }
 """
 
@@ -51,6 +51,7 @@ def set_mesh_uniforms(prog, table, order: int) -> None:
     put("bhlut_size", (g.nt, g.nu, g.nv))
     put("bhlut_mapping", {"a1": 0, "rel": 1}[table.mapping(order)])
     put("bhlut_base", {"raw": 0, "flat": 1, "shadow": 2}[table.base(order)])
+    put("bhlut_interp", {"linear": 0, "cubic-v": 1}[table.interpolation(order)])
 
 
 def upload_table(ctx, table, order: int, *, linear: bool = True):
@@ -67,7 +68,8 @@ def upload_table(ctx, table, order: int, *, linear: bool = True):
 
 
 def gpu_lookup(ctx, table, order: int, v, p, theta):
-    """Texture coordinates, shader lookup and fixed-function `texture()` values (float32)."""
+    """Texture coordinates, shader lookup, and the fixed-function `texture()` value minus the
+    texelFetch trilinear one (bhlut_trilinear), float32."""
     v, p, theta = np.broadcast_arrays(*(np.asarray(x, np.float32) for x in (v, p, theta)))
     n = v.size
     src = _COMPUTE % shader_source("bhlut_lookup.glsl")

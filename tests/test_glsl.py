@@ -4,7 +4,7 @@ import jax.numpy as jnp
 import numpy as np
 
 from bhlut import mesh
-from bhlut.table import _trilinear
+from bhlut.table import _interpolate
 from renderer.lookup_gpu import gpu_lookup
 
 
@@ -54,11 +54,13 @@ def _spread(table, order, v, p, t, delta):
     g, prm = table.mesh(order)
     tz, ty, tx = (np.asarray(a) for a in mesh.texcoord(v, p, t, prm, g, table.mapping(order)))
     tex = jnp.asarray(table.data[order])
-    base = np.asarray(_trilinear(tex, tx, ty, tz))
+    kind = table.interpolation(order)
+    base = np.asarray(_interpolate(tex, tx, ty, tz, interpolation=kind))
     out = np.zeros_like(base)
     for dx, dy, dz in [(delta, 0, 0), (0, delta, 0), (0, 0, delta)]:
         for sgn in (1, -1):
-            moved = np.asarray(_trilinear(tex, tx + sgn * dx, ty + sgn * dy, tz + sgn * dz))
+            moved = np.asarray(_interpolate(tex, tx + sgn * dx, ty + sgn * dy, tz + sgn * dz,
+                                            interpolation=kind))
             out = np.maximum(out, np.abs(moved - base))
     return out
 
@@ -98,9 +100,9 @@ def test_fixed_function_filter_on_this_driver(gl, small_table):
     # rounding. On GPUs with 8-bit weights this would differ by up to 1/512 of a texel step;
     # the renderer uses the texelFetch path everywhere so that both agree with Table.sample.
     v, p, t = _samples(20_000, 3)
-    _, manual, hw = gpu_lookup(gl, small_table, 1, v, p, t)
+    _, _, hw_minus_manual = gpu_lookup(gl, small_table, 1, v, p, t)
     step = np.max(np.abs(np.diff(small_table.data[1][..., 0], axis=2)))
-    assert np.max(np.abs(hw[:, 0] - manual[:, 0])) < 1e-3 * step
+    assert np.max(np.abs(hw_minus_manual[:, 0])) < 1e-3 * step
 
 
 def test_viewer_slice_lookup_agrees_and_is_exact_in_v(gl, small_table):

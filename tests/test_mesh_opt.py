@@ -21,12 +21,25 @@ from bhlut.mesh_opt.optimize import optimize
 GRID = bhlut.Grid(8, 32, 64)
 
 
+def _catmull_rom_weights(f):
+    """(n, 4) weights of P0..P3 in the textbook form 0.5 (2 P1 + (-P0 + P2) f + (2 P0 - 5 P1 +
+    4 P2 - P3) f^2 + (-P0 + 3 P1 - 3 P2 + P3) f^3)."""
+    f = f[:, None]
+    coef = np.array([[0, 2, 0, 0], [-1, 0, 1, 0], [2, -5, 4, -1], [-1, 3, -3, 1]]) * 0.5
+    return sum(coef[k][None] * f ** k for k in range(4))
+
+
 def real_interpolation(params, cell, v, p, theta, order):
-    """Trilinear psi with every corner node solved afresh (float64, 64 steps) at `params`:
-    the quantity the surrogate differentiates, computed without it. Order 1 on the A.1 mapping,
-    stored minus the flat-space psi; order 2 on the "rel" mapping, minus the shadow radius."""
+    """The table's interpolation of psi (order 1: Catmull-Rom along the viewer axis, bilinear
+    in the plane; order 2: trilinear) with every node it reads solved afresh (float64, 64
+    steps) at `params`: the quantity the surrogate differentiates, computed without it. Order 1
+    on the A.1 mapping, stored minus the flat-space psi; order 2 on the "rel" mapping, minus
+    the shadow radius."""
     mapping = "a1" if order == 1 else "rel"
-    ijk = cell[:, None, :] + ob.CORNERS[None]
+    offsets = (np.array([[dv, du, dt] for dv in (-1, 0, 1, 2) for du in (0, 1) for dt in (0, 1)])
+               if order == 1 else ob.CORNERS)
+    ijk = cell[:, None, :] + offsets[None]
+    ijk[..., 0] = np.clip(ijk[..., 0], 0, GRID.nv - 1)
     cv, cp, ct, cu, ctc = (np.asarray(a) for a in
                            mesh.node_position(ijk[..., 0], ijk[..., 1], ijk[..., 2], GRID, params,
                                               mapping))
@@ -43,7 +56,10 @@ def real_interpolation(params, cell, v, p, theta, order):
         c, k, pw, c2, k2 = mesh.axis_params(params, ax)
         f = np.clip((1 - pw) * np.asarray(mesh.warp(x, c, k)) + pw * np.asarray(mesh.warp(x, c2, k2)),
                     0, 1) * (n - 1) - cell[:, a]
-        w *= np.where(ob.CORNERS[None, :, a] == 1, f[:, None], 1 - f[:, None])
+        if a == 0 and order == 1:
+            w *= _catmull_rom_weights(f)[:, offsets[:, 0] + 1]
+        else:
+            w *= np.where(offsets[None, :, a] == 1, f[:, None], 1 - f[:, None])
     out = (w * psi).sum(-1)
     return out + np.asarray(geodesic.flat_psi(v, p, theta) if order == 1
                             else geodesic.shadow_psi(v))

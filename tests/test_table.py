@@ -41,6 +41,30 @@ def test_sample_at_node_returns_node(small_table):
     np.testing.assert_allclose(psi, small_table.values(1)[[12]][sel][:, 0], atol=2e-5)
 
 
+def test_cubic_v_reproduces_quadratics_in_the_viewer_axis():
+    # Catmull-Rom reproduces quadratics: texels q(iv) = 1 + 0.3 iv - 0.02 iv^2 (any u, theta)
+    # give q(s (nv - 1)) at a sample of warped viewer coordinate s, away from the clamped edge
+    # cells; trilinear misses by 0.02 f (1 - f) (up to 5e-3). Compared on the gamma channel
+    # (no base added). 2e-5: float32 weights and texels (values ~ 2, cubic weights ~ f^3).
+    grid = bhlut.Grid(16, 8, 8)
+    iv = np.arange(grid.nv, dtype=np.float64)
+    q = 1.0 + 0.3 * iv - 0.02 * iv ** 2
+    data = np.zeros((*grid, 4), np.float32)
+    data[..., 1] = q[:, None, None]
+    table = bhlut.Table(grid=grid, params=bhlut.MeshParams(v_k=2.0), data={1: data})
+    assert table.interpolation(1) == "cubic-v"
+    rng = np.random.default_rng(5)
+    v = 1 + np.exp(rng.uniform(-4, 6, 4000))
+    p, t = rng.uniform(2, 900, 4000), rng.uniform(0, np.pi, 4000)
+    s = np.asarray(mesh.warped(v, p, t, table.params)[0]) * (grid.nv - 1)
+    inner = (s > 1) & (s < grid.nv - 2)
+    c = s[inner]
+    gamma = np.asarray(table.sample(v, p, t, 1)[1])[inner]
+    assert np.max(np.abs(gamma - (1.0 + 0.3 * c - 0.02 * c ** 2))) < 2e-5
+    f = c - np.floor(c)
+    assert np.max(0.02 * f * (1 - f)) > 4e-3   # (what trilinear would miss: the test can fail)
+
+
 def test_error_falls_with_resolution():
     # Interpolation error must fall as the mesh refines (not a hard-coded number).
     prm = bhlut.MeshParams(u_k=4.0, t_k=3.0)

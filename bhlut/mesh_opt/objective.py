@@ -27,7 +27,7 @@ import numpy as np
 
 from .. import geodesic, mesh
 from ..mesh import Grid, MeshParams
-from ..table import base_at_nodes, base_psi, layout
+from ..table import base_at_nodes, base_psi, catmull_rom, layout
 from .implicit import refined_psi
 
 # Parameters the optimiser moves, and how each is kept in range: centres through a logistic,
@@ -80,12 +80,26 @@ def cells(params: MeshParams, grid: Grid, v, p, theta, mapping: str = "a1"):
 
 
 CORNERS = np.array([[(c >> a) & 1 for a in range(3)] for c in range(8)], np.int32)  # (8, 3)
+# "cubic-v": viewer offsets -1, 0, 1, 2 (Catmull-Rom), 0 and 1 in the plane, (16, 3)
+CORNERS_CV = np.array([[dv, du, dt] for dv in (-1, 0, 1, 2) for du in (0, 1) for dt in (0, 1)],
+                      np.int32)
+
+
+def corners(interpolation: str):
+    """Offsets (k, 3) from a cell's lower corner of the nodes an interpolation reads."""
+    return CORNERS_CV if interpolation == "cubic-v" else CORNERS
+
+
+def _corner_nodes(cell, interpolation, nv):
+    """Node indices (n, k, 3) an interpolation reads, viewer index clamped as CLAMP_TO_EDGE."""
+    ijk = jnp.asarray(cell)[:, None, :] + corners(interpolation)[None]
+    return ijk.at[..., 0].set(jnp.clip(ijk[..., 0], 0, nv - 1).astype(ijk.dtype))
 
 
 def corner_values(table, order, cell):
-    """Decoded node psi (float64) at the eight corners of each cell, (n, 8)."""
-    ijk = cell[:, None, :] + CORNERS[None]
+    """Decoded node psi (float64) at the nodes each cell's interpolation reads, (n, k)."""
     grid, params = table.mesh(order)
+    ijk = np.asarray(_corner_nodes(cell, table.interpolation(order), grid.nv))
     psi = np.asarray(table.data[order][..., 0], np.float64)[ijk[..., 0], ijk[..., 1], ijk[..., 2]]
     v, p, theta, u, tc = mesh.node_position(ijk[..., 0], ijk[..., 1], ijk[..., 2], grid, params,
                                             table.mapping(order))
@@ -96,19 +110,21 @@ def interpolated_psi(params: MeshParams, sizes, cell, psi0, v, p, theta, order: 
                      steps: int = 64):
     """Trilinear psi at the samples, differentiable in `params` (float64; the surrogate).
 
-    `cell`: the samples' cells (`cells`) and `psi0` their decoded corner psi (`corner_values`) at
+    `cell`: the samples' cells (`cells`) and `psi0` their decoded corner psi (`corner_values`:
+    the nodes the order's interpolation reads, eight or, for "cubic-v", sixteen) at
     the mesh the table was built with (order 1 is interpolated as the table stores it, minus the
     flat-space psi); both are held fixed while `params` moves (the weights then
     extrapolate linearly past the cell, and the corner values follow their nodes by one Newton
     step), which is exact to first order. `sizes`: (nv, nu, nt) as numbers, traced, so one
-    compilation serves every table size. The order's mapping and base are those of the current
-    encoding (`table.layout`).
+    compilation serves every table size. The order's mapping, base and interpolation are those
+    of the current encoding (`table.layout`).
     """
-    mapping, base = layout(order)
+    mapping, base, interpolation = layout(order)
     grid = Grid(*(sizes[a] for a in range(3)))
     frac = [s * (n - 1) - cell[:, a]
             for a, (s, n) in enumerate(zip(mesh.warped(v, p, theta, params, mapping), grid))]
-    ijk = cell[:, None, :] + CORNERS[None]
+    offsets = corners(interpolation)
+    ijk = _corner_nodes(cell, interpolation, grid.nv)
     cv, cp, ct, cu, ctc = mesh.node_position(ijk[..., 0], ijk[..., 1], ijk[..., 2], grid, params,
                                              mapping)
     psi = refined_psi(psi0, cv, cp, ct, order, steps)
@@ -119,18 +135,22 @@ def interpolated_psi(params: MeshParams, sizes, cell, psi0, v, p, theta, order: 
     w = 1.0
     for a in range(3):
         fa = frac[a][:, None]
-        w = w * jnp.where(CORNERS[None, :, a] == 1, fa, 1.0 - fa)
+        if a == 0 and interpolation == "cubic-v":
+            w = w * jnp.stack(catmull_rom(frac[0]), -1)[:, offsets[:, 0] + 1]
+        else:
+            w = w * jnp.where(offsets[None, :, a] == 1, fa, 1.0 - fa)
     return jnp.sum(w * psi, axis=-1) + base_psi(base, v, p, theta)
 
 
 def surrogate(z, args):
     """Log-sum-exp of the active samples' |psi error| relative to `scale` (the current max), with
-    sharpness beta: about 1 at the start, so that gradient steps in the log-strengths are O(1)."""
-    base, free, sizes, cell, psi0, v, p, theta, truth, order, steps, scale, beta = args
+    sharpness beta: about 1 at the start, so that gradient steps in the log-strengths are O(1).
+    `weight` (1 or 0 a sample) leaves out the padding of a fixed-size active set."""
+    base, free, sizes, cell, psi0, v, p, theta, truth, weight, order, steps, scale, beta = args
     params = from_vector(z, base, free)
     err = jnp.degrees(jnp.abs(interpolated_psi(params, sizes, cell, psi0, v, p, theta, order,
                                                steps) - truth))
-    return jax.nn.logsumexp(beta * err / scale) / beta
+    return jax.nn.logsumexp(beta * err / scale, b=weight) / beta
 
 
 def lookup_errors(table, order: int, v, p, theta, truth_psi, chunk: int = 1 << 20):

@@ -111,16 +111,18 @@ def optimize(grid: Grid, order: int, data, params: MeshParams | None = None, *, 
     solver = optx.BFGS(rtol=1e-6, atol=1e-8)
     steps_left = outer
     while steps_left > 1:
-        # a fixed-size active set (padded with its worst sample, which leaves the max alone)
-        # and traced sizes keep the surrogate's shapes, so it compiles once per order
+        # a fixed-size active set (padded with copies of its worst sample, of weight 0) and
+        # traced sizes keep the surrogate's shapes, so it compiles once per order
         act = active[np.argsort(best[2][active])[-active_cap:]]
+        weight = np.concatenate([np.ones(len(act)), np.zeros(active_cap - len(act))])
         act = np.concatenate([act, np.full(active_cap - len(act), act[-1])])
         cell = objective.cells(best[1], grid, v[act], p[act], theta[act], layout(order)[0])
         psi0 = objective.corner_values(table, order, cell)
         z0 = objective.to_vector(best[1], free)
         base = MeshParams(*(jnp.asarray(x, jnp.float64) for x in best[1]))  # traced, not static
         args = (base, tuple(free), jnp.asarray(grid, jnp.float64), jnp.asarray(cell),
-                jnp.asarray(psi0), v[act], p[act], theta[act], truth[act], order, steps,
+                jnp.asarray(psi0), v[act], p[act], theta[act], truth[act], jnp.asarray(weight),
+                order, steps,
                 jnp.asarray(best[0]), beta)
         sol = optx.minimise(objective.surrogate, solver, z0, args, max_steps=inner, throw=False)
         step = np.asarray(sol.value) - np.asarray(z0)

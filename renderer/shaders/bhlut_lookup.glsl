@@ -1,5 +1,5 @@
-// bhlut lookup: the texture mapping of bhlut/mesh.py and the trilinear lookup of
-// bhlut/table.py, written once for GLSL. Include after `#version`. The host injects the mesh
+// bhlut lookup: the texture mapping of bhlut/mesh.py and the interpolation of bhlut/table.py
+// (trilinear, or Catmull-Rom along the viewer axis), written once for GLSL. Include after `#version`. The host injects the mesh
 // (uniforms below) from the table file; nothing is hard-coded.
 //
 // Texture layout: sampler3D of width nt (theta_c axis, or theta for the "rel" mapping), height
@@ -17,6 +17,7 @@ uniform vec2 bhlut_l_range;  // log(v - 1) at the first and last viewer texel
 uniform ivec3 bhlut_size;    // (nt, nu, nv)
 uniform int bhlut_mapping;   // plane mapping: 0 A.1 (u, theta_c), 1 "rel" (y, theta)
 uniform int bhlut_base;      // psi stored minus: 0 nothing, 1 the flat-space psi, 2 the shadow
+uniform int bhlut_interp;    // 0 trilinear, 1 Catmull-Rom along the viewer axis ("cubic-v")
 
 const float BHLUT_PI = 3.14159265358979;
 
@@ -122,6 +123,40 @@ vec4 bhlut_trilinear(sampler3D tex, vec3 tc) {
     return c0 * (1.0 - f.z) + c1 * f.z;
 }
 
+// Bilinear in the plane at viewer texel z (clamped), from four texelFetch values.
+vec4 bhlut_plane(sampler3D tex, ivec2 i0, ivec2 i1, vec2 f, int z) {
+    z = clamp(z, 0, bhlut_size.z - 1);
+    vec4 b0 = texelFetch(tex, ivec3(i0.x, i0.y, z), 0) * (1.0 - f.x)
+            + texelFetch(tex, ivec3(i1.x, i0.y, z), 0) * f.x;
+    vec4 b1 = texelFetch(tex, ivec3(i0.x, i1.y, z), 0) * (1.0 - f.x)
+            + texelFetch(tex, ivec3(i1.x, i1.y, z), 0) * f.x;
+    return b0 * (1.0 - f.y) + b1 * f.y;
+}
+
+// "cubic-v" (bhlut.table._interpolate): Catmull-Rom weights along the viewer axis over four
+// clamped viewer slices, bilinear in the plane; 16 texelFetch values.
+vec4 bhlut_cubic_v(sampler3D tex, vec3 tc) {
+    vec3 c = tc * vec3(bhlut_size) - 0.5;
+    vec3 i0f = floor(c);
+    vec3 f = c - i0f;
+    ivec3 hi = bhlut_size - 1;
+    ivec2 i0 = clamp(ivec2(i0f.xy), ivec2(0), hi.xy);
+    ivec2 i1 = clamp(ivec2(i0f.xy) + 1, ivec2(0), hi.xy);
+    int z = int(i0f.z);
+    float t = f.z, t2 = t * t, t3 = t2 * t;
+    vec4 w = vec4(-0.5 * t3 + t2 - 0.5 * t, 1.5 * t3 - 2.5 * t2 + 1.0,
+                  -1.5 * t3 + 2.0 * t2 + 0.5 * t, 0.5 * t3 - 0.5 * t2);
+    return bhlut_plane(tex, i0, i1, f.xy, z - 1) * w.x + bhlut_plane(tex, i0, i1, f.xy, z) * w.y
+         + bhlut_plane(tex, i0, i1, f.xy, z + 1) * w.z + bhlut_plane(tex, i0, i1, f.xy, z + 2) * w.w;
+}
+
+// The order's interpolation (bhlut_interp).
+vec4 bhlut_interpolate(sampler3D tex, vec3 tc) {
+    // (a viewer slice, nv = 1, is bilinear either way: the four-fetch path)
+    return (bhlut_interp == 1 && bhlut_size.z > 1) ? bhlut_cubic_v(tex, tc)
+                                                   : bhlut_trilinear(tex, tc);
+}
+
 // e = nu_observed / nu_emitted for a static emitter at p and a static viewer at v.
 float bhlut_redshift(float v, float p) {
     return sqrt((p - 1.0) * v / ((v - 1.0) * p));
@@ -147,7 +182,7 @@ float bhlut_base_psi(float v, float p, float theta) {
 
 // (psi, gamma, d, e) of the ray from the vertex (p, theta) to the viewer at v; e in closed form.
 vec4 bhlut_lookup(sampler3D tex, float v, float p, float theta) {
-    vec4 r = bhlut_trilinear(tex, bhlut_texcoord(v, p, theta));
+    vec4 r = bhlut_interpolate(tex, bhlut_texcoord(v, p, theta));
     float psi = r.x + bhlut_base_psi(v, p, theta);
     return vec4(psi, r.y, r.z, bhlut_redshift(v, p));
 }
