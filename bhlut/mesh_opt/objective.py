@@ -5,8 +5,9 @@ up by `Table.sample` (the shader's float32 path) and compared with the float64 t
 objective is the maximum over the samples (5 million in the paper's protocol).
 
 **Surrogate, for gradient steps** (`surrogate`): the interpolated psi at a sample is a function
-of the mesh parameters through (a) the trilinear weights (the sample's warped coordinates) and
-(b) the eight corner nodes' values, which move with the nodes. (b) is differentiated through the
+of the mesh parameters through (a) the interpolation weights (functions of the sample's warped
+coordinates) and (b) the values of the nodes the interpolation reads (the cell's eight corners;
+for "cubic-v", `bhlut.table`, 16: four viewer slices), which move with the nodes. (b) is differentiated through the
 implicit function theorem (`implicit.refined_psi`: one Newton step from the table's value at the
 moved node), so no iterative solve is differentiated and no node is re-solved. The cell indices
 are piecewise constant in the parameters, so the gradient is exact almost everywhere. The
