@@ -20,11 +20,14 @@ from .table import split_for_memory
 # The start of the optimiser, and the mesh of a memory with no shipped mesh nearby, per order.
 # Order 1 (A.1 mapping): viewer density peaked at v ~ 4, strong log-like density into the A.1
 # point at infinity (measured at 4 MB: primary max 0.53 deg against 44 deg for the uniform
-# mesh), and a second u peak at the hole (16 MB, shipped mesh: 0.153 -> 0.098 deg).
+# mesh), a second u peak at the hole (16 MB, shipped mesh: 0.153 -> 0.098 deg), and on the
+# theta_c axis a uniform floor of weight 0.05 (t_w, t_k2 = 0) under the peak at theta_c = 0, for
+# vertices between the viewer and the hole next to the axis (theta_c -> pi), where the peak
+# leaves few nodes (64 MB, shipped cubic-v mesh: 0.0271 -> 0.0200 deg).
 # Order 2 ("rel" mapping): log-like density into the hole's boundary y = 0 and density at the
 # axis behind the hole theta = pi (measured at 4 MB, 64^3: secondary max 0.014 deg).
 START = MeshParams(v_c=0.62, v_k=5.0, u_c=0.5, u_k=3000.0, t_c=0.0, t_k=30000.0, u_w=0.15,
-                   u_c2=1.0, u_k2=100.0)
+                   u_c2=1.0, u_k2=100.0, t_w=0.05, t_c2=1.0, t_k2=0.0)
 START2 = MeshParams(v_c=0.62, v_k=5.0, u_c=0.0, u_k=30.0, t_c=1.0, t_k=20.0)
 
 

@@ -37,7 +37,7 @@ def opt_data(order: int, n_opt: int, n_eval: int):
 
 
 def run(sizes_mb=(4, 8, 16, 32, 64, 128, 256, 512), orders=(1, 2), *, secondary_max_mb=32,
-        n_eval=5_000_000, n_opt=1_000_000, optimize_max_mb=32, search_max_mb=64, outer=4,
+        n_eval=5_000_000, n_opt=1_000_000, optimize_max_mb=64, search_max_mb=64, outer=4,
         start=None, scan_orders=(2,), progress=True, log=print) -> list:
     """Rows of the error table (dicts), one per order and memory; see the module doc. For the
     orders in `scan_orders` the smallest memory's optimisation begins with the coarse scan of
@@ -65,7 +65,7 @@ def run(sizes_mb=(4, 8, 16, 32, 64, 128, 256, 512), orders=(1, 2), *, secondary_
                 grid = refine(grid)[axis]
             history = []
             if mb <= optimize_max_mb:
-                res = optimize(grid, order, data, params, outer=outer,
+                res = optimize(grid, order, data, params, outer=outer, table=table,
                                scan=order in scan_orders and mb == sizes_mb[0])
                 params, table, history = res.params, res.table, res.history
             opt_s = time.perf_counter() - t0

@@ -38,10 +38,12 @@ from .implicit import refined_psi
 # whole hole sits next to y = 0) and the axis behind the hole (the Einstein ring). On A.1 the u
 # axis also has a second peak, weight u_w and strength u_k2 free, centre u_c2 = 1 fixed (the
 # hole's boundary, where the primary images of vertices next to the hole crowd at the shadow's
-# edge). Measured, a second peak on any "rel" axis made the order-2 max worse (4 MB: 0.0113 ->
-# 0.013-0.017 deg), so order 2 has none.
+# edge); and the theta_c axis a uniform floor, weight t_w free (t_k2 = 0: the second "peak" is
+# the identity; its strength stays out, the warp having no derivative in k at k = 0). Measured,
+# a second peak on any "rel" axis made the order-2 max worse (4 MB: 0.0113 -> 0.013-0.017 deg),
+# so order 2 has none.
 FREE = ("v_c", "v_k", "u_k", "t_k")
-FREE1 = FREE + ("u_w", "u_k2")
+FREE1 = FREE + ("u_w", "u_k2", "t_w")
 
 
 def free_params(order: int) -> tuple:

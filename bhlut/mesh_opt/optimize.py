@@ -12,6 +12,7 @@ from __future__ import annotations
 import dataclasses
 import time
 
+import equinox as eqx
 import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
@@ -56,7 +57,8 @@ def _measure(grid, params, order, data, steps):
 
 def optimize(grid: Grid, order: int, data, params: MeshParams | None = None, *, outer: int = 6,
              inner: int = 8, top: int = 512, active_cap: int = 4096, steps: int = 64,
-             beta: float = 30.0, free=None, scan: bool = False, log=None) -> Result:
+             beta: float = 30.0, free=None, scan: bool = False, table=None,
+             log=None) -> Result:
     """Minimise the max |psi error| of the `order` table on `grid` over the samples `data`.
 
     **Arguments:**
@@ -67,6 +69,7 @@ def optimize(grid: Grid, order: int, data, params: MeshParams | None = None, *, 
       solve.
     - `scan`: first scan each free parameter by factors 1/10, 1/3, 3, 10 (16 builds).
     - `top`, `active_cap`: worst samples added to / kept in the active set.
+    - `table`: the table already built on `grid` and `params`, if there is one (saves a build).
     - `log`: called with each history entry (dict) as it is made.
 
     **Returns:** the best mesh found (by the real max error) as a `Result`.
@@ -85,7 +88,12 @@ def optimize(grid: Grid, order: int, data, params: MeshParams | None = None, *, 
         if log is not None:
             log(entry)
 
-    table, err, secs = _measure(grid, params, order, data, steps)
+    if table is None:
+        table, err, secs = _measure(grid, params, order, data, steps)
+    else:
+        t0 = time.perf_counter()
+        err = objective.lookup_errors(table, order, v, p, theta, truth)
+        secs = time.perf_counter() - t0
     record("start", params, err, secs)
     best = (float(err.max()), params, err)
     active = np.argsort(err)[-top:]
@@ -108,7 +116,11 @@ def optimize(grid: Grid, order: int, data, params: MeshParams | None = None, *, 
             active = np.union1d(active, np.argsort(err_c)[-top:])
             if _better(err_c, best[2]):
                 best, table = (float(err_c.max()), cand, err_c), table_c
-    solver = optx.BFGS(rtol=1e-6, atol=1e-8)
+    # BFGS with a line search that backtracks by 10x, not 2x: the surrogate is stiff (with the
+    # cells held fixed, a strength change of 0.1 in log can raise it 15x, measured at 64 MB), so
+    # halving from the unit step used up the 8 steps and returned the start unmoved
+    solver = eqx.tree_at(lambda s: s.search, optx.BFGS(rtol=1e-6, atol=1e-8),
+                         optx.BacktrackingArmijo(decrease_factor=0.1))
     steps_left = outer
     while steps_left > 1:
         # a fixed-size active set (padded with copies of its worst sample, of weight 0) and
