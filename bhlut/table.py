@@ -17,11 +17,11 @@ one of two kinds (`INTERPOLATIONS`, chosen per order by the encoding):
   and bilinear in the plane, from 16 texels (four viewer slices; indices past the edges clamp
   to the edge texel, as CLAMP_TO_EDGE). Reproduces quadratics in the warped viewer coordinate.
   The primary psi depends on the viewer smoothly but strongly (next to the horizon the sky
-  shrinks into the escape cone like sqrt(v - 1)); measured on the shipped 64 MB order-1 mesh
-  (5M paper-protocol samples): max 0.0449 -> 0.0259 deg, mean 0.0020 -> 0.00056 deg. Cubic
-  along the plane axes too (64 texels) made the max worse at 4 and 16 MB (overshoot next to
-  the mapping's singular points), and cubic in v made the secondary max worse (4 MB: 0.0113
-  -> 0.018 deg), so order 2 stays trilinear.
+  shrinks into the escape cone like sqrt(v - 1)); measured on the 64 MB order-1 mesh shipped
+  for the trilinear table (5M paper-protocol samples): max 0.0449 -> 0.0259 deg, mean
+  0.0020 -> 0.00056 deg. Cubic along the plane axes too (64 texels) made the max worse at 4
+  and 16 MB (overshoot next to the mapping's singular points), and cubic in v made the
+  secondary max worse (4 MB: 0.0113 -> 0.018 deg), so order 2 stays trilinear.
 """
 
 from __future__ import annotations

@@ -7,9 +7,10 @@ objective is the maximum over the samples (5 million in the paper's protocol).
 **Surrogate, for gradient steps** (`surrogate`): the interpolated psi at a sample is a function
 of the mesh parameters through (a) the interpolation weights (functions of the sample's warped
 coordinates) and (b) the values of the nodes the interpolation reads (the cell's eight corners;
-for "cubic-v", `bhlut.table`, 16: four viewer slices), which move with the nodes. (b) is differentiated through the
-implicit function theorem (`implicit.refined_psi`: one Newton step from the table's value at the
-moved node), so no iterative solve is differentiated and no node is re-solved. The cell indices
+16 for "cubic-v" of `bhlut.table`: four viewer slices), which move with the nodes. (b) is
+differentiated through the implicit function theorem (`implicit.refined_psi`: one Newton step
+from the table's value at the moved node), so no iterative solve is differentiated and no node
+is re-solved. The cell indices
 are piecewise constant in the parameters, so the gradient is exact almost everywhere. The
 max over an *active set* of samples (the worst ones of the last real evaluation, accumulated, as
 in an exchange method for minimax problems) is smoothed to a log-sum-exp.
@@ -111,13 +112,14 @@ def corner_values(table, order, cell):
 
 def interpolated_psi(params: MeshParams, sizes, cell, psi0, v, p, theta, order: int,
                      steps: int = 64):
-    """Trilinear psi at the samples, differentiable in `params` (float64; the surrogate).
+    """The table's interpolation of psi at the samples, differentiable in `params` (float64;
+    the surrogate).
 
     `cell`: the samples' cells (`cells`) and `psi0` their decoded corner psi (`corner_values`:
     the nodes the order's interpolation reads, eight or, for "cubic-v", sixteen) at
     the mesh the table was built with (order 1 is interpolated as the table stores it, minus the
     flat-space psi); both are held fixed while `params` moves (the weights then
-    extrapolate linearly past the cell, and the corner values follow their nodes by one Newton
+    extrapolate past the cell, and the corner values follow their nodes by one Newton
     step), which is exact to first order. `sizes`: (nv, nu, nt) as numbers, traced, so one
     compilation serves every table size. The order's mapping, base and interpolation are those
     of the current encoding (`table.layout`).

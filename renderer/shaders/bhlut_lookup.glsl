@@ -1,6 +1,7 @@
 // bhlut lookup: the texture mapping of bhlut/mesh.py and the interpolation of bhlut/table.py
-// (trilinear, or Catmull-Rom along the viewer axis), written once for GLSL. Include after `#version`. The host injects the mesh
-// (uniforms below) from the table file; nothing is hard-coded.
+// (trilinear, or Catmull-Rom along the viewer axis), written once for GLSL. Include after
+// `#version`. The host injects the mesh (uniforms below) from the table file; nothing is
+// hard-coded.
 //
 // Texture layout: sampler3D of width nt (theta_c axis, or theta for the "rel" mapping), height
 // nu (A.1 u, or rel y), depth nv (viewer axis log(v - 1)); RGBA32F texels (psi minus a base,
@@ -95,34 +96,6 @@ vec3 bhlut_texcoord(float v, float p, float theta) {
     return (0.5 + clamp(s, 0.0, 1.0) * (n - 1.0)) / n;
 }
 
-// GL_LINEAR + CLAMP_TO_EDGE with float32 weights, from eight texelFetch values.
-vec4 bhlut_trilinear(sampler3D tex, vec3 tc) {
-    vec3 c = tc * vec3(bhlut_size) - 0.5;
-    vec3 i0f = floor(c);
-    vec3 f = c - i0f;
-    ivec3 hi = bhlut_size - 1;
-    ivec3 i0 = clamp(ivec3(i0f), ivec3(0), hi);
-    ivec3 i1 = clamp(ivec3(i0f) + 1, ivec3(0), hi);
-    if (bhlut_size.z == 1) {   // a viewer slice (bhlut.viewer_slice): bilinear, four fetches
-        vec4 b0 = texelFetch(tex, ivec3(i0.x, i0.y, 0), 0) * (1.0 - f.x)
-                + texelFetch(tex, ivec3(i1.x, i0.y, 0), 0) * f.x;
-        vec4 b1 = texelFetch(tex, ivec3(i0.x, i1.y, 0), 0) * (1.0 - f.x)
-                + texelFetch(tex, ivec3(i1.x, i1.y, 0), 0) * f.x;
-        return b0 * (1.0 - f.y) + b1 * f.y;
-    }
-    vec4 c00 = texelFetch(tex, ivec3(i0.x, i0.y, i0.z), 0) * (1.0 - f.x)
-             + texelFetch(tex, ivec3(i1.x, i0.y, i0.z), 0) * f.x;
-    vec4 c01 = texelFetch(tex, ivec3(i0.x, i1.y, i0.z), 0) * (1.0 - f.x)
-             + texelFetch(tex, ivec3(i1.x, i1.y, i0.z), 0) * f.x;
-    vec4 c10 = texelFetch(tex, ivec3(i0.x, i0.y, i1.z), 0) * (1.0 - f.x)
-             + texelFetch(tex, ivec3(i1.x, i0.y, i1.z), 0) * f.x;
-    vec4 c11 = texelFetch(tex, ivec3(i0.x, i1.y, i1.z), 0) * (1.0 - f.x)
-             + texelFetch(tex, ivec3(i1.x, i1.y, i1.z), 0) * f.x;
-    vec4 c0 = c00 * (1.0 - f.y) + c01 * f.y;
-    vec4 c1 = c10 * (1.0 - f.y) + c11 * f.y;
-    return c0 * (1.0 - f.z) + c1 * f.z;
-}
-
 // Bilinear in the plane at viewer texel z (clamped), from four texelFetch values.
 vec4 bhlut_plane(sampler3D tex, ivec2 i0, ivec2 i1, vec2 f, int z) {
     z = clamp(z, 0, bhlut_size.z - 1);
@@ -131,6 +104,20 @@ vec4 bhlut_plane(sampler3D tex, ivec2 i0, ivec2 i1, vec2 f, int z) {
     vec4 b1 = texelFetch(tex, ivec3(i0.x, i1.y, z), 0) * (1.0 - f.x)
             + texelFetch(tex, ivec3(i1.x, i1.y, z), 0) * f.x;
     return b0 * (1.0 - f.y) + b1 * f.y;
+}
+
+// GL_LINEAR + CLAMP_TO_EDGE with float32 weights, from eight texelFetch values (four for a
+// viewer slice, bhlut.viewer_slice, nv = 1).
+vec4 bhlut_trilinear(sampler3D tex, vec3 tc) {
+    vec3 c = tc * vec3(bhlut_size) - 0.5;
+    vec3 i0f = floor(c);
+    vec3 f = c - i0f;
+    ivec3 hi = bhlut_size - 1;
+    ivec3 i0 = clamp(ivec3(i0f), ivec3(0), hi);
+    ivec3 i1 = clamp(ivec3(i0f) + 1, ivec3(0), hi);
+    vec4 b0 = bhlut_plane(tex, i0.xy, i1.xy, f.xy, i0.z);
+    if (bhlut_size.z == 1) return b0;
+    return b0 * (1.0 - f.z) + bhlut_plane(tex, i0.xy, i1.xy, f.xy, i1.z) * f.z;
 }
 
 // "cubic-v" (bhlut.table._interpolate): Catmull-Rom weights along the viewer axis over four
@@ -147,7 +134,8 @@ vec4 bhlut_cubic_v(sampler3D tex, vec3 tc) {
     vec4 w = vec4(-0.5 * t3 + t2 - 0.5 * t, 1.5 * t3 - 2.5 * t2 + 1.0,
                   -1.5 * t3 + 2.0 * t2 + 0.5 * t, 0.5 * t3 - 0.5 * t2);
     return bhlut_plane(tex, i0, i1, f.xy, z - 1) * w.x + bhlut_plane(tex, i0, i1, f.xy, z) * w.y
-         + bhlut_plane(tex, i0, i1, f.xy, z + 1) * w.z + bhlut_plane(tex, i0, i1, f.xy, z + 2) * w.w;
+         + bhlut_plane(tex, i0, i1, f.xy, z + 1) * w.z
+         + bhlut_plane(tex, i0, i1, f.xy, z + 2) * w.w;
 }
 
 // The order's interpolation (bhlut_interp).
