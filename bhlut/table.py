@@ -163,8 +163,8 @@ class Table:
 
 
 def catmull_rom(f):
-    """Catmull-Rom weights of the nodes i - 1, i, i + 1, i + 2 at fraction f of the cell [i, i + 1]
-    (sum 1; f = 0 gives (0, 1, 0, 0))."""
+    """Catmull-Rom weights of the nodes i - 1, i, i + 1, i + 2 at fraction f of the cell
+    [i, i + 1] (sum 1; f = 0 gives (0, 1, 0, 0))."""
     f2 = f * f
     f3 = f2 * f
     return (-0.5 * f3 + f2 - 0.5 * f, 1.5 * f3 - 2.5 * f2 + 1.0,

@@ -47,10 +47,12 @@ def _better(err, best_err) -> bool:
     return m < bm * (1 - 1e-4) or (m <= bm * (1 + 1e-4) and err.mean() < best_err.mean())
 
 
-def _measure(grid, params, order, data, steps):
+def _measure(grid, params, order, data, steps, table=None):
+    """(table, its |psi errors| over the samples, seconds); the table is built unless given."""
     v, p, theta, truth = data
     t0 = time.perf_counter()
-    table = build(grid, params, (order,), steps=steps, progress=False)
+    if table is None:
+        table = build(grid, params, (order,), steps=steps, progress=False)
     err = objective.lookup_errors(table, order, v, p, theta, truth)
     return table, err, time.perf_counter() - t0
 
@@ -88,12 +90,7 @@ def optimize(grid: Grid, order: int, data, params: MeshParams | None = None, *, 
         if log is not None:
             log(entry)
 
-    if table is None:
-        table, err, secs = _measure(grid, params, order, data, steps)
-    else:
-        t0 = time.perf_counter()
-        err = objective.lookup_errors(table, order, v, p, theta, truth)
-        secs = time.perf_counter() - t0
+    table, err, secs = _measure(grid, params, order, data, steps, table)
     record("start", params, err, secs)
     best = (float(err.max()), params, err)
     active = np.argsort(err)[-top:]
