@@ -148,6 +148,33 @@ def flat_psi(v, p, theta):
     return jnp.arctan2(p * jnp.sin(theta), (v - p) + 2.0 * p * s * s)
 
 
+def bent_psi(v, psi_flat):
+    """The order-1 base: a flat-space psi bent by Beloborodov's formula, weighted by 1/v.
+
+    Beloborodov (2002) relates the angle alpha of a ray at radius v (from the outward radial)
+    to the angle it sweeps on its way to infinity: 1 - cos(alpha) = (1 - cos(swept))(1 - 1/v),
+    i.e. alpha = 2 asin(sin(swept / 2) sqrt(1 - 1/v)). For a far vertex the flat-space angle
+    pi - psi_flat is the swept angle, so the bent value is close to the true psi of the whole
+    far sky; on the A.1 mesh every far direction meets in one point (u = 1/2, theta_c = 0),
+    where psi minus the flat psi varies with the direction by up to the whole escape cone for a
+    viewer near the horizon (measured at 64 MB: the worst samples were far vertices, p > 900,
+    seen from v = 1.008-1.04). The bent value is wrong for vertices between the viewer and the
+    hole (the radial ingoing ray has psi = 0 exactly; the formula puts a corner of width
+    ~ 1/sqrt(v) there), so the correction is weighted by 1/v: full next to the horizon, gone for
+    far viewers, where the corner would be sharper than the mesh. Measured on the meshes shipped
+    for the flat base (5M paper-protocol samples, max deg; flat / weight 1 / 1/sqrt(v) / 1/v /
+    1/v^2): 64 MB 0.0213 / - / 0.025 / 0.0139 / 0.0140; 16 MB 0.045 / 1.1 / 0.083 / 0.030 / -;
+    4 MB 0.103 / 1.05 / 0.090 / 0.122 / 0.26 (before re-optimising the mesh). Smooth in both
+    arguments for v >= 1; v -> infinity gives psi_flat. GLSL twin `bhlut_bent_psi`.
+    """
+    # asin(c f) as atan2(c f, sqrt(1 - c^2 f^2)), 1 - c^2 f^2 = s^2 + c^2 / v: no cancellation,
+    # and GLSL's atan is accurate where its asin is not (llvmpipe's asin: 1e-4 rad off)
+    c, s = jnp.cos(0.5 * psi_flat), jnp.sin(0.5 * psi_flat)
+    f = jnp.sqrt(jnp.maximum(1.0 - 1.0 / v, 0.0))
+    bent = jnp.pi - 2.0 * jnp.arctan2(c * f, jnp.sqrt(s * s + c * c / v))
+    return psi_flat + (bent - psi_flat) / v
+
+
 def shadow_psi(v):
     """Angular radius psi_c of the hole's shadow for a static viewer at v (the critical ray,
     impact parameter B_CRIT, seen from v): sin psi_c = B_CRIT sqrt(1 - 1/v) / v, psi_c > pi/2

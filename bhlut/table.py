@@ -41,16 +41,18 @@ from .mesh import Grid, MeshParams
 
 # psi, gamma in radians, d coordinate time, e frequency ratio. An encoding says, per order, the
 # plane mapping of the mesh (`bhlut.mesh.MAPPINGS`), what the psi channel holds (psi minus a
-# known base, added back by the lookup: "flat" the flat-space psi (geodesic.flat_psi), "shadow"
-# the shadow's radius (geodesic.shadow_psi), "raw" nothing) and the interpolation
+# known base, added back by the lookup: "flat" the flat-space psi (geodesic.flat_psi), "bent"
+# that psi bent towards the escape cone near the horizon (geodesic.bent_psi), "shadow" the
+# shadow's radius (geodesic.shadow_psi), "raw" nothing) and the interpolation
 # (`INTERPOLATIONS`).
 INTERPOLATIONS = ("linear", "cubic-v")
 ENCODINGS = {   # the older ones are still read
     "flat1": {1: ("a1", "flat", "linear"), 2: ("a1", "raw", "linear")},
     "flat1-rel2": {1: ("a1", "flat", "linear"), 2: ("rel", "shadow", "linear")},
-    "flat1cv-rel2": {1: ("a1", "flat", "cubic-v"), 2: ("rel", "shadow", "linear")},  # written
+    "flat1cv-rel2": {1: ("a1", "flat", "cubic-v"), 2: ("rel", "shadow", "linear")},
+    "bent1cv-rel2": {1: ("a1", "bent", "cubic-v"), 2: ("rel", "shadow", "linear")},  # written
 }
-ENCODING = "flat1cv-rel2"
+ENCODING = "bent1cv-rel2"
 
 
 def layout(order: int, encoding: str = ENCODING) -> tuple:
@@ -62,6 +64,8 @@ def base_psi(base: str, v, p, theta):
     """The base psi of samples (added to the interpolated channel)."""
     if base == "flat":
         return geodesic.flat_psi(v, p, theta)
+    if base == "bent":
+        return geodesic.bent_psi(v, geodesic.flat_psi(v, p, theta))
     if base == "shadow":
         return geodesic.shadow_psi(v)
     return jnp.zeros_like(v)
@@ -69,9 +73,11 @@ def base_psi(base: str, v, p, theta):
 
 def base_at_nodes(base: str, v, p, theta, u, tc):
     """The base psi of nodes (`mesh.node_position` outputs): as `base_psi`, but the flat-space
-    psi at the A.1 viewer edge u = 0 is its limit there (`flat_at_nodes`)."""
+    psi at the A.1 viewer edge u = 0 is its limit there (`flat_at_nodes`; "bent" bends that)."""
     if base == "flat":
         return flat_at_nodes(v, p, theta, u, tc)
+    if base == "bent":
+        return geodesic.bent_psi(v, flat_at_nodes(v, p, theta, u, tc))
     return base_psi(base, v, p, theta)
 
 

@@ -50,7 +50,7 @@ def set_mesh_uniforms(prog, table, order: int) -> None:
     put("bhlut_l_range", (mesh.L_LO, mesh.L_HI))
     put("bhlut_size", (g.nt, g.nu, g.nv))
     put("bhlut_mapping", {"a1": 0, "rel": 1}[table.mapping(order)])
-    put("bhlut_base", {"raw": 0, "flat": 1, "shadow": 2}[table.base(order)])
+    put("bhlut_base", {"raw": 0, "flat": 1, "shadow": 2, "bent": 3}[table.base(order)])
     put("bhlut_interp", {"linear": 0, "cubic-v": 1}[table.interpolation(order)])
 
 

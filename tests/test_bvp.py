@@ -179,3 +179,22 @@ def test_shadow_radius_closed_form_and_secondary_limit():
     sol = bhlut.solve(v, np.full(5, 999.0), np.zeros(5), 2, dtype="float64", steps=128)
     psi, psic = np.asarray(sol.psi), np.asarray(geodesic.shadow_psi(v))
     assert np.all(psi > psic) and np.all(psi - psic < 0.04 * psic)
+
+
+def test_bent_base_holds_the_far_sky_of_a_viewer_at_the_horizon():
+    # geodesic.bent_psi (the order-1 texture's base) against the float64 solver: for a viewer
+    # at v = 1.02 the far sky (p = 1000, theta 0.05-3.1) crowds into the escape cone, so psi
+    # minus the flat-space psi spans 160 deg; minus the bent psi at most 1.84 deg (measured).
+    # Asserted: below 1/40 of the flat residual (3 deg here), so a base that missed the escape
+    # cone's scaling fails. Far away (v = 1e6) it is the flat psi to 1e-8 rad (its weight 1/v).
+    from bhlut import geodesic
+
+    th = np.linspace(0.05, 3.1, 40)
+    sol = bhlut.solve(np.full(40, 1.02), np.full(40, 1000.0), th, 1, dtype="float64", steps=128)
+    psi = np.asarray(sol.psi)
+    flat = np.asarray(geodesic.flat_psi(1.02, 1000.0, th))
+    bent = np.asarray(geodesic.bent_psi(1.02, flat))
+    assert np.all(np.asarray(sol.converged))
+    assert np.max(np.abs(psi - bent)) < np.max(np.abs(psi - flat)) / 40
+    x = np.array([0.0, 1.0, 3.0])
+    np.testing.assert_allclose(np.asarray(geodesic.bent_psi(1e6, x)), x, atol=1e-8)

@@ -33,8 +33,8 @@ def real_interpolation(params, cell, v, p, theta, order):
     """The table's interpolation of psi (order 1: Catmull-Rom along the viewer axis, bilinear
     in the plane; order 2: trilinear) with every node it reads solved afresh (float64, 64
     steps) at `params`: the quantity the surrogate differentiates, computed without it. Order 1
-    on the A.1 mapping, stored minus the flat-space psi; order 2 on the "rel" mapping, minus
-    the shadow radius."""
+    on the A.1 mapping, stored minus the bent flat-space psi; order 2 on the "rel" mapping,
+    minus the shadow radius."""
     mapping = "a1" if order == 1 else "rel"
     offsets = (np.array([[dv, du, dt] for dv in (-1, 0, 1, 2) for du in (0, 1) for dt in (0, 1)])
                if order == 1 else ob.CORNERS)
@@ -45,9 +45,10 @@ def real_interpolation(params, cell, v, p, theta, order):
                                               mapping))
     psi = np.asarray(solve_nodes(cv.ravel(), cp.ravel(), ct.ravel(), order, steps=64,
                                  dtype="float64").psi).reshape(cv.shape)
-    if order == 1:  # the table's encoding: the bending, psi minus the flat-space psi
+    if order == 1:  # the table's encoding: psi minus the bent flat-space psi
         psi = np.where(cu == 0, np.asarray(geodesic.viewer_limit(cv, ctc)), psi)
-        psi = psi - np.where(cu == 0, np.pi - ctc, np.asarray(geodesic.flat_psi(cv, cp, ct)))
+        flat = np.where(cu == 0, np.pi - ctc, np.asarray(geodesic.flat_psi(cv, cp, ct)))
+        psi = psi - np.asarray(geodesic.bent_psi(cv, flat))
     else:
         psi = psi - np.asarray(geodesic.shadow_psi(cv))
     unit = mesh.to_unit(v, p, theta, params, mapping)
@@ -61,7 +62,7 @@ def real_interpolation(params, cell, v, p, theta, order):
         else:
             w *= np.where(offsets[None, :, a] == 1, f[:, None], 1 - f[:, None])
     out = (w * psi).sum(-1)
-    return out + np.asarray(geodesic.flat_psi(v, p, theta) if order == 1
+    return out + np.asarray(geodesic.bent_psi(v, geodesic.flat_psi(v, p, theta)) if order == 1
                             else geodesic.shadow_psi(v))
 
 

@@ -118,7 +118,7 @@ def interpolated_psi(params: MeshParams, sizes, cell, psi0, v, p, theta, order: 
     `cell`: the samples' cells (`cells`) and `psi0` their decoded corner psi (`corner_values`:
     the nodes the order's interpolation reads, eight or, for "cubic-v", sixteen) at
     the mesh the table was built with (order 1 is interpolated as the table stores it, minus the
-    flat-space psi); both are held fixed while `params` moves (the weights then
+    base psi); both are held fixed while `params` moves (the weights then
     extrapolate past the cell, and the corner values follow their nodes by one Newton
     step), which is exact to first order. `sizes`: (nv, nu, nt) as numbers, traced, so one
     compilation serves every table size. The order's mapping, base and interpolation are those

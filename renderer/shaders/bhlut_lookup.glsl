@@ -17,7 +17,7 @@ uniform float bhlut_r_bh;    // hole boundary of the A.1 mapping
 uniform vec2 bhlut_l_range;  // log(v - 1) at the first and last viewer texel
 uniform ivec3 bhlut_size;    // (nt, nu, nv)
 uniform int bhlut_mapping;   // plane mapping: 0 A.1 (u, theta_c), 1 "rel" (y, theta)
-uniform int bhlut_base;      // psi stored minus: 0 nothing, 1 the flat-space psi, 2 the shadow
+uniform int bhlut_base;      // psi stored minus: 0 nothing, 1 flat-space psi, 2 shadow, 3 bent psi
 uniform int bhlut_interp;    // 0 trilinear, 1 Catmull-Rom along the viewer axis ("cubic-v")
 
 const float BHLUT_PI = 3.14159265358979;
@@ -156,6 +156,16 @@ float bhlut_flat_psi(float v, float p, float theta) {
     return atan(p * sin(theta), (v - p) + 2.0 * p * s * s);
 }
 
+// The flat-space psi bent towards the escape cone by Beloborodov's formula, weighted by 1/v
+// (twin of bhlut.geodesic.bent_psi).
+float bhlut_bent_psi(float v, float psi_flat) {
+    float c = cos(0.5 * psi_flat);
+    float s = sin(0.5 * psi_flat);
+    float f = sqrt(max(1.0 - 1.0 / v, 0.0));
+    float bent = BHLUT_PI - 2.0 * atan(c * f, sqrt(s * s + c * c / v));
+    return psi_flat + (bent - psi_flat) / v;
+}
+
 // Shadow radius psi_c seen from v (twin of bhlut.geodesic.shadow_psi).
 float bhlut_shadow_psi(float v) {
     return atan(5.19615242270663 * sqrt(max(v - 1.0, 0.0)), (2.0 * v - 3.0) * sqrt(v + 3.0));
@@ -165,6 +175,7 @@ float bhlut_shadow_psi(float v) {
 float bhlut_base_psi(float v, float p, float theta) {
     if (bhlut_base == 1) return bhlut_flat_psi(v, p, theta);
     if (bhlut_base == 2) return bhlut_shadow_psi(v);
+    if (bhlut_base == 3) return bhlut_bent_psi(v, bhlut_flat_psi(v, p, theta));
     return 0.0;
 }
 
