@@ -10,18 +10,25 @@ closed form from the radii, see `geodesic.redshift`; psi, gamma, d from the text
 float32 forward map, texel-centred coordinates clamped to the edge texels, and interpolation
 from texelFetch values with float32 weights (not the fixed-function filter, whose weights are
 quantised to 8 bits on many GPUs and on llvmpipe; see `benchmarks/results/filtering.md`), of
-one of two kinds (`INTERPOLATIONS`, chosen per order by the encoding):
+one of three kinds (`INTERPOLATIONS`, chosen per order by the encoding):
 
 - "linear": trilinear, from the eight neighbouring texels;
-- "cubic-v": Catmull-Rom (the interpolating cubic of Keys, a = -1/2) along the viewer axis
-  and bilinear in the plane, from 16 texels (four viewer slices; indices past the edges clamp
-  to the edge texel, as CLAMP_TO_EDGE). Reproduces quadratics in the warped viewer coordinate.
-  The primary psi depends on the viewer smoothly but strongly (next to the horizon the sky
-  shrinks into the escape cone like sqrt(v - 1)); measured on the 64 MB order-1 mesh shipped
-  for the trilinear table (5M paper-protocol samples): max 0.0449 -> 0.0259 deg, mean
-  0.0020 -> 0.00056 deg. Cubic along the plane axes too (64 texels) made the max worse at 4
-  and 16 MB (overshoot next to the mapping's singular points), and cubic in v made the
-  secondary max worse (4 MB: 0.0113 -> 0.018 deg), so order 2 stays trilinear.
+- "cubic-v-ex" (written now, both orders): Catmull-Rom (the interpolating cubic of Keys,
+  a = -1/2) along the viewer axis and bilinear in the plane, from 16 texels (four viewer
+  slices); in the first and last viewer cells the node past the edge is the quadratic through
+  the three edge nodes (`extrapolated_ends`, no extra fetches), so every cell reproduces
+  quadratics in the warped viewer coordinate. The primary psi depends on the viewer smoothly
+  but strongly (next to the horizon the sky shrinks into the escape cone like sqrt(v - 1));
+  measured on the 64 MB order-1 mesh shipped for the trilinear table (5M paper-protocol
+  samples): max 0.0449 -> 0.0259 deg, mean 0.0020 -> 0.00056 deg with the edge node repeated;
+- "cubic-v" (read only, the encoding "flat1cv-rel2"): the same with the index past an edge
+  clamped to the edge texel (CLAMP_TO_EDGE). Its end cells are only first-order accurate, and
+  that is where the worst errors of its tables sat: far viewers (v = 850-1000, the last cell)
+  looking behind the hole (order 2, 4 MB: max 0.0113 -> 0.018 deg against trilinear; with the
+  ends extrapolated 0.0112, mean 0.00078 -> 0.00012 deg; order 1, 64 MB, bent base: 0.0139 ->
+  0.0066 deg).
+Cubic along the plane axes too (64 texels) made the max worse at 4 and 16 MB (overshoot next
+to the mapping's singular points).
 """
 
 from __future__ import annotations
@@ -45,14 +52,14 @@ from .mesh import Grid, MeshParams
 # that psi bent towards the escape cone near the horizon (geodesic.bent_psi), "shadow" the
 # shadow's radius (geodesic.shadow_psi), "raw" nothing) and the interpolation
 # (`INTERPOLATIONS`).
-INTERPOLATIONS = ("linear", "cubic-v")
+INTERPOLATIONS = ("linear", "cubic-v", "cubic-v-ex")
 ENCODINGS = {   # the older ones are still read
     "flat1": {1: ("a1", "flat", "linear"), 2: ("a1", "raw", "linear")},
     "flat1-rel2": {1: ("a1", "flat", "linear"), 2: ("rel", "shadow", "linear")},
     "flat1cv-rel2": {1: ("a1", "flat", "cubic-v"), 2: ("rel", "shadow", "linear")},
-    "bent1cv-rel2": {1: ("a1", "bent", "cubic-v"), 2: ("rel", "shadow", "linear")},  # written
+    "bent1-rel2-cvx": {1: ("a1", "bent", "cubic-v-ex"), 2: ("rel", "shadow", "cubic-v-ex")},
 }
-ENCODING = "bent1cv-rel2"
+ENCODING = "bent1-rel2-cvx"  # written
 
 
 def layout(order: int, encoding: str = ENCODING) -> tuple:
@@ -184,10 +191,22 @@ def _axis(tc, n):
     return i0.astype(jnp.int32), c - i0
 
 
+def extrapolated_ends(vals, z0, nv):
+    """Catmull-Rom's four values (viewer offsets -1, 0, 1, 2 from the cell's lower node z0,
+    gathered with indices clamped to the edge) with the node past an edge replaced by the
+    quadratic through the three nodes inside (3 f0 - 3 f1 + f2), for "cubic-v-ex": the end
+    cells then reproduce quadratics too. Needs nv >= 3."""
+    a, b, c, d = vals
+    a = jnp.where(z0 == 0, 3.0 * (b - c) + d, a)
+    d = jnp.where(z0 == nv - 2, 3.0 * (c - b) + a, d)
+    return a, b, c, d
+
+
 @functools.partial(jax.jit, static_argnames="interpolation")
 def _interpolate(tex, tx, ty, tz, interpolation="linear"):
     """GL_LINEAR + CLAMP_TO_EDGE semantics with float32 weights, from texelFetch values; for
-    "cubic-v", Catmull-Rom along the viewer axis (tz) over four clamped viewer slices."""
+    "cubic-v" / "cubic-v-ex", Catmull-Rom along the viewer axis (tz) over four viewer slices
+    (`INTERPOLATIONS`)."""
     nv, nu, nt, _ = tex.shape
     x0, fx = _axis(tx, nt)
     y0, fy = _axis(ty, nu)
@@ -201,7 +220,14 @@ def _interpolate(tex, tx, ty, tz, interpolation="linear"):
         c1 = tex[z, y1, x0] * (1 - fx)[..., None] + tex[z, y1, x1] * fx[..., None]
         return c0 * (1 - fy)[..., None] + c1 * fy[..., None]
 
-    if interpolation == "cubic-v" and nv > 1:   # (a viewer slice is bilinear either way)
+    if interpolation == "cubic-v-ex" and nv > 2:
+        c = tz * nv - 0.5   # (as _axis; the cell's lower node clamped to nv - 2, f to [0, 1])
+        z0 = jnp.clip(z0, 0, nv - 2)
+        fz = jnp.clip(c - z0, 0.0, 1.0)
+        w = catmull_rom(fz)
+        vals = extrapolated_ends([plane(z0 + (k - 1)) for k in range(4)], z0[..., None], nv)
+        return sum(vals[k] * w[k][..., None] for k in range(4))
+    if interpolation != "linear" and nv > 1:   # (a viewer slice is bilinear either way)
         w = catmull_rom(fz)
         return sum(plane(z0 + (k - 1)) * w[k][..., None] for k in range(4))
     return plane(z0) * (1 - fz)[..., None] + plane(z0 + 1) * fz[..., None]

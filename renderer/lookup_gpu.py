@@ -51,7 +51,7 @@ def set_mesh_uniforms(prog, table, order: int) -> None:
     put("bhlut_size", (g.nt, g.nu, g.nv))
     put("bhlut_mapping", {"a1": 0, "rel": 1}[table.mapping(order)])
     put("bhlut_base", {"raw": 0, "flat": 1, "shadow": 2, "bent": 3}[table.base(order)])
-    put("bhlut_interp", {"linear": 0, "cubic-v": 1}[table.interpolation(order)])
+    put("bhlut_interp", {"linear": 0, "cubic-v": 1, "cubic-v-ex": 2}[table.interpolation(order)])
 
 
 def upload_table(ctx, table, order: int, *, linear: bool = True):

@@ -30,14 +30,13 @@ def _catmull_rom_weights(f):
 
 
 def real_interpolation(params, cell, v, p, theta, order):
-    """The table's interpolation of psi (order 1: Catmull-Rom along the viewer axis, bilinear
-    in the plane; order 2: trilinear) with every node it reads solved afresh (float64, 64
-    steps) at `params`: the quantity the surrogate differentiates, computed without it. Order 1
+    """The table's interpolation of psi (both orders: Catmull-Rom along the viewer axis with
+    quadratically extrapolated end nodes, bilinear in the plane) with every node it reads
+    solved afresh (float64, 64 steps) at `params`: the quantity the surrogate differentiates, computed without it. Order 1
     on the A.1 mapping, stored minus the bent flat-space psi; order 2 on the "rel" mapping,
     minus the shadow radius."""
     mapping = "a1" if order == 1 else "rel"
-    offsets = (np.array([[dv, du, dt] for dv in (-1, 0, 1, 2) for du in (0, 1) for dt in (0, 1)])
-               if order == 1 else ob.CORNERS)
+    offsets = np.array([[dv, du, dt] for dv in (-1, 0, 1, 2) for du in (0, 1) for dt in (0, 1)])
     ijk = cell[:, None, :] + offsets[None]
     ijk[..., 0] = np.clip(ijk[..., 0], 0, GRID.nv - 1)
     cv, cp, ct, cu, ctc = (np.asarray(a) for a in
@@ -51,13 +50,22 @@ def real_interpolation(params, cell, v, p, theta, order):
         psi = psi - np.asarray(geodesic.bent_psi(cv, flat))
     else:
         psi = psi - np.asarray(geodesic.shadow_psi(cv))
+    # end cells: the viewer node past the edge is the quadratic through the three inside,
+    # evaluated by Lagrange's formula at node -1 (or nv) from nodes 0, 1, 2 (nv-1, nv-2, nv-3)
+    psi = psi.reshape(len(v), 4, 4)
+    lagrange = np.array([np.prod([(-1 - b) / (a - b) for b in range(3) if b != a])
+                         for a in range(3)])
+    low, high = cell[:, 0] == 0, cell[:, 0] == GRID.nv - 2
+    psi[low, 0] = np.einsum("k,nkj->nj", lagrange, psi[low, 1:4])
+    psi[high, 3] = np.einsum("k,nkj->nj", lagrange, psi[high, 2::-1])
+    psi = psi.reshape(len(v), 16)
     unit = mesh.to_unit(v, p, theta, params, mapping)
     w = np.ones(psi.shape)
     for a, (x, ax, n) in enumerate(zip(unit, mesh.AXES, GRID)):
         c, k, pw, c2, k2 = mesh.axis_params(params, ax)
         f = np.clip((1 - pw) * np.asarray(mesh.warp(x, c, k)) + pw * np.asarray(mesh.warp(x, c2, k2)),
                     0, 1) * (n - 1) - cell[:, a]
-        if a == 0 and order == 1:
+        if a == 0:
             w *= _catmull_rom_weights(f)[:, offsets[:, 0] + 1]
         else:
             w *= np.where(offsets[None, :, a] == 1, f[:, None], 1 - f[:, None])

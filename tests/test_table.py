@@ -43,26 +43,36 @@ def test_sample_at_node_returns_node(small_table):
 
 def test_cubic_v_reproduces_quadratics_in_the_viewer_axis():
     # Catmull-Rom reproduces quadratics: texels q(iv) = 1 + 0.3 iv - 0.02 iv^2 (any u, theta)
-    # give q(s (nv - 1)) at a sample of warped viewer coordinate s, away from the clamped edge
-    # cells; trilinear misses by 0.02 f (1 - f) (up to 5e-3). Compared on the gamma channel
-    # (no base added). 2e-5: float32 weights and texels (values ~ 2, cubic weights ~ f^3).
+    # give q(s (nv - 1)) at a sample of warped viewer coordinate s, in every cell: in the end
+    # cells "cubic-v-ex" puts the quadratic through the three edge nodes past the edge. The
+    # read-only "cubic-v" (edge node repeated) misses there, and trilinear everywhere, by up
+    # to 5e-3 (asserted, so the test can fail). Compared on the gamma channel (no base added).
+    # 2e-5: float32 weights and texels (values ~ 2, cubic weights ~ f^3).
     grid = bhlut.Grid(16, 8, 8)
     iv = np.arange(grid.nv, dtype=np.float64)
     q = 1.0 + 0.3 * iv - 0.02 * iv ** 2
     data = np.zeros((*grid, 4), np.float32)
     data[..., 1] = q[:, None, None]
     table = bhlut.Table(grid=grid, params=bhlut.MeshParams(v_k=2.0), data={1: data})
-    assert table.interpolation(1) == "cubic-v"
+    assert table.interpolation(1) == "cubic-v-ex"
     rng = np.random.default_rng(5)
-    v = 1 + np.exp(rng.uniform(-4, 6, 4000))
+    v = np.minimum(1 + np.exp(rng.uniform(np.log(mesh.V_LO - 1), np.log(999.0), 4000)), 1000.0)
     p, t = rng.uniform(2, 900, 4000), rng.uniform(0, np.pi, 4000)
-    s = np.asarray(mesh.warped(v, p, t, table.params)[0]) * (grid.nv - 1)
-    inner = (s > 1) & (s < grid.nv - 2)
-    c = s[inner]
-    gamma = np.asarray(table.sample(v, p, t, 1)[1])[inner]
-    assert np.max(np.abs(gamma - (1.0 + 0.3 * c - 0.02 * c ** 2))) < 2e-5
+    # (the coordinate of the float32 viewer distance the lookup sees: next to v = 1 rounding
+    # v to float32 alone moves it by 1e-3 of a cell)
+    c = np.asarray(mesh.warped(v.astype(np.float32).astype(np.float64), p, t,
+                               table.params)[0]) * (grid.nv - 1)
+    exact = 1.0 + 0.3 * c - 0.02 * c ** 2
+    gamma = np.asarray(table.sample(v, p, t, 1)[1])
+    assert np.max(np.abs(gamma - exact)) < 2e-5
+    ends = (c < 1) | (c > grid.nv - 2)
+    assert ends.sum() > 200
+    table.encoding = "flat1cv-rel2"   # "cubic-v": the same inside, off in the end cells
+    clamped = np.asarray(table.sample(v, p, t, 1)[1])
+    assert np.max(np.abs(clamped - exact)[~ends]) < 2e-5
+    assert np.max(np.abs(clamped - exact)[ends]) > 4e-3
     f = c - np.floor(c)
-    assert np.max(0.02 * f * (1 - f)) > 4e-3   # (what trilinear would miss: the test can fail)
+    assert np.max(0.02 * f * (1 - f)) > 4e-3   # (what trilinear would miss)
 
 
 def test_error_falls_with_resolution():

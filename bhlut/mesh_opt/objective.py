@@ -29,7 +29,7 @@ import numpy as np
 
 from .. import geodesic, mesh
 from ..mesh import Grid, MeshParams
-from ..table import base_at_nodes, base_psi, catmull_rom, layout
+from ..table import base_at_nodes, base_psi, catmull_rom, extrapolated_ends, layout
 from .implicit import refined_psi
 
 # Parameters the optimiser moves, and how each is kept in range: centres through a logistic,
@@ -91,7 +91,7 @@ CORNERS_CV = np.array([[dv, du, dt] for dv in (-1, 0, 1, 2) for du in (0, 1) for
 
 def corners(interpolation: str):
     """Offsets (k, 3) from a cell's lower corner of the nodes an interpolation reads."""
-    return CORNERS_CV if interpolation == "cubic-v" else CORNERS
+    return CORNERS if interpolation == "linear" else CORNERS_CV
 
 
 def _corner_nodes(cell, interpolation, nv):
@@ -137,10 +137,14 @@ def interpolated_psi(params: MeshParams, sizes, cell, psi0, v, p, theta, order: 
         psi = jnp.where(cu == 0, geodesic.viewer_limit(cv, ctc), psi)
     # as the table stores it: minus the base, added back at the sample
     psi = psi - base_at_nodes(base, cv, cp, ct, cu, ctc)
+    if interpolation == "cubic-v-ex":   # (offsets viewer-major: four planes of four nodes)
+        planes = extrapolated_ends(tuple(psi[:, 4 * k:4 * k + 4] for k in range(4)),
+                                   cell[:, :1], grid.nv)
+        psi = jnp.concatenate(planes, axis=-1)
     w = 1.0
     for a in range(3):
         fa = frac[a][:, None]
-        if a == 0 and interpolation == "cubic-v":
+        if a == 0 and interpolation != "linear":
             w = w * jnp.stack(catmull_rom(frac[0]), -1)[:, offsets[:, 0] + 1]
         else:
             w = w * jnp.where(offsets[None, :, a] == 1, fa, 1.0 - fa)

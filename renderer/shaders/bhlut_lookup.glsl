@@ -18,7 +18,7 @@ uniform vec2 bhlut_l_range;  // log(v - 1) at the first and last viewer texel
 uniform ivec3 bhlut_size;    // (nt, nu, nv)
 uniform int bhlut_mapping;   // plane mapping: 0 A.1 (u, theta_c), 1 "rel" (y, theta)
 uniform int bhlut_base;      // psi stored minus: 0 nothing, 1 flat-space psi, 2 shadow, 3 bent psi
-uniform int bhlut_interp;    // 0 trilinear, 1 Catmull-Rom along the viewer axis ("cubic-v")
+uniform int bhlut_interp;    // 0 trilinear, Catmull-Rom along the viewer axis: 1 "cubic-v", 2 "cubic-v-ex"
 
 const float BHLUT_PI = 3.14159265358979;
 
@@ -120,9 +120,11 @@ vec4 bhlut_trilinear(sampler3D tex, vec3 tc) {
     return b0 * (1.0 - f.z) + bhlut_plane(tex, i0.xy, i1.xy, f.xy, i1.z) * f.z;
 }
 
-// "cubic-v" (bhlut.table._interpolate): Catmull-Rom weights along the viewer axis over four
-// clamped viewer slices, bilinear in the plane; 16 texelFetch values.
-vec4 bhlut_cubic_v(sampler3D tex, vec3 tc) {
+// "cubic-v" and "cubic-v-ex" (bhlut.table._interpolate): Catmull-Rom weights along the viewer
+// axis over four viewer slices, bilinear in the plane; 16 texelFetch values. "cubic-v" clamps
+// the slice index to the edge; "cubic-v-ex" (ends = true) replaces the slice past an edge by the
+// quadratic through the three inside it (bhlut.table.extrapolated_ends).
+vec4 bhlut_cubic_v(sampler3D tex, vec3 tc, bool ends) {
     vec3 c = tc * vec3(bhlut_size) - 0.5;
     vec3 i0f = floor(c);
     vec3 f = c - i0f;
@@ -130,19 +132,29 @@ vec4 bhlut_cubic_v(sampler3D tex, vec3 tc) {
     ivec2 i0 = clamp(ivec2(i0f.xy), ivec2(0), hi.xy);
     ivec2 i1 = clamp(ivec2(i0f.xy) + 1, ivec2(0), hi.xy);
     int z = int(i0f.z);
-    float t = f.z, t2 = t * t, t3 = t2 * t;
+    float t = f.z;
+    if (ends) {
+        z = clamp(z, 0, bhlut_size.z - 2);
+        t = clamp(c.z - float(z), 0.0, 1.0);
+    }
+    float t2 = t * t, t3 = t2 * t;
     vec4 w = vec4(-0.5 * t3 + t2 - 0.5 * t, 1.5 * t3 - 2.5 * t2 + 1.0,
                   -1.5 * t3 + 2.0 * t2 + 0.5 * t, 0.5 * t3 - 0.5 * t2);
-    return bhlut_plane(tex, i0, i1, f.xy, z - 1) * w.x + bhlut_plane(tex, i0, i1, f.xy, z) * w.y
-         + bhlut_plane(tex, i0, i1, f.xy, z + 1) * w.z
-         + bhlut_plane(tex, i0, i1, f.xy, z + 2) * w.w;
+    vec4 a = bhlut_plane(tex, i0, i1, f.xy, z - 1);
+    vec4 b = bhlut_plane(tex, i0, i1, f.xy, z);
+    vec4 d = bhlut_plane(tex, i0, i1, f.xy, z + 1);
+    vec4 e = bhlut_plane(tex, i0, i1, f.xy, z + 2);
+    if (ends && z == 0) a = 3.0 * (b - d) + e;
+    if (ends && z == bhlut_size.z - 2) e = 3.0 * (d - b) + a;
+    return a * w.x + b * w.y + d * w.z + e * w.w;
 }
 
 // The order's interpolation (bhlut_interp).
 vec4 bhlut_interpolate(sampler3D tex, vec3 tc) {
-    // (a viewer slice, nv = 1, is bilinear either way: the four-fetch path)
-    return (bhlut_interp == 1 && bhlut_size.z > 1) ? bhlut_cubic_v(tex, tc)
-                                                   : bhlut_trilinear(tex, tc);
+    // (a viewer slice, nv = 1, is bilinear either way: the four-fetch path; "cubic-v-ex" needs
+    // three slices, with two it clamps as "cubic-v")
+    if (bhlut_interp == 0 || bhlut_size.z == 1) return bhlut_trilinear(tex, tc);
+    return bhlut_cubic_v(tex, tc, bhlut_interp == 2 && bhlut_size.z > 2);
 }
 
 // e = nu_observed / nu_emitted for a static emitter at p and a static viewer at v.
