@@ -17,11 +17,12 @@ Header fields: `format`, `version`, `layers` (one per ray order, in payload orde
 has its own mesh),
 `constants` (the fixed mesh constants r_bh, v_lo, r_max), `orders`, `encoding` (psi, gamma in
 radians, d coordinate time, e frequency ratio, in the texel's RGBA, psi minus a base:
-"bent1cv-rel2", written now: order 1 on the A.1 mapping minus the bent flat-space psi
-`geodesic.bent_psi`, interpolated cubically along the viewer axis ("cubic-v"), order 2 on the
-"rel" mapping minus the shadow radius `geodesic.shadow_psi`, trilinear; read too:
-"flat1cv-rel2" (order 1 minus the flat-space psi `geodesic.flat_psi`), "flat1-rel2" (that,
-order 1 trilinear) and "flat1" (both orders on A.1, order 2 raw, trilinear); see
+"bent1-rel2-cvx", written now: order 1 on the A.1 mapping minus the bent flat-space psi
+`geodesic.bent_psi`, order 2 on the "rel" mapping minus the shadow radius
+`geodesic.shadow_psi`, both interpolated cubically along the viewer axis with extrapolated
+ends ("cubic-v-ex"); read too: "flat1cv-rel2" (order 1 minus the flat-space psi
+`geodesic.flat_psi`, "cubic-v" with the edge node repeated; order 2 trilinear), "flat1-rel2"
+(that, order 1 trilinear) and "flat1" (both orders on A.1, order 2 raw, trilinear); see
 `table.ENCODINGS`), `dtype` ("<f4"),
 `payload_bytes`,
 `sha256` (of the payload), `solver` (steps, version), `errors` (figures measured at export, if

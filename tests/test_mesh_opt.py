@@ -32,9 +32,9 @@ def _catmull_rom_weights(f):
 def real_interpolation(params, cell, v, p, theta, order):
     """The table's interpolation of psi (both orders: Catmull-Rom along the viewer axis with
     quadratically extrapolated end nodes, bilinear in the plane) with every node it reads
-    solved afresh (float64, 64 steps) at `params`: the quantity the surrogate differentiates, computed without it. Order 1
-    on the A.1 mapping, stored minus the bent flat-space psi; order 2 on the "rel" mapping,
-    minus the shadow radius."""
+    solved afresh (float64, 64 steps) at `params`: the quantity the surrogate differentiates,
+    computed without it. Order 1 on the A.1 mapping, stored minus the bent flat-space psi;
+    order 2 on the "rel" mapping, minus the shadow radius."""
     mapping = "a1" if order == 1 else "rel"
     offsets = np.array([[dv, du, dt] for dv in (-1, 0, 1, 2) for du in (0, 1) for dt in (0, 1)])
     ijk = cell[:, None, :] + offsets[None]

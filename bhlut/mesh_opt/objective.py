@@ -7,7 +7,9 @@ objective is the maximum over the samples (5 million in the paper's protocol).
 **Surrogate, for gradient steps** (`surrogate`): the interpolated psi at a sample is a function
 of the mesh parameters through (a) the interpolation weights (functions of the sample's warped
 coordinates) and (b) the values of the nodes the interpolation reads (the cell's eight corners;
-16 for "cubic-v" of `bhlut.table`: four viewer slices), which move with the nodes. (b) is
+16 for "cubic-v" and "cubic-v-ex" of `bhlut.table`: four viewer slices, in the end cells of
+"cubic-v-ex" one of them replaced by the quadratic through the three others), which move with
+the nodes. (b) is
 differentiated through the implicit function theorem (`implicit.refined_psi`: one Newton step
 from the table's value at the moved node), so no iterative solve is differentiated and no node
 is re-solved. The cell indices
@@ -84,7 +86,7 @@ def cells(params: MeshParams, grid: Grid, v, p, theta, mapping: str = "a1"):
 
 
 CORNERS = np.array([[(c >> a) & 1 for a in range(3)] for c in range(8)], np.int32)  # (8, 3)
-# "cubic-v": viewer offsets -1, 0, 1, 2 (Catmull-Rom), 0 and 1 in the plane, (16, 3)
+# the viewer-cubic ones: viewer offsets -1, 0, 1, 2 (Catmull-Rom), 0 and 1 in the plane, (16, 3)
 CORNERS_CV = np.array([[dv, du, dt] for dv in (-1, 0, 1, 2) for du in (0, 1) for dt in (0, 1)],
                       np.int32)
 
@@ -116,7 +118,7 @@ def interpolated_psi(params: MeshParams, sizes, cell, psi0, v, p, theta, order: 
     the surrogate).
 
     `cell`: the samples' cells (`cells`) and `psi0` their decoded corner psi (`corner_values`:
-    the nodes the order's interpolation reads, eight or, for "cubic-v", sixteen) at
+    the nodes the order's interpolation reads, eight or, viewer-cubic, sixteen) at
     the mesh the table was built with (order 1 is interpolated as the table stores it, minus the
     base psi); both are held fixed while `params` moves (the weights then
     extrapolate past the cell, and the corner values follow their nodes by one Newton
