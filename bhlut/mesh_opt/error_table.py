@@ -3,7 +3,10 @@
 For each memory (per order) the split and the density are chosen to minimise the max psi error
 of the paper's protocol: at the smallest memory a search over nine splits, then `optimize`; at
 each doubling the three one-bit refinements of the previous split are measured and the best is
-optimised further (up to `optimize_max_mb`), starting from the previous size's mesh. Past
+optimised further (up to `optimize_max_mb`; 8 MB: in a run with it at 64 MB the gradient
+stage lowered the 1M samples' max by 10% at 4 MB and by at most 1% from 16 MB on for order
+1, at the price of three table builds a size, 5.4 min of 36), starting from the previous
+size's mesh (past it the previous size's mesh is used). Past
 `search_max_mb` the split grows by repeating the last three refinement choices and the mesh is
 transferred unchanged. Search and optimisation use the first `n_opt` of the protocol's samples;
 every reported error is measured on the real table at the real size over all `n_eval` samples,
@@ -37,7 +40,7 @@ def opt_data(order: int, n_opt: int, n_eval: int):
 
 
 def run(sizes_mb=(4, 8, 16, 32, 64, 128, 256, 512), orders=(1, 2), *, secondary_max_mb=32,
-        n_eval=5_000_000, n_opt=1_000_000, optimize_max_mb=64, search_max_mb=64, outer=4,
+        n_eval=5_000_000, n_opt=1_000_000, optimize_max_mb=8, search_max_mb=64, outer=4,
         start=None, scan_orders=(2,), progress=True, log=print) -> list:
     """Rows of the error table (dicts), one per order and memory; see the module doc. For the
     orders in `scan_orders` the smallest memory's optimisation begins with the coarse scan of
