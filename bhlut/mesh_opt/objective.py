@@ -9,11 +9,10 @@ of the mesh parameters through (a) the interpolation weights (functions of the s
 coordinates) and (b) the values of the nodes the interpolation reads (the cell's eight corners;
 16 for "cubic-v" and "cubic-v-ex" of `bhlut.table`: four viewer slices, in the end cells of
 "cubic-v-ex" one of them replaced by the quadratic through the three others), which move with
-the nodes. (b) is
-differentiated through the implicit function theorem (`implicit.refined_psi`: one Newton step
-from the table's value at the moved node), so no iterative solve is differentiated and no node
-is re-solved. The cell indices
-are piecewise constant in the parameters, so the gradient is exact almost everywhere. The
+the nodes. (b) is differentiated through the implicit function theorem (`implicit.refined_psi`:
+one Newton step from the table's value at the moved node), so no iterative solve is
+differentiated and no node is re-solved. The cell indices are piecewise constant in the
+parameters, so the gradient is exact almost everywhere. The
 max over an *active set* of samples (the worst ones of the last real evaluation, accumulated, as
 in an exchange method for minimax problems) is smoothed to a log-sum-exp.
 

@@ -17,8 +17,8 @@ uniform float bhlut_r_bh;    // hole boundary of the A.1 mapping
 uniform vec2 bhlut_l_range;  // log(v - 1) at the first and last viewer texel
 uniform ivec3 bhlut_size;    // (nt, nu, nv)
 uniform int bhlut_mapping;   // plane mapping: 0 A.1 (u, theta_c), 1 "rel" (y, theta)
-uniform int bhlut_base;      // psi stored minus: 0 nothing, 1 flat-space psi, 2 shadow, 3 bent psi
-uniform int bhlut_interp;    // 0 trilinear, Catmull-Rom along the viewer axis: 1 "cubic-v", 2 "cubic-v-ex"
+uniform int bhlut_base;      // psi stored minus: 0 nothing, 1 flat psi, 2 shadow, 3 bent psi
+uniform int bhlut_interp;    // 0 trilinear; viewer-axis Catmull-Rom: 1 "cubic-v", 2 "cubic-v-ex"
 
 const float BHLUT_PI = 3.14159265358979;
 
