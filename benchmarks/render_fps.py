@@ -41,7 +41,7 @@ def orbit(sr, frames: int, read: bool = False) -> dict:
 
     times = sr.times(frames)
     sr.frame(float(times[0]), read=read)   # first use of each program, not counted
-    rendered = [sr.frame(float(t), read=read) for t in times]
+    rendered = [sr.frame(float(t), read=read, stats=True) for t in times]
     secs = np.array([f.seconds for f in rendered])
     s = summary(sr, rendered)
     return {**s, "ms_mean": s["ms_per_frame"], "ms_median": float(1e3 * np.median(secs)),
@@ -90,7 +90,9 @@ def main(argv=None) -> int:
                        {"sub_check": False}),
                       ("every triangle through the tessellation stages", {"all_tess": True}),
                       ("plain list + geometry-shader cutting (depth <= 3, no rule on the parts)",
-                       {"gs_tessellator": True})]:
+                       {"gs_tessellator": True}),
+                      ("default, counts read back before the draws (no indirect draws: the "
+                       "frame waits for the compute passes)", {"indirect": False})]:
         sr = SceneRenderer(sc, ctx=ctx, quiet=True, **kw)
         r = best_orbit(sr, frames, repeats)
         r["pipeline"] = label
@@ -111,7 +113,7 @@ def markdown(p) -> str:
         f"{p['frames_per_orbit']} frames over one orbit, best of {p['repeats']} orbits (all in "
         "the JSON: the machine is shared and noisy); frame time to the finished frame "
         "(glFinish), read-back apart. Table: the shipped 4 MB meshes solved at the viewer's "
-        "distance (bhlut.viewer_slice, built once before the orbit).",
+        "distance (a viewer slice from the store, built once before the orbit).",
         "",
         "| model | orders | vertices | triangles | fps (ours) | fps (paper, 2014 GPU) | "
         "fps with read-back | M source tri/s | tessellated | mean depth | dropped | "

@@ -17,10 +17,10 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
-from bhlut import errors  # noqa: E402
+from bhlut import accuracy  # noqa: E402
 from bhlut.mesh import MeshParams  # noqa: E402
 from bhlut.meshfile import START, default_mesh  # noqa: E402
-from bhlut.table import build  # noqa: E402
+from bhlut.build import build  # noqa: E402
 from common import RESULTS, write  # noqa: E402
 
 
@@ -41,7 +41,7 @@ def main(argv=None):
         t0 = time.perf_counter()
         tab = build(grid, params, (1,), steps=steps, dtype=dtype, progress=False)
         warm = time.perf_counter() - t0
-        e = errors.evaluate(tab, "paper", n, 1, progress=False)
+        e = accuracy.evaluate(tab, "paper", n, 1, progress=False)
         rows.append({"mesh": name, "steps": steps, "dtype": dtype, "build_cold_s": cold,
                      "build_warm_s": warm, "psi_max_deg": e["psi_max_deg"],
                      "psi_mean_deg": e["psi_mean_deg"]})

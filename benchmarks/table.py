@@ -22,8 +22,8 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import bhlut  # noqa: E402
-from bhlut import errors, mesh  # noqa: E402
-from bhlut.table import split_for_memory  # noqa: E402
+from bhlut import accuracy, mesh  # noqa: E402
+from bhlut.mesh import split_for_memory  # noqa: E402
 from common import write  # noqa: E402
 
 
@@ -47,7 +47,7 @@ def main(argv=None):
 
     rng = np.random.default_rng(3)
     iv = rng.integers(0, grid.nv, 20)
-    v, p, t, u, _ = (np.asarray(a) for a in mesh.node_coords(grid, tab.params, iv))
+    v, p, t, u, _ = (np.asarray(a) for a in tab.layer(1).nodes(iv))
     pick = rng.choice(v.size, 20_000, replace=False)
     sel = pick[(p.ravel()[pick] <= 1000) & (u.ravel()[pick] > 0)]
     ref = bhlut.solve(v.ravel()[sel], p.ravel()[sel], t.ravel()[sel], 1, dtype="float64",
@@ -61,9 +61,9 @@ def main(argv=None):
     print(res["node_accuracy"], flush=True)
 
     for order in (1, 2):
-        errors.truth("paper", n_eval, order)  # cached
+        accuracy.truth("paper", n_eval, order)  # cached
     t0 = time.perf_counter()
-    ev = errors.evaluate(tab, "paper", n_eval, 1, progress=False)
+    ev = accuracy.evaluate(tab, "paper", n_eval, 1, progress=False)
     res["evaluate_seconds_order1"] = time.perf_counter() - t0
     print("evaluate", res["evaluate_seconds_order1"], ev, flush=True)
     del tab
@@ -74,10 +74,10 @@ def main(argv=None):
         t0 = time.perf_counter()
         tab = bhlut.build(g, orders=(1, 2), progress=False)
         bt = time.perf_counter() - t0
-        for protocol in errors.PROTOCOLS:
+        for protocol in accuracy.PROTOCOLS:
             for order in (1, 2):
                 t0 = time.perf_counter()
-                e = errors.evaluate(tab, protocol, n_eval, order)
+                e = accuracy.evaluate(tab, protocol, n_eval, order)
                 rows.append({"memory_mb": mb, "grid": list(g), "build_seconds_both_orders": bt,
                              "eval_seconds": time.perf_counter() - t0, **e})
                 print(rows[-1], flush=True)

@@ -33,11 +33,11 @@ import numpy as np
 import optimistix as optx
 
 from . import geodesic
+from .constants import P_MAX, R_MAX
 from .rootfind import SafeguardedNewton
 
 jax.config.update("jax_enable_x64", True)
 
-R_MAX = 1000.0
 SOLVER_VERSION = "1"
 
 
@@ -129,7 +129,7 @@ def _solve_two_pass(v, p, theta, newton_steps, kw):
 
 
 def solve_nodes(v, p, theta, order: int, *, steps: int = 64, dtype="float32",
-                r_max: float = 1e8) -> Solution:
+                r_max: float = P_MAX) -> Solution:
     """As `solve(throw=False)`, for table nodes: vertex radii up to `r_max` are allowed."""
     dt = jnp.dtype(dtype)
     v, p, theta = (jnp.asarray(x, dt) for x in (v, p, theta))

@@ -7,6 +7,8 @@ import json
 import math
 import sys
 
+from .parsing import is_power_of_two, parse_memory, parse_orders
+
 
 class _Parser(argparse.ArgumentParser):
     def error(self, message):  # one line, exit status 2, no traceback
@@ -49,73 +51,26 @@ def _cmd_demo(args) -> int:
     return 0
 
 
-def parse_memory(text: str) -> int:
-    """'64MB' / '64MiB' / '4096KB' / '1GB' -> bytes (MB = 2^20 bytes, as in the paper's Table 2)."""
-    t = text.strip().upper().replace("IB", "B")
-    units = {"GB": 1 << 30, "MB": 1 << 20, "KB": 1 << 10, "B": 1}
-    for suffix, mult in units.items():
-        if t.endswith(suffix):
-            num = t[: -len(suffix)]
-            break
-    else:
-        num, mult = t, 1 << 20
-    try:
-        value = float(num)
-    except ValueError:
-        raise ValueError(f"--memory must look like 64MB, got {text!r}") from None
-    nbytes = int(round(value * mult))
-    if nbytes <= 0 or nbytes & (nbytes - 1) or nbytes < 8192:
-        raise ValueError(f"--memory must be a power of two of at least 8KB, got {text!r}")
-    return nbytes
-
-
-def parse_orders(text: str) -> tuple:
-    try:
-        orders = tuple(sorted({int(x) for x in text.split(",") if x.strip()}))
-    except ValueError:
-        raise ValueError(f"--orders must be a list like 1,2, got {text!r}") from None
-    if not orders or any(o not in (1, 2) for o in orders):
-        raise ValueError(f"--orders must be 1, 2 or 1,2, got {text!r}")
-    return orders
-
-
-def parse_grid(text: str):
-    from .mesh import Grid
-
-    try:
-        sizes = [int(x) for x in text.lower().split("x")]
-        grid = Grid(*sizes)
-    except (ValueError, TypeError):
-        raise ValueError(f"--split must look like 32x64x128, got {text!r}") from None
-    if any(n < 2 or n & (n - 1) for n in grid):
-        raise ValueError(f"--split sizes must be powers of two >= 2, got {text!r}")
-    return grid
-
-
-def check_samples(n: int) -> None:
+def check_samples(n: int, option: str = "--samples") -> None:
     if n < 1000 or n > 5_000_000:
-        raise ValueError(f"--samples must be in [1000, 5000000], got {n}")
+        raise ValueError(f"{option} must be in [1000, 5000000], got {n}")
 
 
 def _cmd_export(args) -> int:
-    from .errors import evaluate
+    from .accuracy import evaluate
+    from .build import build_orders
     from .fileformat import save_table
-    from .meshfile import default_mesh, load_mesh
-    from .table import build_orders, split_for_memory
+    from .meshfile import resolve_mesh
 
     memory = parse_memory(args.memory)
     orders = parse_orders(args.orders)
+    if args.errors != 0:
+        check_samples(args.errors, "--errors")
     meshes = {}
-    given = load_mesh(args.mesh) if args.mesh is not None else None
     for order in orders:
-        if given is None or given[2] not in (None, order):
-            # (a mesh file of one order leaves the other order its default mesh)
-            grid, params, source = default_mesh(memory, order)
-        else:
-            params, grid, _ = given
-            source = args.mesh
-            if grid is None or grid.nodes * 16 != memory:
-                grid = split_for_memory(memory)
+        # (a mesh file of one order leaves the other order its default mesh)
+        grid, params, source = resolve_mesh(memory, order, mesh_file=args.mesh,
+                                            other_order="default")
         if not args.quiet:
             print(f"order {order}: grid {tuple(grid)}, mesh from {source}", file=sys.stderr)
         meshes[order] = (grid, params)
@@ -136,7 +91,7 @@ def _cmd_export(args) -> int:
 def _cmd_optimize(args) -> int:
     from pathlib import Path
 
-    from .meshfile import default_mesh, load_mesh, save_mesh
+    from .meshfile import resolve_mesh, save_mesh
 
     memory = parse_memory(args.memory)
     check_samples(args.samples)
@@ -145,23 +100,8 @@ def _cmd_optimize(args) -> int:
     out = Path(args.out)
     if out.suffix.lower() != ".json":
         raise ValueError(f"--out must be a .json file, got {args.out!r}")
-    if args.start is not None:
-        params, grid, start_order = load_mesh(args.start)
-        if start_order not in (None, args.order):
-            raise ValueError(f"--start {args.start} is a mesh of order {start_order}, not "
-                             f"{args.order}")
-        source = args.start
-    else:
-        grid, params, source = default_mesh(memory, args.order)
-    if args.split is not None:
-        grid = parse_grid(args.split)
-        if grid.nodes * 16 != memory:
-            raise ValueError(f"--split {args.split} holds {grid.nodes * 16} bytes, not "
-                             f"{args.memory}")
-    elif grid is None or grid.nodes * 16 != memory:
-        from .table import split_for_memory
-
-        grid = split_for_memory(memory)
+    grid, params, source = resolve_mesh(memory, args.order, mesh_file=args.start,
+                                        split=args.split)
 
     from .mesh_opt import error_table, optimize
 
@@ -193,7 +133,7 @@ def _cmd_error_table(args) -> int:
         sizes = tuple(int(x) for x in args.sizes.split(",") if x.strip())
     except ValueError:
         raise ValueError(f"--sizes must be a list like 4,8,16, got {args.sizes!r}") from None
-    if not sizes or any(m < 1 or m & (m - 1) for m in sizes):
+    if not sizes or not all(is_power_of_two(m) for m in sizes):
         raise ValueError(f"--sizes must be powers of two (MB), got {args.sizes!r}")
     orders = parse_orders(args.orders)
     check_samples(args.samples)
@@ -314,7 +254,7 @@ def _compilation_cache() -> None:
     reuses the compiled solver (most of a viewer slice's 12 s is compilation)."""
     import jax
 
-    from .errors import cache_dir
+    from .store import cache_dir
 
     try:
         jax.config.update("jax_compilation_cache_dir", str(cache_dir() / "jax"))

@@ -1,32 +1,30 @@
 """The .bhlut table file: self-describing header, checksum, float32 payload. No pickle.
 
-Layout (little-endian):
+One format for tables of every shape (3D, slab, viewer slice: `bhlut.table.Layer`). Layout
+(little-endian):
 
 | bytes | content |
 |---|---|
 | 8 | magic `b"BHLUT\\x00\\r\\n"` |
-| 4 | format version, uint32 (currently 2) |
+| 4 | format version, uint32 (3 written; 2 read) |
 | 8 | header length H, uint64 |
 | H | header, UTF-8 JSON (below) |
 | pad | zero bytes up to a multiple of 16 from the file start |
-| ... | payload: for each entry of `layers`, nv * nu * nt * 4 float32 (C order, shape (nv, nu, nt, 4), the RGBA texel (psi, gamma, d, e)) |
+| ... | payload: for each entry of `layers`, nv * nu * nt * 4 float32 (C order, shape (nv, nu, nt, 4), the RGBA texel (psi minus the base, gamma, d, e)) |
 
-Header fields: `format`, `version`, `layers` (one per ray order, in payload order: `order`,
-`grid` {nv, nu, nt}, `mesh` (the MeshParams fields), `mapping`, `base` and `interpolation`
-(what the encoding says for that order, written for readers; the encoding decides); each order
-has its own mesh),
-`constants` (the fixed mesh constants r_bh, v_lo, r_max), `orders`, `encoding` (psi, gamma in
-radians, d coordinate time, e frequency ratio, in the texel's RGBA, psi minus a base:
-"bent1-rel2-cvx", written now: order 1 on the A.1 mapping minus the bent flat-space psi
-`geodesic.bent_psi`, order 2 on the "rel" mapping minus the shadow radius
-`geodesic.shadow_psi`, both interpolated cubically along the viewer axis with extrapolated
-ends ("cubic-v-ex"); read too: "flat1cv-rel2" (order 1 minus the flat-space psi
-`geodesic.flat_psi`, "cubic-v" with the edge node repeated; order 2 trilinear), "flat1-rel2"
-(that, order 1 trilinear) and "flat1" (both orders on A.1, order 2 raw, trilinear); see
-`table.ENCODINGS`), `dtype` ("<f4"),
-`payload_bytes`,
-`sha256` (of the payload), `solver` (steps, version), `errors` (figures measured at export, if
-any), `created`. Version 1 (one mesh for all orders) is not read.
+Header fields (version 3): `format` ("bhlut-table"), `version`, `layers` (one per ray order,
+in payload order, `Layer.describe()`: `order`, `grid` {nv, nu, nt}, `mesh` (the MeshParams
+fields), `mapping`, `base`, `interpolation` (names of `bhlut.encoding`) and `viewer` [lo, hi],
+the viewer radii of the viewer axis: [1.0001, 1000] for a 3D table, one radius twice for a
+viewer slice), `constants` (r_bh, v_lo, r_max), `orders`, `encoding` (the preset name the
+layers match, or null; informative), `dtype` ("<f4"), `payload_bytes`, `solver` (steps, dtype),
+`info` (viewer, refine of a slice), `errors` (figures measured at export, if any), `created`,
+and `sha256`: of the header's canonical JSON without the `sha256` field (keys sorted, no
+spaces) followed by the payload, so a flipped bit anywhere is found.
+
+Version 2 (read): the same without `viewer` (every layer a 3D table) and `info`, the layers'
+choices given by `encoding` (the per-layer names must agree with it), `sha256` of the payload
+alone. Version 1 (one mesh for all orders) is not read.
 """
 
 from __future__ import annotations
@@ -41,32 +39,33 @@ import numpy as np
 
 from . import mesh
 from .atomic import atomic_write
-from .mesh import Grid
-from .table import ENCODINGS, Table, layout
+from .encoding import check_encoding, preset
+from .mesh import FULL_VIEWER, params_from_dict
+from .table import Layer, Table
 
 MAGIC = b"BHLUT\x00\r\n"
-VERSION = 2
+VERSION = 3
+READS = (2, 3)
+MAX_HEADER = 1 << 24
 
 
 class TableFileError(ValueError):
     """A table file that is truncated, corrupt, of another format or another version."""
 
 
-def _layer(table: Table, order: int) -> dict:
-    g, prm = table.mesh(order)
-    mapping, base, interpolation = layout(order, table.encoding)
-    return {"order": order, "grid": {"nv": g.nv, "nu": g.nu, "nt": g.nt},
-            "mesh": {k: float(x) for k, x in prm._asdict().items()},
-            "mapping": mapping, "base": base, "interpolation": interpolation}
+def _canonical(head: dict) -> bytes:
+    return json.dumps({k: x for k, x in head.items() if k != "sha256"}, sort_keys=True,
+                      separators=(",", ":")).encode()
 
 
 def _header(table: Table) -> dict:
     return {
         "format": "bhlut-table", "version": VERSION,
-        "layers": [_layer(table, o) for o in table.orders],
+        "layers": [table.layers[o].describe() for o in table.orders],
         "constants": {"r_bh": mesh.R_BH, "v_lo": mesh.V_LO, "r_max": mesh.R_MAX},
         "orders": list(table.orders), "encoding": table.encoding, "dtype": "<f4",
         "solver": {k: table.info[k] for k in ("steps", "dtype") if k in table.info},
+        "info": {k: table.info[k] for k in ("viewer", "refine") if k in table.info},
         "errors": table.info.get("errors"),
         "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
     }
@@ -74,13 +73,12 @@ def _header(table: Table) -> dict:
 
 def save_table(table: Table, path) -> Path:
     """Write `table` to `path` atomically (temporary file in the same folder, then rename)."""
-    path = Path(path)
     payload = [np.ascontiguousarray(table.data[o], dtype="<f4") for o in table.orders]
-    digest = hashlib.sha256()
-    for a in payload:
-        digest.update(memoryview(a).cast("B"))
     head = _header(table)
     head["payload_bytes"] = int(sum(a.nbytes for a in payload))
+    digest = hashlib.sha256(_canonical(head))
+    for a in payload:
+        digest.update(memoryview(a).cast("B"))
     head["sha256"] = digest.hexdigest()
     hbytes = json.dumps(head, indent=1).encode()
     prefix = MAGIC + struct.pack("<IQ", VERSION, len(hbytes)) + hbytes
@@ -103,10 +101,10 @@ def read_header(path) -> tuple[dict, int]:
             if len(start) < len(MAGIC) + 12 or start[: len(MAGIC)] != MAGIC:
                 raise TableFileError(f"{path}: not a bhlut table file (bad magic)")
             version, hlen = struct.unpack("<IQ", start[len(MAGIC):])
-            if version != VERSION:
+            if version not in READS:
                 raise TableFileError(f"{path}: table format version {version}, this bhlut "
-                                     f"reads version {VERSION}")
-            if hlen > 1 << 24:
+                                     f"reads versions {', '.join(map(str, READS))}")
+            if hlen > MAX_HEADER:
                 raise TableFileError(f"{path}: corrupt header length {hlen}")
             hbytes = f.read(hlen)
     except OSError as exc:
@@ -115,59 +113,80 @@ def read_header(path) -> tuple[dict, int]:
         raise TableFileError(f"{path}: truncated header")
     try:
         head = json.loads(hbytes.decode())
-        for layer in head["layers"]:
-            g = layer["grid"]
-            int(layer["order"]), int(g["nv"]), int(g["nu"]), int(g["nt"]), dict(layer["mesh"])
-        list(head["orders"]), head["sha256"], dict(head["constants"])
-    except (ValueError, KeyError, TypeError) as exc:
+        if not isinstance(head, dict) or head.get("version") != version:
+            raise ValueError(f"header version {head.get('version')!r} != {version}")
+    except (ValueError, AttributeError) as exc:
         raise TableFileError(f"{path}: corrupt header ({exc})") from exc
     offset = len(MAGIC) + 12 + hlen
     offset += -offset % 16
     return head, offset
 
 
+def _layer(entry, version: int, encoding) -> Layer:
+    g = entry["grid"]
+    grid = (int(g["nv"]), int(g["nu"]), int(g["nt"]))
+    order = int(entry["order"])
+    params = params_from_dict(entry["mesh"])
+    if version == 2:
+        lay = Layer.of(order, grid, params, check_encoding(encoding))
+        named = tuple(entry.get(k, x.value) for k, x in
+                      zip(("mapping", "base", "interpolation"), preset(order, encoding)))
+        if named != tuple(x.value for x in preset(order, encoding)):
+            raise ValueError(f"order {order}'s layer says {named}, its encoding {encoding!r} "
+                             "says otherwise")
+        if grid[0] < 2:
+            raise ValueError(f"a version-2 grid has nv >= 2, got {grid}")
+        return lay
+    viewer = entry.get("viewer", FULL_VIEWER)
+    return Layer(order, grid, params, entry["mapping"], entry["base"], entry["interpolation"],
+                 viewer=tuple(viewer))
+
+
+def read_layers(path) -> tuple[dict, int, dict]:
+    """({order: Layer}, payload offset, header) of a table file, from its header alone (the
+    payload is neither read nor checked: `load_table` does that); `TableFileError` if the
+    header is malformed."""
+    head, offset = read_header(path)
+    version = head["version"]
+    try:
+        entries = head["layers"]
+        if not isinstance(entries, list) or not entries:
+            raise ValueError("no layers")
+        layers = [_layer(e, version, head.get("encoding")) for e in entries]
+        orders = [lay.order for lay in layers]
+        if len(set(orders)) != len(orders) or orders != [int(o) for o in head["orders"]]:
+            raise ValueError(f"bad orders {head['orders']!r}")
+        if head.get("dtype") != "<f4":
+            raise ValueError(f"unsupported dtype {head.get('dtype')!r}")
+        if not isinstance(head["sha256"], str):
+            raise ValueError("sha256 must be a string")
+        const = head["constants"]
+        if float(const["r_bh"]) != mesh.R_BH or float(const["v_lo"]) != mesh.V_LO:
+            raise ValueError("mesh constants differ from this bhlut's")
+    except (ValueError, KeyError, TypeError, AttributeError, OverflowError) as exc:
+        raise TableFileError(f"{path}: corrupt header ({type(exc).__name__}: {exc})") from None
+    return {lay.order: lay for lay in layers}, offset, head
+
+
 def load_table(path) -> Table:
     """Read and validate a table file (size, checksum, fields); see the module doc."""
     path = Path(path)
-    head, offset = read_header(path)
-    layers = head["layers"]
-    orders = [int(layer["order"]) for layer in layers]
-    if not orders or any(o not in (1, 2) for o in orders) or len(set(orders)) != len(orders) \
-            or orders != [int(o) for o in head["orders"]]:
-        raise TableFileError(f"{path}: bad orders {head['orders']!r}")
-    if head.get("dtype") != "<f4" or head.get("encoding") not in ENCODINGS:
-        raise TableFileError(f"{path}: unsupported dtype/encoding {head.get('dtype')!r}/"
-                             f"{head.get('encoding')!r}")
-    meshes = {}
-    for layer in layers:
-        g = layer["grid"]
-        grid = Grid(int(g["nv"]), int(g["nu"]), int(g["nt"]))
-        if any(n < 2 or n & (n - 1) for n in grid):
-            raise TableFileError(f"{path}: grid sizes must be powers of two, got {tuple(grid)}")
-        try:
-            params = mesh.params_from_dict(layer["mesh"])
-        except (KeyError, TypeError, ValueError) as exc:
-            raise TableFileError(f"{path}: corrupt mesh parameters ({exc})") from exc
-        meshes[int(layer["order"])] = (grid, params)
-    sizes = [meshes[o][0].nodes * 4 for o in orders]
+    layers, offset, head = read_layers(path)
+    orders = list(layers)
+    sizes = [layers[o].grid.nodes * 4 for o in orders]
     expected = 4 * sum(sizes)
     size = path.stat().st_size
     if head.get("payload_bytes") != expected or size != offset + expected:
         raise TableFileError(f"{path}: truncated or padded payload ({size - offset} bytes, "
                              f"expected {expected})")
     raw = np.fromfile(path, dtype="<f4", offset=offset)
-    if hashlib.sha256(memoryview(raw).cast("B")).hexdigest() != head["sha256"]:
-        raise TableFileError(f"{path}: checksum mismatch (corrupt payload)")
-    const = head["constants"]
-    if abs(float(const.get("r_bh", 0)) - mesh.R_BH) > 0 or \
-            abs(float(const.get("v_lo", 0)) - mesh.V_LO) > 0:
-        raise TableFileError(f"{path}: mesh constants differ from this bhlut's")
+    digest = hashlib.sha256(_canonical(head)) if head["version"] >= 3 else hashlib.sha256()
+    digest.update(memoryview(raw).cast("B"))
+    if digest.hexdigest() != head["sha256"]:
+        raise TableFileError(f"{path}: checksum mismatch (corrupt header or payload)")
     data, start = {}, 0
     for o, n in zip(orders, sizes):
-        g = meshes[o][0]
-        data[o] = raw[start:start + n].reshape(g.nv, g.nu, g.nt, 4)
+        data[o] = raw[start:start + n].reshape(*layers[o].grid, 4)
         start += n
-    info = {"errors": head.get("errors"), **head.get("solver", {})}
-    first = meshes[orders[0]]
-    return Table(grid=first[0], params=first[1], data=data, info=info, meshes=meshes,
-                 encoding=head["encoding"])
+    info = {"errors": head.get("errors"), **head.get("solver", {}), **(head.get("info") or {})}
+    return Table(layers, data, info)

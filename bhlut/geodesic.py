@@ -40,9 +40,9 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from .constants import B_CRIT
 from .rk4 import rk4
 
-B_CRIT = 1.5 * jnp.sqrt(3.0)  # critical impact parameter 3 sqrt(3) / 2 (photon sphere r = 1.5)
 
 
 def binet_force(u):
@@ -184,5 +184,5 @@ def shadow_psi(v):
     The order-2 texture stores psi minus this: a secondary image lies just outside the shadow
     for most vertices, so what is left varies little with v (GLSL `bhlut_shadow_psi`).
     """
-    return jnp.arctan2(3.0 * jnp.sqrt(3.0) * jnp.sqrt(jnp.maximum(v - 1.0, 0.0)),
+    return jnp.arctan2(2.0 * B_CRIT * jnp.sqrt(jnp.maximum(v - 1.0, 0.0)),
                        (2.0 * v - 3.0) * jnp.sqrt(v + 3.0))

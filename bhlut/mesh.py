@@ -1,7 +1,7 @@
 """The table's mesh: viewer-distance axis plus a mapping of the vertex plane.
 
-Two mappings of the plane (`MAPPINGS`); a table says which one each ray order uses
-(`bhlut.table.ENCODINGS`):
+Two mappings of the plane (`bhlut.encoding.Mapping`); each layer of a table says which one it
+uses (`bhlut.table.Layer`):
 
 - "a1", the paper's Appendix A.1 (primary rays): texture axes (x, y, z) = (viewer distance,
   A.1 u, A.1 theta_c / pi);
@@ -18,8 +18,10 @@ Two mappings of the plane (`MAPPINGS`); a table says which one each ray order us
 
 Axes of the "a1" mapping:
 
-- viewer axis: l = log(v - 1), linear between log(V_LO - 1) and log(R_MAX - 1), so that the
-  region next to the horizon (where the DIGEST found a log(v) axis empty) has texels;
+- viewer axis: l = log(v - 1), linear between log(v_lo - 1) and log(v_hi - 1) of the layer's
+  viewer range (the whole range (V_LO, R_MAX) for a 3D table, so that the region next to the
+  horizon, where the DIGEST found a log(v) axis empty, has texels; a narrower one for a slab;
+  a single radius for a viewer slice, whose one viewer node sits exactly there);
 - A.1 u (Appendix A.1): the unique u in [0, 1] with the vertex on the circle
   (x - x_u)^2 + y^2 = r_u^2, x_u = r_u + a, a = u r_bh + (1 - u) r_v,
   r_u = u a / (1 - 2u): u = 0 is the viewer, u = 1 the hole's boundary r = r_bh, u = 1/2 the
@@ -40,7 +42,7 @@ Texel-centre convention: node i of an axis of n texels sits at warped coordinate
 s_i = i / (n - 1); its texture coordinate is (i + 0.5) / n, i.e. tc = (0.5 + s (n - 1)) / n,
 so s = 0 and s = 1 are exactly the first and last texel centres and the lookup never
 extrapolates (coordinates outside are clamped to the edge texel, as GL's CLAMP_TO_EDGE).
-The same formulas are written once in GLSL in `renderer/shaders/bhlut_mapping.glsl`.
+The same formulas are written once in GLSL in `renderer/shaders/bhlut_lookup.glsl`.
 """
 
 from __future__ import annotations
@@ -51,20 +53,19 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-MAPPINGS = ("a1", "rel")
-FAR = 1e7  # the radius of the far nodes (A.1's point at infinity, the "rel" circle y = 1)
+from .constants import FAR, NODE_BYTES, R_BH, R_MAX, V_LO
+from .encoding import Mapping
+from .parsing import is_power_of_two
 
-R_MAX = 1000.0
-R_BH = 1.0 + 1e-5  # the hole boundary of the mapping (p closer to the horizon is clamped)
-V_LO = 1.0 + 1e-4  # lowest viewer distance with a texel
-L_LO = float(np.log(V_LO - 1.0))
-L_HI = float(np.log(R_MAX - 1.0))
+FULL_VIEWER = (V_LO, R_MAX)   # the viewer range of a 3D table
 
 
 class MeshParams(NamedTuple):
-    """Density warp of each axis (v: viewer, u: the plane's first axis, t: its second): centre
-    c in [0, 1] and strength k >= 0 (0: uniform) of the first peak; weight w in [0, 1) (0: no
-    second peak), centre c2 and strength k2 of the second."""
+    """Density warp of each axis: v the viewer axis, u the plane's first axis (A.1 u, or y on
+    the "rel" mapping), t its second (A.1 theta_c / pi, or theta / pi on "rel"): centre c in
+    [0, 1] and strength k >= 0 (0: uniform) of the first peak; weight w in [0, 1) (0: no
+    second peak), centre c2 and strength k2 of the second. (The field names are those of the
+    mesh files.)"""
 
     v_c: float = 0.5
     v_k: float = 0.0
@@ -210,7 +211,7 @@ def plane_theta_c(p, theta, rv):
 
 
 class Grid(NamedTuple):
-    """Table sizes (viewer axis, u axis, theta_c axis); each a power of two."""
+    """Table sizes (viewer axis, the plane's first and second axes); each a power of two."""
 
     nv: int
     nu: int
@@ -220,6 +221,11 @@ class Grid(NamedTuple):
     def nodes(self) -> int:
         return self.nv * self.nu * self.nt
 
+    @property
+    def bytes(self) -> int:
+        """Memory of one order's texture (16 bytes a node)."""
+        return self.nodes * NODE_BYTES
+
 
 def plane_y(p, v, rbh=R_BH):
     """The "rel" mapping's distance coordinate (p - rbh) / (p - rbh + v) in [0, 1]."""
@@ -227,57 +233,87 @@ def plane_y(p, v, rbh=R_BH):
     return d / (d + v)
 
 
-def _check_mapping(mapping):
-    if mapping not in MAPPINGS:
-        raise ValueError(f"mapping must be one of {MAPPINGS}, got {mapping!r}")
+def viewer_log_range(viewer=FULL_VIEWER) -> tuple:
+    """(log(lo - 1), log(hi - 1)) of a viewer range: the ends of the viewer axis (the shader's
+    `bhlut_l_range`)."""
+    return tuple(float(np.log(float(x) - 1.0)) for x in viewer)
 
 
-def to_unit(v, p, theta, params: MeshParams, mapping: str = "a1"):
+def viewer_unit(v, viewer=FULL_VIEWER):
+    """Unit viewer coordinate (log(v - 1) between the ends of the viewer range, unclamped
+    above; 0 for a single radius)."""
+    lo, hi = (float(x) for x in viewer)
+    if hi == lo:
+        return jnp.zeros_like(jnp.asarray(v))
+    l_lo, l_hi = viewer_log_range(viewer)
+    return (jnp.log(jnp.maximum(v - 1.0, lo - 1.0)) - l_lo) / (l_hi - l_lo)
+
+
+def viewer_radius(l01, viewer=FULL_VIEWER):
+    """Inverse of `viewer_unit`: the viewer radius of unit coordinates (exactly the radius
+    of a single-radius range)."""
+    lo, hi = (float(x) for x in viewer)
+    if hi == lo:
+        return jnp.full_like(jnp.asarray(l01, jnp.float64), lo)
+    l_lo, l_hi = viewer_log_range(viewer)
+    return jnp.minimum(1.0 + jnp.exp(l_lo + l01 * (l_hi - l_lo)), hi)  # exp may round up
+
+
+def check_viewer(viewer) -> tuple:
+    """(lo, hi) of a viewer range inside [V_LO, R_MAX]; ValueError naming it else."""
+    try:
+        lo, hi = (float(x) for x in viewer)
+    except (TypeError, ValueError):
+        raise ValueError(f"a viewer range is two radii (lo, hi), got {viewer!r}") from None
+    if not (V_LO <= lo <= hi <= R_MAX):
+        raise ValueError(f"viewer range must satisfy {V_LO:g} <= lo <= hi <= {R_MAX:g}, got "
+                         f"({lo!r}, {hi!r})")
+    return lo, hi
+
+
+def to_unit(v, p, theta, params: MeshParams, mapping=Mapping.A1, viewer=FULL_VIEWER):
     """(v, p, theta) -> unwarped unit coordinates, clamped to [0, 1]: (l01, u, theta_c / pi)
-    ("a1") or (l01, y, theta / pi) ("rel")."""
-    _check_mapping(mapping)
-    l01 = (jnp.log(jnp.maximum(v - 1.0, V_LO - 1.0)) - L_LO) / (L_HI - L_LO)
-    if mapping == "rel":
-        return (jnp.clip(l01, 0.0, 1.0), jnp.clip(plane_y(p, v), 0.0, 1.0),
-                jnp.clip(theta / jnp.pi, 0.0, 1.0))
+    (A.1) or (l01, y, theta / pi) ("rel")."""
+    mapping = Mapping.parse(mapping)
+    l01 = jnp.clip(viewer_unit(v, viewer), 0.0, 1.0)
+    if mapping is Mapping.REL:
+        return l01, jnp.clip(plane_y(p, v), 0.0, 1.0), jnp.clip(theta / jnp.pi, 0.0, 1.0)
     u = plane_u(p, theta, v)
     t01 = plane_theta_c(p, theta, v) / jnp.pi
-    return jnp.clip(l01, 0.0, 1.0), u, jnp.clip(t01, 0.0, 1.0)
+    return l01, u, jnp.clip(t01, 0.0, 1.0)
 
 
-def warped(v, p, theta, params: MeshParams, mapping: str = "a1"):
+def warped(v, p, theta, params: MeshParams, mapping=Mapping.A1, viewer=FULL_VIEWER):
     """(v, p, theta) -> warped axis coordinates s in [0, 1]^3 (node i of n sits at i / (n - 1))."""
     return tuple(jnp.clip(warp2(x, *axis_params(params, ax)), 0.0, 1.0)
-                 for x, ax in zip(to_unit(v, p, theta, params, mapping), AXES))
+                 for x, ax in zip(to_unit(v, p, theta, params, mapping, viewer), AXES))
 
 
-def texcoord(v, p, theta, params: MeshParams, grid: Grid, mapping: str = "a1"):
+def texcoord(v, p, theta, params: MeshParams, grid: Grid, mapping=Mapping.A1,
+             viewer=FULL_VIEWER):
     """Forward map (v, p, theta) -> texture coordinates in [0, 1]^3 (texel-centred)."""
     return tuple((0.5 + si * (n - 1)) / n
-                 for si, n in zip(warped(v, p, theta, params, mapping), grid))
+                 for si, n in zip(warped(v, p, theta, params, mapping, viewer), grid))
 
 
-def _viewer(l01):
-    return jnp.minimum(1.0 + jnp.exp(L_LO + l01 * (L_HI - L_LO)), R_MAX)  # exp may round up
-
-
-def from_unit(l01, u, t01, rbh=R_BH, far=FAR, mapping: str = "a1"):
+def from_unit(l01, u, t01, rbh=R_BH, far=FAR, mapping=Mapping.A1, viewer=FULL_VIEWER):
     """Inverse map: unwarped unit coordinates -> (v, p, theta), in closed form.
 
     "rel": p = rbh + v y / (1 - y) (y = 1, and p past `far`: p = `far`), theta = pi t01.
-    "a1": see `_from_unit_a1`."""
-    _check_mapping(mapping)
-    if mapping == "a1":
-        return _from_unit_a1(l01, u, t01, rbh, far)
-    v = _viewer(l01)
+    A.1: see `_from_unit_a1`."""
+    mapping = Mapping.parse(mapping)
+    v = viewer_radius(l01, viewer)
+    if mapping is Mapping.A1:
+        return _from_unit_a1(v, u, t01, rbh, far)
     one_minus = 1.0 - u
     at_far = one_minus * (far - rbh) <= v * u
     p = jnp.where(at_far, far, rbh + v * u / jnp.where(at_far, 1.0, one_minus))
     return v, p, jnp.clip(t01 * jnp.pi, 0.0, jnp.pi)
 
 
-def _from_unit_a1(l01, u, t01, rbh=R_BH, far=FAR):
-    """Inverse map: unwarped unit coordinates -> (v, p, theta), in closed form.
+def _from_unit_a1(v, u, t01, rbh=R_BH, far=FAR):
+    """Inverse map of the A.1 plane at viewer radius v: (u, theta_c / pi) -> (v, p, theta), in
+    closed form.
 
     Inversion in the unit circle about the hole (w = z / |z|^2, z = x + i y) maps the A.1
     circle through O and V to the half-line w = 1/rv + t e^{i (pi - theta_c)}, t >= 0, and the
@@ -286,9 +322,8 @@ def _from_unit_a1(l01, u, t01, rbh=R_BH, far=FAR):
     constant term is <= 0, so exactly one root t >= 0. Then p = 1 / |w|, theta = arg w. The
     point at infinity (u = 1/2, theta_c = 0) becomes p = `far`.
     """
-    v = _viewer(l01)
-    tc = t01 * jnp.pi
-    c, s = jnp.cos(tc), jnp.sin(tc)
+    theta_c = t01 * jnp.pi
+    c, s = jnp.cos(theta_c), jnp.sin(theta_c)
     a = u * rbh + (1.0 - u) * v
     beta = u * (v - rbh) / v
     m = c * (u - beta)
@@ -315,21 +350,36 @@ def axis_unit(i, n, params: MeshParams, axis: str):
     return jnp.clip(unwarp2(s, *axis_params(params, axis)), 0.0, 1.0)
 
 
-def node_position(iv, iu, it, grid: Grid, params: MeshParams, mapping: str = "a1"):
+def node_position(iv, iu, it, grid: Grid, params: MeshParams, mapping=Mapping.A1,
+                  viewer=FULL_VIEWER):
     """(v, p, theta, u, theta_c) of the nodes with integer indices (iv, iu, it) (broadcast);
-    for the "rel" mapping (v, p, theta, y, theta).
+    for the "rel" mapping (v, p, theta, y, theta); the viewer axis spans `viewer`.
 
     Differentiable in `params` (the optimiser's node positions, `bhlut.mesh_opt`)."""
     a = axis_unit(iv, grid.nv, params, "v")
     b = axis_unit(iu, grid.nu, params, "u")
     c = axis_unit(it, grid.nt, params, "t")
     a, b, c = jnp.broadcast_arrays(a, b, c)
-    v, p, theta = from_unit(a, b, c, mapping=mapping)
+    v, p, theta = from_unit(a, b, c, mapping=mapping, viewer=viewer)
     return v, p, theta, b, c * jnp.pi
 
 
-def node_coords(grid: Grid, params: MeshParams, iv, mapping: str = "a1"):
+def node_coords(grid: Grid, params: MeshParams, iv, mapping=Mapping.A1, viewer=FULL_VIEWER):
     """(v, p, theta, u, theta_c) of every node in viewer slice(s) `iv` (float64 arrays)."""
     iv = jnp.atleast_1d(jnp.asarray(iv))
     return node_position(iv[:, None, None], jnp.arange(grid.nu)[None, :, None],
-                         jnp.arange(grid.nt)[None, None, :], grid, params, mapping)
+                         jnp.arange(grid.nt)[None, None, :], grid, params, mapping, viewer)
+
+
+def split_for_memory(memory_bytes: int) -> Grid:
+    """Default split 2^i x 2^j x 2^k of a per-order memory (16 bytes a node)."""
+    nodes = memory_bytes // NODE_BYTES
+    if NODE_BYTES * nodes != memory_bytes or not is_power_of_two(nodes):
+        raise ValueError(f"memory must be 16 bytes times a power of two, got {memory_bytes}")
+    n = nodes.bit_length() - 1
+    if n < 9:
+        raise ValueError(f"memory must be at least 8 KB, got {memory_bytes} bytes")
+    i = max(3, round(n / 4))
+    j = (n - i) // 2
+    k = n - i - j
+    return Grid(2**i, 2**j, 2**k)

@@ -4,18 +4,23 @@ A mesh file is JSON: {"format": "bhlut-mesh", "version": 1, "order": 1 or 2 (opt
 "memory_bytes", "grid": {"nv", "nu", "nt"} (optional), "mesh": {the MeshParams fields}, ...};
 `bhlut optimize` writes one (with its objective and history), `bhlut export --mesh` reads one.
 The shipped meshes (`bhlut/data/meshes.json`, made by `benchmarks/error_table.py`) are a list
-of such documents, one per memory and order; `default_mesh` picks the one for a memory and order.
+of such documents, one per memory and order; `default_mesh` picks the one for a memory and order,
+and `resolve_mesh` is the one function that resolves the mesh of (memory, order, mesh file,
+split) for export, optimize and the renderer's tables.
 """
 
 from __future__ import annotations
 
+import functools
 import json
+import math
 from importlib import resources
 from pathlib import Path
 
 from .atomic import atomic_write
-from .mesh import Grid, MeshParams, params_from_dict
-from .table import split_for_memory
+from .encoding import Mapping, mapping_of
+from .mesh import Grid, MeshParams, params_from_dict, split_for_memory
+from .parsing import ORDERS, check_grid_sizes, parse_grid
 
 # The start of the optimiser, and the mesh of a memory with no shipped mesh nearby, per order.
 # Order 1 (A.1 mapping): viewer density peaked at v ~ 4, strong log-like density into the A.1
@@ -36,19 +41,13 @@ def start_mesh(order: int) -> MeshParams:
     return START2 if order == 2 else START
 
 
-def mapping_of(order: int) -> str:
-    from .table import layout
-
-    return layout(order)[0]
-
-
 def mesh_doc(grid: Grid | None, params: MeshParams, order: int | None = None, **extra) -> dict:
     doc = {"format": "bhlut-mesh", "version": 1}
     if order is not None:
         doc["order"] = int(order)
-        doc["mapping"] = mapping_of(order)
+        doc["mapping"] = mapping_of(order).value
     if grid is not None:
-        doc["memory_bytes"] = grid.nodes * 16
+        doc["memory_bytes"] = grid.bytes
         doc["grid"] = {"nv": grid.nv, "nu": grid.nu, "nt": grid.nt}
     doc["mesh"] = {k: float(v) for k, v in params._asdict().items()}
     doc.update(extra)
@@ -69,20 +68,27 @@ def parse_mesh(doc, source="mesh") -> tuple:
         order = int(doc["order"]) if doc.get("order") is not None else None
     except (ValueError, KeyError, TypeError, AttributeError) as exc:
         raise ValueError(f"{source} is not a bhlut mesh ({type(exc).__name__}: {exc})") from None
-    if grid is not None and any(n < 2 or n & (n - 1) for n in grid):
-        raise ValueError(f"{source}: grid sizes must be powers of two >= 2, got {tuple(grid)}")
-    if any(not (x == x) or x < 0 for x in params):
+    if grid is not None:
+        check_grid_sizes(grid, f"{source}: grid sizes")
+    if any(not math.isfinite(x) or x < 0 for x in params):
         raise ValueError(f"{source}: mesh parameters must be >= 0, got {tuple(params)}")
     if any(not (0 <= w < 1) for w in (params.v_w, params.u_w, params.t_w)):
         raise ValueError(f"{source}: second-peak weights must be in [0, 1), got "
                          f"{(params.v_w, params.u_w, params.t_w)}")
-    if order not in (None, 1, 2):
+    if order is not None and order not in ORDERS:
         raise ValueError(f"{source}: order must be 1 or 2, got {order}")
-    mapping = doc.get("mapping", "a1")
-    if order is not None and mapping != mapping_of(order):
-        raise ValueError(f"{source}: a mesh of the {mapping!r} mapping; order {order} tables use "
-                         f"the {mapping_of(order)!r} mapping")
+    mapping = _doc_mapping(doc, source)
+    if order is not None and mapping is not mapping_of(order):
+        raise ValueError(f"{source}: a mesh of the {mapping.value!r} mapping; order {order} "
+                         f"tables use the {mapping_of(order).value!r} mapping")
     return params, grid, order
+
+
+def _doc_mapping(doc, source) -> Mapping:
+    try:
+        return Mapping.parse(doc.get("mapping", Mapping.A1.value))
+    except ValueError as exc:
+        raise ValueError(f"{source}: {exc}") from None
 
 
 def load_mesh(path) -> tuple:
@@ -98,30 +104,66 @@ def load_mesh(path) -> tuple:
 
 
 def shipped() -> list:
-    """The shipped mesh documents (empty if the package has none)."""
+    """The shipped mesh documents (empty if the package has none); read once."""
+    return [dict(d) for d in _shipped()]
+
+
+@functools.lru_cache(maxsize=1)
+def _shipped() -> tuple:
     try:
         text = resources.files("bhlut").joinpath("data/meshes.json").read_text()
     except (FileNotFoundError, OSError):
-        return []
-    return json.loads(text)["meshes"]
+        return ()
+    return tuple(json.loads(text)["meshes"])
 
 
 def default_mesh(memory_bytes: int, order: int) -> tuple:
     """(Grid, MeshParams, source) for a memory and order: the shipped mesh of that memory and
     order if there is one, else the params of the nearest shipped memory (or START) on the
     default split."""
-    docs = [d for d in shipped() if int(d.get("order", 0)) == order
-            and d.get("mapping", "a1") == mapping_of(order)]
+    docs = [d for d in _shipped() if int(d.get("order", 0)) == order
+            and _doc_mapping(d, "shipped mesh") is mapping_of(order)]
     for d in docs:
         if int(d["memory_bytes"]) == memory_bytes:
             params, grid, _ = parse_mesh(d, "shipped mesh")
             return grid, params, f"shipped mesh {memory_bytes // 2**20} MB order {order}"
     grid = split_for_memory(memory_bytes)
     if docs:
-        import math
-
         d = min(docs, key=lambda d: abs(math.log2(int(d["memory_bytes"]) / memory_bytes)))
         params, _, _ = parse_mesh(d, "shipped mesh")
         return grid, params, (f"params of the shipped {int(d['memory_bytes']) // 2**20} MB "
                               f"order {order} mesh on the default split")
     return grid, start_mesh(order), "built-in start mesh on the default split"
+
+
+def resolve_mesh(memory: int, order: int, *, mesh_file=None, split=None,
+                 other_order: str = "error") -> tuple:
+    """(Grid, MeshParams, source) of a table order: the one place export, optimize and the
+    renderer's tables resolve their mesh.
+
+    **Arguments:**
+    - `memory`: bytes of the order's texture.
+    - `mesh_file`: a mesh.json whose density (and grid, where it holds `memory`) to use;
+      default: the shipped mesh (`default_mesh`).
+    - `split`: a grid (Grid or "NVxNUxNT") that overrides the mesh's; it must hold `memory`.
+    - `other_order`: what a mesh file of another order does: "error" (ValueError) or
+      "default" (the order keeps its default mesh; export with a file of one order).
+    """
+    given = load_mesh(mesh_file) if mesh_file is not None else None
+    if given is not None and given[2] not in (None, order):
+        if other_order == "error":
+            raise ValueError(f"mesh file {mesh_file} is a mesh of order {given[2]}, not {order}")
+        given = None
+    if given is None:
+        grid, params, source = default_mesh(memory, order)
+    else:
+        params, grid, _ = given
+        source = str(mesh_file)
+    if split is not None:
+        text = split
+        grid = Grid(*(parse_grid(split) if isinstance(split, str) else split))
+        if grid.bytes != memory:
+            raise ValueError(f"--split {text} holds {grid.bytes} bytes, not {memory}")
+    elif grid is None or grid.bytes != memory:
+        grid = split_for_memory(memory)
+    return grid, params, source

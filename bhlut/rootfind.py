@@ -18,8 +18,6 @@ import equinox as eqx
 import jax
 import jax.numpy as jnp
 import optimistix as optx
-from optimistix._root_find import AbstractRootFinder  # the documented base class
-from optimistix._solution import RESULTS
 
 
 class _State(eqx.Module):
@@ -35,7 +33,7 @@ def _identity(y, args):
     return y
 
 
-class SafeguardedNewton(AbstractRootFinder):
+class SafeguardedNewton(optx.AbstractRootFinder):
     """Bracketed Newton for independent scalar problems with decreasing f.
 
     **Arguments:**
@@ -89,7 +87,7 @@ class SafeguardedNewton(AbstractRootFinder):
         return y_new, _State(lower, upper, done, f, seen_pos, seen_neg), aux
 
     def terminate(self, fn, y, args, options, state, tags):
-        return jnp.all(state.done), RESULTS.successful
+        return jnp.all(state.done), optx.RESULTS.successful
 
     def postprocess(self, fn, y, aux, args, options, state, tags, result):
         return y, aux, {"converged": state.done}

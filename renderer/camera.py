@@ -12,6 +12,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from bhlut.constants import R_MAX, V_LO
+
 
 def _unit(x, name):
     x = np.asarray(x, np.float64)
@@ -31,8 +33,9 @@ class Camera:
 
     def __post_init__(self):
         v = float(np.linalg.norm(np.asarray(self.position, np.float64)))
-        if not (1.0001 < v <= 1000.0):
-            raise ValueError(f"observer distance from the hole must be in (1.0001, 1000], got {v:g}")
+        if not (V_LO < v <= R_MAX):
+            raise ValueError(f"observer distance from the hole must be in ({V_LO:g}, {R_MAX:g}], "
+                             f"got {v:g}")
         if not (0.0 < float(self.fov_deg) < 179.0):
             raise ValueError(f"field of view must be in (0, 179) degrees, got {self.fov_deg}")
         w, h = self.size

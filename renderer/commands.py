@@ -13,6 +13,8 @@ from pathlib import Path
 
 import numpy as np
 
+from bhlut.parsing import parse_orders
+
 
 def parse_size(text: str) -> tuple:
     try:
@@ -31,8 +33,6 @@ def _scene(args):
     if getattr(args, "size", None):
         sc.camera = dataclasses.replace(sc.camera, size=parse_size(args.size))
     if getattr(args, "orders", None):
-        from bhlut.cli import parse_orders
-
         sc.orders = parse_orders(args.orders)
     if getattr(args, "table", None):
         sc.table_file = args.table
@@ -82,7 +82,7 @@ def render_scene(sc, out: Path, frames: int = 1, fps: float = 24.0, t0: float = 
     sr.frame(t0)   # compiles the shaders' first use, not counted
     rendered = []
     if frames == 1 and ext == ".png":
-        f = sr.frame(t0)
+        f = sr.frame(t0, stats=True)
         rendered.append(f)
         write_png(f.image, out)
     else:
@@ -91,7 +91,7 @@ def render_scene(sc, out: Path, frames: int = 1, fps: float = 24.0, t0: float = 
         def gen():
             for t in tqdm(t0 + sr.times(frames), desc="frames", unit="frame", disable=quiet,
                           file=sys.stderr):
-                f = sr.frame(float(t))
+                f = sr.frame(float(t), stats=True)
                 rendered.append(f)
                 yield f.image
 
@@ -178,13 +178,15 @@ def slice_errors(table, v: float, order: int, n: int = 20_000, seed: int = 0) ->
 def demo_render(out_dir: Path, quiet: bool = False) -> None:
     """The demo's rendering: the table at the viewer's distance (built once, cached), its
     error, out/demo.png and out/demo.mp4 with their frame rate."""
-    from . import scene as scene_mod, tablecache
+    from bhlut.store import cache_dir
+
+    from . import scene as scene_mod, scene_table
 
     sc = scene_mod.load("apollo")
     v = float(np.linalg.norm(sc.camera.position))
-    table = tablecache.for_scene(sc, quiet=quiet)
+    table = scene_table.for_scene(sc, quiet=quiet)
     print(f"\nrender table: the shipped 4 MB meshes solved at the viewer's distance v = {v:.4g} "
-          f"(cache: {tablecache.cache_dir()}):")
+          f"(store: {cache_dir()}):")
     for order in sc.orders:
         e = slice_errors(table, v, order)
         print(f"  order {order}: grid {tuple(table.mesh(order)[0])}, psi max "

@@ -1,10 +1,16 @@
-"""The one place an OpenGL context is created: headless EGL (Mesa llvmpipe here)."""
+"""The one place an OpenGL context is created (headless EGL, Mesa llvmpipe here), the shader
+sources (package files, with the constants and codes generated from Python prepended), and the
+uniform setter."""
 
 from __future__ import annotations
 
 from importlib import resources
 
 import moderngl
+
+from bhlut.encoding import glsl_defines
+
+GLSL_VERSION = "#version 430\n"
 
 
 def create_context(require: int = 430) -> moderngl.Context:
@@ -19,3 +25,15 @@ def create_context(require: int = 430) -> moderngl.Context:
 def shader_source(name: str) -> str:
     """Text of a packaged shader file (renderer/shaders/NAME)."""
     return resources.files("renderer").joinpath("shaders", name).read_text()
+
+
+def header(*defines: str) -> str:
+    """`#version`, the given `#define` lines, then the constants and registry codes of
+    `bhlut.encoding.glsl_defines` (so no shader types them)."""
+    return GLSL_VERSION + "".join(f"#define {d}\n" for d in defines) + glsl_defines()
+
+
+def set_uniform(prog, name: str, value) -> None:
+    """Set a uniform where the linker kept it (an unused one is optimised away)."""
+    if name in prog:
+        prog[name].value = value

@@ -8,11 +8,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from bhlut import mesh
-from .gl import shader_source
+from bhlut.mesh import viewer_log_range
+
+from .gl import header, set_uniform, shader_source
 
 _COMPUTE = """
-#version 430
 layout(local_size_x = 64) in;
 layout(std430, binding = 0) readonly buffer In { vec4 vpt[]; };
 layout(std430, binding = 1) writeonly buffer OutTc { vec4 tc_out[]; };
@@ -34,24 +34,20 @@ void main() {
 
 
 def set_mesh_uniforms(prog, table, order: int) -> None:
-    """Inject the mesh of a table's order into a program that includes bhlut_lookup.glsl."""
-    g, p = table.mesh(order)
-
-    def put(name, value):
-        if name in prog:
-            prog[name].value = value
-
-    put("bhlut_warp_c", (p.v_c, p.u_c, p.t_c))
-    put("bhlut_warp_k", (p.v_k, p.u_k, p.t_k))
-    put("bhlut_warp_w", (p.v_w, p.u_w, p.t_w))
-    put("bhlut_warp_c2", (p.v_c2, p.u_c2, p.t_c2))
-    put("bhlut_warp_k2", (p.v_k2, p.u_k2, p.t_k2))
-    put("bhlut_r_bh", mesh.R_BH)
-    put("bhlut_l_range", (mesh.L_LO, mesh.L_HI))
-    put("bhlut_size", (g.nt, g.nu, g.nv))
-    put("bhlut_mapping", {"a1": 0, "rel": 1}[table.mapping(order)])
-    put("bhlut_base", {"raw": 0, "flat": 1, "shadow": 2, "bent": 3}[table.base(order)])
-    put("bhlut_interp", {"linear": 0, "cubic-v": 1, "cubic-v-ex": 2}[table.interpolation(order)])
+    """Inject the layer of a table's order into a program that includes bhlut_lookup.glsl:
+    its mesh, viewer range and the registry codes of its mapping, base and interpolation."""
+    lay = table.layer(order)
+    g, p = lay.grid, lay.params
+    values = {
+        "bhlut_warp_c": (p.v_c, p.u_c, p.t_c), "bhlut_warp_k": (p.v_k, p.u_k, p.t_k),
+        "bhlut_warp_w": (p.v_w, p.u_w, p.t_w), "bhlut_warp_c2": (p.v_c2, p.u_c2, p.t_c2),
+        "bhlut_warp_k2": (p.v_k2, p.u_k2, p.t_k2),
+        "bhlut_l_range": viewer_log_range(lay.viewer),
+        "bhlut_size": (g.nt, g.nu, g.nv), "bhlut_mapping": lay.mapping.code,
+        "bhlut_base": lay.base.code, "bhlut_interp": lay.interpolation.code,
+    }
+    for name, value in values.items():
+        set_uniform(prog, name, value)
 
 
 def upload_table(ctx, table, order: int, *, linear: bool = True):
@@ -72,7 +68,7 @@ def gpu_lookup(ctx, table, order: int, v, p, theta):
     texelFetch trilinear one (bhlut_trilinear), float32."""
     v, p, theta = np.broadcast_arrays(*(np.asarray(x, np.float32) for x in (v, p, theta)))
     n = v.size
-    src = _COMPUTE % shader_source("bhlut_lookup.glsl")
+    src = header() + _COMPUTE % shader_source("bhlut_lookup.glsl")
     prog = ctx.compute_shader(src)
     set_mesh_uniforms(prog, table, order)
     tex = upload_table(ctx, table, order)

@@ -7,7 +7,8 @@ Per object and ray order:
    ends; a triangle whose edge fails at the largest depth is not drawn (the Einstein-ring
    case); triangles wholly off screen or inside the horizon are culled. It writes a plain list
    (all edges straight) and a tessellation list with edge levels;
-2. the plain list is drawn by a vertex stage that looks each vertex up in the table
+2. the plain list is drawn (an indirect draw whose count the classifier wrote: no read-back
+   before drawing) by a vertex stage that looks each vertex up in the table
    (`bhlut_project.glsl` on `bhlut_lookup.glsl`) and projects it by the static viewer's pinhole
    camera (`scene_vert.glsl` with BHLUT_PLAIN);
 3. the tessellation list goes through the tessellation stages (`scene_tesc.glsl` with the
@@ -28,29 +29,35 @@ from dataclasses import dataclass, field
 import moderngl
 import numpy as np
 
+from bhlut.geodesic import shadow_psi
+
 from . import colour
 from .camera import Camera
-from .gl import create_context, shader_source
+from .gl import create_context, header, set_uniform, shader_source
 from .lookup_gpu import set_mesh_uniforms, upload_table
 
 MAX_DEPTH = 6        # edges of at most 2^6 = 64 parts (GL's guaranteed tessellation limit)
 D_MAX = 1.0e5        # depth range of d mapped to the depth buffer (log scale)
-STATS_STRIDE = 256   # bytes between the statistics of two draws (SSBO offset alignment)
+# Bytes between the statistics blocks of two draws: a multiple of the SSBO offset alignment
+# (256) and of the 20-byte indirect draw command (moderngl addresses commands by index).
+STATS_STRIDE = 1280
 STATS = ("triangles", "tessellated", "depth_sum", "dropped", "culled", "plain", "sub_drawn",
          "sub_dropped")
+CMD_PLAIN, CMD_TESS = 10, 15   # uint offsets of the two draw commands in a block
+COMMAND_BYTES = 20
+put = set_uniform
 
 
-def _sources():
-    head = "#version 430\n"
-    lib = head + shader_source("bhlut_lookup.glsl") + shader_source("bhlut_project.glsl")
-    return head, lib
+def _lib() -> str:
+    return shader_source("bhlut_lookup.glsl") + shader_source("bhlut_project.glsl")
 
 
 def _programs(ctx, gs_tessellator: bool = False) -> dict:
-    head, lib = _sources()
+    head = header()
+    lib = head + _lib()
     shade = shader_source("bhlut_shade.glsl")
     frag = head + shader_source("scene_frag.glsl")
-    plain = lib.replace("#version 430\n", "#version 430\n#define BHLUT_PLAIN 1\n", 1)
+    plain = header("BHLUT_PLAIN 1") + _lib()
     return {
         "plain": ctx.program(vertex_shader=plain + shade + shader_source("scene_vert.glsl"),
                              fragment_shader=frag),
@@ -64,24 +71,16 @@ def _programs(ctx, gs_tessellator: bool = False) -> dict:
                             geometry_shader=lib + shade + shader_source("scene_gs_tess.glsl"),
                             fragment_shader=frag)} if gs_tessellator else {}) | {
         f"pass{k}": ctx.compute_shader(
-        lib.replace("#version 430\n", f"#version 430\n#define BHLUT_PASS {k}\n", 1)
+        header(f"BHLUT_PASS {k}") + _lib()
         + shader_source("bhlut_edge.glsl") + shader_source("scene_classify.glsl"))
         for k in (1, 2, 3)}
 
 
 def shadow_cos(camera: Camera) -> float:
-    """cos of the hole shadow's angular radius psi_c for a static viewer, a = 1:
-    sin(psi_c) = (3 sqrt(3) / 2) sqrt(1 - 1/v) / v, psi_c > 90 deg inside the photon sphere."""
+    """cos of the hole shadow's angular radius psi_c for a static viewer
+    (`bhlut.geodesic.shadow_psi`; psi_c > 90 deg inside the photon sphere)."""
     v = float(np.linalg.norm(np.asarray(camera.position, np.float64)))
-    s = min(1.5 * np.sqrt(3.0) * np.sqrt(1.0 - 1.0 / v) / v, 1.0)
-    c = float(np.sqrt(1.0 - s * s))
-    return c if v >= 1.5 else -c
-
-
-def put(prog, name, value):
-    """Set a uniform where the linker kept it."""
-    if name in prog:
-        prog[name].value = value
+    return float(np.cos(float(shadow_psi(v))))
 
 
 def _mat3(m):
@@ -90,10 +89,10 @@ def _mat3(m):
 
 @dataclass
 class DrawItem:
-    """One object of a frame: an uploaded mesh and its placement and motion."""
+    """One object of a frame: an uploaded model and its placement and motion."""
 
-    mesh: "GpuMesh"
-    model: np.ndarray                      # 4x4 model -> world
+    model: "GpuModel"
+    placement: np.ndarray                  # 4x4 model -> world
     velocity: tuple = (0.0, 0.0, 0.0)      # coordinate velocity dx/dt (c = 1)
     spin: tuple = (0.0, 0.0, 0.0)          # angular velocity about the hole (rigid orbit)
     tint: tuple | None = None              # (r, g, b): overrides the model's colours
@@ -102,7 +101,7 @@ class DrawItem:
 @dataclass
 class Frame:
     image: np.ndarray                      # (height, width, 3) uint8, row 0 at the top
-    stats: dict = field(default_factory=dict)
+    stats: dict = field(default_factory=dict)   # empty unless asked for (render(stats=True))
     seconds: float = 0.0
 
 
@@ -116,8 +115,8 @@ def edge_lists(faces) -> tuple:
     return uniq, inv.reshape(-1, 3)
 
 
-class GpuMesh:
-    """A model's vertex and index buffers, its edge lists, and per ray order the classifier's
+class GpuModel:
+    """A triangle model's vertex and index buffers, its edge lists, and per ray order the classifier's
     outputs (plain and tessellation lists, edge levels, vertex images, edge depths) and the
     vertex arrays drawing them."""
 
@@ -170,11 +169,13 @@ class Renderer:
 
     def __init__(self, table, size, *, orders=None, ctx=None, max_depth: int = MAX_DEPTH,
                  tol_px: float = 1.0, cull: bool = True, all_tess: bool = False,
-                 sub_check: bool = True, gs_tessellator: bool = False):
+                 sub_check: bool = True, gs_tessellator: bool = False, indirect: bool = True):
         """`all_tess` sends every triangle through the tessellation stages and `sub_check=False`
         skips the rule on generated triangles: both only to measure the alternatives
         (benchmarks/render_fps.py), as is `gs_tessellator` (the tessellation list cut by a
-        geometry shader, at most depth 3, instead of the tessellation stages)."""
+        geometry shader, at most depth 3, instead of the tessellation stages) and
+        `indirect=False` (the counts read back after the compute passes and the draws sized on
+        the host: the frame waits for the GPU once; the way before indirect draws)."""
         self.ctx = ctx or create_context()
         self.size = (int(size[0]), int(size[1]))
         self.orders = tuple(orders or table.orders)
@@ -186,6 +187,7 @@ class Renderer:
         self.table = table
         ctx = self.ctx
         self.gs_tessellator = bool(gs_tessellator)
+        self.indirect = bool(indirect)
         self.programs = {o: _programs(ctx, self.gs_tessellator) for o in self.orders}
         self.textures = {o: upload_table(ctx, table, o, linear=False) for o in self.orders}
         rgb, rng = colour.table()
@@ -204,16 +206,17 @@ class Renderer:
                 put(prog, "bhlut_bb_log_range", rng)
                 put(prog, "bhlut_table", 0)
                 put(prog, "bhlut_blackbody", 1)
-        head, _ = _sources()
+        head = header()
         self.background = ctx.program(vertex_shader=head + shader_source("background_vert.glsl"),
                                       fragment_shader=head + shader_source("background_frag.glsl"))
         self.bg_vao = ctx.vertex_array(self.background, [])
         self.stats_buf = ctx.buffer(reserve=STATS_STRIDE)
+        self._blank = (0, b"")
         self.fbo = ctx.framebuffer(color_attachments=[ctx.renderbuffer(self.size, 4)],
                                    depth_attachment=ctx.depth_renderbuffer(self.size))
 
-    def upload(self, model) -> GpuMesh:
-        return GpuMesh(self, model)
+    def upload(self, model) -> GpuModel:
+        return GpuModel(self, model)
 
     def _camera_uniforms(self, prog, cam: Camera):
         put(prog, "bhlut_viewer", tuple(float(x) for x in cam.position))
@@ -224,7 +227,7 @@ class Renderer:
     @staticmethod
     def _object_values(it: DrawItem) -> dict:
         """An object's uniforms, formed once a frame and set on each program that draws it."""
-        m = np.asarray(it.model, np.float64)
+        m = np.asarray(it.placement, np.float64)
         vals = {"bhlut_model": tuple(m.T.ravel()),
                 "bhlut_normal_matrix": _mat3(np.linalg.inv(m[:3, :3]).T),
                 "bhlut_velocity": tuple(float(x) for x in it.velocity),
@@ -237,9 +240,11 @@ class Renderer:
 
     def render(self, camera: Camera, items, *, background=(0.02, 0.02, 0.05),
                light=None, ambient: float = 0.25, colour_shift: bool = True,
-               read: bool = True) -> Frame:
+               read: bool = True, stats: bool = False) -> Frame:
         """Draw one frame; returns the image (None with read=False: the frame stays in
-        `self.fbo`), the tessellation statistics and the wall time to the finished frame."""
+        `self.fbo`), the wall time to the finished frame and, with stats=True, the
+        tessellation statistics (read once, after the frame). The classifier's counts drive
+        indirect draws, so nothing is read back between the compute passes and the draws."""
         if tuple(camera.size) != self.size:
             raise ValueError(f"camera size {camera.size} differs from the renderer's {self.size}")
         ctx = self.ctx
@@ -262,10 +267,11 @@ class Renderer:
         # and no compute pass waits for pending rasterisation.
         slots = [(o, i) for o in self.orders for i in range(len(items))]
         stride = STATS_STRIDE
-        if self.stats_buf.size < stride * max(len(slots), 1):
+        n_slots = max(len(slots), 1)
+        if self.stats_buf.size < stride * n_slots:
             self.stats_buf.release()
-            self.stats_buf = ctx.buffer(reserve=stride * max(len(slots), 1))
-        self.stats_buf.write(bytes(stride * max(len(slots), 1)))
+            self.stats_buf = ctx.buffer(reserve=stride * n_slots)
+        self.stats_buf.write(self._blank_stats(n_slots))
         frame_uniforms = {"bhlut_light": tuple(float(x) for x in light),
                           "bhlut_ambient": float(ambient),
                           "bhlut_colour_shift": 1.0 if colour_shift else 0.0}
@@ -281,36 +287,35 @@ class Renderer:
                 put(prog, k, val)
 
         for s, (o, i) in enumerate(slots):
-            progs, mesh = self.programs[o], items[i].mesh
+            progs, model = self.programs[o], items[i].model
             self.textures[o].use(0)
             self.stats_buf.bind_to_storage_buffer(0, offset=s * stride, size=stride)
-            for j, b in enumerate(mesh.bindings(o)):
+            for j, b in enumerate(model.bindings(o)):
                 b.bind_to_storage_buffer(j + 1)
-            for k, count in ((1, mesh.vertices), (2, mesh.edges), (3, mesh.triangles)):
+            for k, count in ((1, model.vertices), (2, model.edges), (3, model.triangles)):
                 prog = progs[f"pass{k}"]
                 set_object(prog, i)
                 put(prog, "bhlut_count", count)
                 prog.run(group_x=(count + 63) // 64)
                 ctx.memory_barrier()
-        counts = np.frombuffer(self.stats_buf.read(), np.uint32).reshape(-1, stride // 4)
-        tessellated = False
+        per_slot = stride // COMMAND_BYTES
+        counts = None if self.indirect else \
+            np.frombuffer(self.stats_buf.read(), np.uint32).reshape(-1, stride // 4)
+        tess = ("gs", moderngl.TRIANGLES) if self.gs_tessellator else ("tess", moderngl.PATCHES)
         for s, (o, i) in enumerate(slots):
-            progs, mesh = self.programs[o], items[i].mesh
-            n_plain, n_tess = int(counts[s, 5]), int(counts[s, 1])
+            progs, model = self.programs[o], items[i].model
             self.textures[o].use(0)
             self.stats_buf.bind_to_storage_buffer(0, offset=s * stride, size=stride)
-            mesh.levels[o].bind_to_storage_buffer(5)
-            mesh.vimg[o].bind_to_storage_buffer(6)
-            if n_plain:
-                set_object(progs["plain"], i)
-                mesh.vaos[o, "plain"].render(moderngl.TRIANGLES, vertices=3 * n_plain)
-            if n_tess and self.gs_tessellator:
-                set_object(progs["gs"], i)
-                mesh.vaos[o, "gs"].render(moderngl.TRIANGLES, vertices=3 * n_tess)
-            elif n_tess:
-                set_object(progs["tess"], i)
-                mesh.vaos[o, "tess"].render(moderngl.PATCHES, vertices=3 * n_tess)
-                tessellated = True
+            model.levels[o].bind_to_storage_buffer(5)
+            model.vimg[o].bind_to_storage_buffer(6)
+            for (kind, mode), cmd in (("plain", moderngl.TRIANGLES), CMD_PLAIN), (tess, CMD_TESS):
+                set_object(progs[kind], i)
+                if counts is None:
+                    model.vaos[o, kind].render_indirect(
+                        self.stats_buf, mode, count=1,
+                        first=s * per_slot + 4 * cmd // COMMAND_BYTES)
+                elif counts[s, cmd]:
+                    model.vaos[o, kind].render(mode, vertices=int(counts[s, cmd]))
         if read:
             raw = self.fbo.read(components=3, alignment=1)
             img = np.frombuffer(raw, np.uint8).reshape(self.size[1], self.size[0], 3)[::-1]
@@ -322,10 +327,20 @@ class Renderer:
         err = ctx.error
         if err != "GL_NO_ERROR":
             raise RuntimeError(f"OpenGL error while rendering: {err}")
-        if tessellated:   # the geometry stage's counts (after the frame: no wait)
+        totals = {}
+        if stats:   # after the frame: no wait
             counts = np.frombuffer(self.stats_buf.read(), np.uint32).reshape(-1, stride // 4)
-        totals = counts[:len(slots), :len(STATS)].astype(np.int64).sum(0)
-        return Frame(img, dict(zip(STATS, (int(c) for c in totals))), seconds)
+            sums = counts[:len(slots), :len(STATS)].astype(np.int64).sum(0)
+            totals = dict(zip(STATS, (int(c) for c in sums)))
+        return Frame(img, totals, seconds)
+
+    def _blank_stats(self, n_slots: int) -> bytes:
+        """Zeroed statistics blocks with instanceCount = 1 in both draw commands (kept)."""
+        if self._blank[0] != n_slots:
+            block = np.zeros((n_slots, STATS_STRIDE // 4), np.uint32)
+            block[:, CMD_PLAIN + 1] = block[:, CMD_TESS + 1] = 1
+            self._blank = (n_slots, block.tobytes())
+        return self._blank[1]
 
     def release(self):
         self.ctx.release()

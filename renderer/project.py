@@ -7,11 +7,8 @@ from __future__ import annotations
 
 import numpy as np
 
+from bhlut.constants import B_WEAK, P_MAX, P_MIN
 from bhlut.geodesic import flat_psi
-
-P_MAX = 1.0e8   # the table nodes are solved out to r = 1e8 (bvp.solve_nodes)
-P_MIN = 1.0001
-B_WEAK = 30.0
 
 
 def _perp(n):

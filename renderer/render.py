@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import models, tablecache
+from . import models, scene_table
 from .pipeline import DrawItem, Renderer
 
 
@@ -20,11 +20,11 @@ class SceneRenderer:
             if key not in loaded:
                 m = models.load(obj.model)
                 loaded[key] = m.centred(obj.fit) if obj.fit is not None else m
-        self.table = table or tablecache.for_scene(scene, quiet)
+        self.table = table or scene_table.for_scene(scene, quiet)
         self.renderer = Renderer(self.table, scene.camera.size, orders=scene.orders, ctx=ctx,
                                  **renderer_kw)
-        self._meshes = {key: self.renderer.upload(m) for key, m in loaded.items()}
-        self.items = [(obj, self._meshes[(obj.model, obj.fit)]) for obj in scene.objects]
+        self._models = {key: self.renderer.upload(m) for key, m in loaded.items()}
+        self.items = [(obj, self._models[(obj.model, obj.fit)]) for obj in scene.objects]
 
     @property
     def triangles(self) -> int:
@@ -37,9 +37,9 @@ class SceneRenderer:
     def frame(self, t: float = 0.0, **kw):
         sc = self.scene
         draw = []
-        for obj, mesh in self.items:
+        for obj, gpu_model in self.items:
             m, vel, spin = obj.placement(t)
-            draw.append(DrawItem(mesh, m, tuple(vel), tuple(spin), obj.colour))
+            draw.append(DrawItem(gpu_model, m, tuple(vel), tuple(spin), obj.colour))
         return self.renderer.render(sc.camera, draw, background=sc.background, light=sc.light,
                                     ambient=sc.ambient, colour_shift=sc.colour_shift, **kw)
 

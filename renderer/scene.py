@@ -20,7 +20,7 @@ Schwarzschild radius). Example (TOML; every field has a default):
     file = "scene.bhlut"                # a 3D table, built there when absent (default: none)
     memory = "4MB"                      # per order, for a table built on demand
     slice = true                        # render from a slice of the table at the observer's
-                                        # distance (bhlut.viewer_slice, finer and exact in v);
+                                        # distance (a viewer slice, finer and exact in v);
                                         # false: the 3D table (default: the cached 4 MB one)
 
     [[objects]]
@@ -49,8 +49,11 @@ from pathlib import Path
 
 import numpy as np
 
+from bhlut.constants import R_MAX
+from bhlut.parsing import parse_memory, parse_orders
+
 from .camera import Camera
-from .models import FILE_TYPES
+from .models import BUILTIN, FILE_TYPES
 
 DEMO_OBSERVER = dict(position=[0.0, 2.0, -25.0], look_at=[0.0, 0.0, 0.0], up=[0.0, 1.0, 0.0],
                      fov=40.0, size=[800, 600])
@@ -203,8 +206,8 @@ def _camera(d) -> Camera:
 def _orbit(d, where, observer) -> Orbit:
     _known(d, ("radius", "axis", "phase", "start"), where)
     r = _num(d, "radius", where, DEMO_ORBIT["radius"], 1.5)
-    if r > 1000.0:
-        raise ValueError(f"{where}.radius must be <= 1000, got {r:g}")
+    if r > R_MAX:
+        raise ValueError(f"{where}.radius must be <= {R_MAX:g}, got {r:g}")
     axis = _vec(d, "axis", where, DEMO_ORBIT["axis"])
     if np.linalg.norm(axis) == 0:
         raise ValueError(f"{where}.axis must not be zero")
@@ -263,13 +266,14 @@ def from_dict(doc: dict, source: str = "", base: Path | None = None) -> Scene:
             raise ValueError(f"table.file must be a path, got {tfile!r}")
         if base is not None and not Path(tfile).is_absolute():
             tfile = str(base / tfile)
-    from bhlut.cli import parse_memory, parse_orders
-
-    memory = parse_memory(str(table.get("memory", "4MB")))
+    memory = table.get("memory", "4MB")
+    if isinstance(memory, bool) or not isinstance(memory, (str, int, float)):
+        raise ValueError(f"table.memory must be a size like \"4MB\", got {memory!r}")
+    memory = parse_memory(memory, "table.memory")
     orders = doc.get("orders", [1, 2])
     if not isinstance(orders, list):
         raise ValueError(f"scene: orders must be a list like [1, 2], got {orders!r}")
-    orders = parse_orders(",".join(str(o) for o in orders))
+    orders = parse_orders(orders, "scene: orders")
     shift = doc.get("colour_shift", True)
     if not isinstance(shift, bool):
         raise ValueError(f"scene: colour_shift must be true or false, got {shift!r}")
@@ -285,7 +289,7 @@ def from_dict(doc: dict, source: str = "", base: Path | None = None) -> Scene:
 def default_for_model(model: str) -> Scene:
     """The demo scene round one model on the demo orbit: a built-in model at scale 2, a model
     file centred and scaled to a bounding radius of 1.5."""
-    builtin = model in ("apollo", "shuttle", "sphere")
+    builtin = model in BUILTIN
     scene = from_dict({"objects": [{"model": model, "scale": 2.0 if builtin else 1.0,
                                     "orbit": DEMO_ORBIT}]}, source=f"default scene round {model}")
     if not builtin:
@@ -299,7 +303,7 @@ def load(path) -> Scene:
     key = str(path)
     p = Path(key)
     ext = p.suffix.lower()
-    if key in ("apollo", "shuttle", "sphere") or ext in FILE_TYPES:
+    if key in BUILTIN or ext in FILE_TYPES:
         if ext in FILE_TYPES and not p.is_file():
             raise ValueError(f"model file {key!r} does not exist")
         return default_for_model(key)

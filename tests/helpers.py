@@ -24,3 +24,23 @@ def domain_points(n_log, n_uni, seed=0):
 
 def max_abs_deg(a, b):
     return float(np.degrees(np.max(np.abs(np.asarray(a, float) - np.asarray(b, float)))))
+
+
+def run_main(argv, capsys):
+    """(exit status, stdout, stderr) of the real `bhlut` entry point run in this process
+    (`bhlut.cli.main`): argument and input errors need no subprocess and JAX import each."""
+    import jax
+
+    from bhlut import cli
+
+    keep = {k: getattr(jax.config, k) for k in ("jax_compilation_cache_dir",
+                                                 "jax_persistent_cache_min_compile_time_secs")}
+    try:
+        rc = cli.main([str(a) for a in argv])
+    except SystemExit as exc:
+        rc = exc.code
+    finally:   # (main turns on the persistent compilation cache: not for the test session)
+        for k, x in keep.items():
+            jax.config.update(k, x)
+    out = capsys.readouterr()
+    return rc, out.out, out.err

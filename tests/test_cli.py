@@ -8,6 +8,7 @@ import sys
 import pytest
 
 import bhlut
+from helpers import run_main
 
 BHLUT = [sys.executable, "-m", "bhlut"]
 
@@ -36,12 +37,12 @@ def test_solve_prints_json_matching_the_library():
     (("solve", "10", "10", "90", "--order", "3"), "--order"),
     (("solve", "10", "ten", "90"), "ten"),
 ])
-def test_bad_input_one_line_exit_2(args, needle):
-    r = run(*args)
-    assert r.returncode == 2
-    assert needle in r.stderr
-    assert "Traceback" not in r.stderr
-    assert len(r.stderr.strip().splitlines()) == 1
+def test_bad_input_one_line_exit_2(args, needle, capsys):
+    rc, _, err = run_main(args, capsys)
+    assert rc == 2
+    assert needle in err
+    assert "Traceback" not in err
+    assert len(err.strip().splitlines()) == 1
 
 
 def test_demo_runs(tmp_path):

@@ -3,7 +3,7 @@
 import jax.numpy as jnp
 import numpy as np
 
-from bhlut import mesh
+from bhlut.encoding import Base
 from bhlut.table import _interpolate
 from renderer.lookup_gpu import gpu_lookup
 
@@ -23,9 +23,7 @@ def test_texcoords_agree_with_jax(gl, small_table):
     v, p, t = _samples(100_000, 1)
     for order in (1, 2):
         tc, _, _ = gpu_lookup(gl, small_table, order, v, p, t)
-        g, prm = small_table.mesh(order)
-        tz, ty, tx = (np.asarray(a) for a in mesh.texcoord(v, p, t, prm, g,
-                                                           small_table.mapping(order)))
+        tz, ty, tx = (np.asarray(a) for a in small_table.layer(order).texcoord(v, p, t))
         assert np.max(np.abs(tc - np.stack([tx, ty, tz], -1))) < 4e-6, order
 
 
@@ -39,22 +37,19 @@ def test_two_peak_texcoords_agree_with_jax(gl):
                            v_c2=0.3, v_k2=8.0, u_w=0.15, u_c2=1.0, u_k2=100.0, t_w=0.3,
                            t_c2=1.0, t_k2=5.0)
     grid = bhlut.Grid(4, 16, 16)
-    table = bhlut.Table(grid=grid, params=prm,
-                        data={o: np.zeros((*grid, 4), np.float32) for o in (1, 2)})
+    table = bhlut.Table.of(grid, prm, {o: np.zeros((*grid, 4), np.float32) for o in (1, 2)})
     v, p, t = _samples(50_000, 4)
     for order in (1, 2):
         tc, _, _ = gpu_lookup(gl, table, order, v, p, t)
-        tz, ty, tx = (np.asarray(a) for a in mesh.texcoord(v, p, t, prm, table.grid,
-                                                           table.mapping(order)))
+        tz, ty, tx = (np.asarray(a) for a in table.layer(order).texcoord(v, p, t))
         assert np.max(np.abs(tc - np.stack([tx, ty, tz], -1))) < 4e-6, order
 
 
 def _spread(table, order, v, p, t, delta):
     """Largest change of the looked-up values when the texture coordinates move by delta."""
-    g, prm = table.mesh(order)
-    tz, ty, tx = (np.asarray(a) for a in mesh.texcoord(v, p, t, prm, g, table.mapping(order)))
+    tz, ty, tx = (np.asarray(a) for a in table.layer(order).texcoord(v, p, t))
     tex = jnp.asarray(table.data[order])
-    kind = table.interpolation(order)
+    kind = table.layer(order).interpolation
     base = np.asarray(_interpolate(tex, tx, ty, tz, interpolation=kind))
     out = np.zeros_like(base)
     for dx, dy, dz in [(delta, 0, 0), (0, delta, 0), (0, 0, delta)]:
@@ -85,7 +80,7 @@ def _assert_matches_sample(gl, table, order, v, p, t):
     _, val, _ = gpu_lookup(gl, table, order, v, p, t)
     ref = np.stack([np.asarray(a) for a in table.sample(v, p, t, order)], -1)
     bound = _spread(table, order, v, p, t, 4e-6) + 1e-6 * (1 + np.abs(ref))
-    if table.base(order) != "raw":
+    if table.layer(order).base is not Base.RAW:
         # the base psi added back (flat-space psi: sin, atan; shadow radius: sqrt, atan; in
         # float32): GLSL's built-ins are not correctly rounded (llvmpipe measured: up to
         # 1.5e-6 rad off XLA's); allow 3e-6
@@ -110,10 +105,10 @@ def test_viewer_slice_lookup_agrees_and_is_exact_in_v(gl, small_table):
     Table.sample within float32 rounding (the same bound as above); and at its nodes the
     slice holds the solver's values at exactly that v (1e-6 rad: float32 storage)."""
     import bhlut
-    from bhlut.viewer_slice import at_viewer, slice_nodes
 
     v0 = 7.5
-    sl = at_viewer({o: small_table.mesh(o) for o in (1, 2)}, v0, refine=0)
+    sl = bhlut.at_viewer(small_table.layers.values(), v0, refine=0, progress=False)
+    assert sl.shape == "slice" and all(sl.layer(o).viewer == (v0, v0) for o in (1, 2))
     rng = np.random.default_rng(3)
     n = 20_000
     v = np.full(n, v0, np.float32)
@@ -121,10 +116,29 @@ def test_viewer_slice_lookup_agrees_and_is_exact_in_v(gl, small_table):
     t = rng.uniform(0, np.pi, n).astype(np.float32)
     for order in (1, 2):
         _assert_matches_sample(gl, sl, order, v, p, t)
-    g, prm = sl.mesh(2)
-    vv, pp, tt, _, _ = (np.asarray(a) for a in slice_nodes(g, prm, v0, sl.mapping(2)))
+    vv, pp, tt, _, _ = (np.asarray(a)[0] for a in sl.layer(2).nodes([0]))
+    assert np.all(vv == v0)
     pick = np.s_[5:-5:7, 3:-3:5]
     sol = bhlut.solve(vv[pick].ravel(), pp[pick].ravel(), tt[pick].ravel(), order=2,
                       dtype="float64", steps=64)
     stored = sl.values(2)[0][pick][..., 0].ravel()
     assert np.max(np.abs(stored - np.asarray(sol.psi))) < 1e-6
+
+
+def test_older_encodings_agree_with_jax(gl):
+    # The registry codes of every choice reach the shader: tables of the read-only presets
+    # ("flat1": both orders trilinear on A.1, order 2 raw; "flat1cv-rel2": order 1 "cubic-v"
+    # minus the flat psi, order 2 on "rel" minus the shadow) looked up in GLSL equal
+    # Table.sample within the bound of _assert_matches_sample.
+    import bhlut
+
+    prm = bhlut.MeshParams(v_c=0.3, v_k=2.0, u_c=0.5, u_k=4.0, t_c=0.0, t_k=3.0)
+    v, p, t = _samples(20_000, 6)
+    seen = set()
+    for enc in ("flat1", "flat1cv-rel2"):
+        table = bhlut.build(bhlut.Grid(8, 32, 32), prm, (1, 2), encoding=enc, progress=False)
+        for order in (1, 2):
+            lay = table.layer(order)
+            seen |= {lay.mapping, lay.base, lay.interpolation}
+            _assert_matches_sample(gl, table, order, v, p, t)
+    assert {Base.RAW, Base.FLAT, Base.SHADOW} <= seen

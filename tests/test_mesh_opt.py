@@ -11,9 +11,10 @@ import numpy as np
 import pytest
 
 import bhlut
-from bhlut import errors, geodesic, mesh
+from helpers import run_main
+from bhlut import accuracy, geodesic, mesh
 from bhlut.bvp import solve_nodes
-from bhlut.meshfile import (START, START2, default_mesh, load_mesh, mesh_doc, save_mesh,
+from bhlut.meshfile import (START, START2, load_mesh, mesh_doc, save_mesh,
                             start_mesh)
 from bhlut.mesh_opt import objective as ob
 from bhlut.mesh_opt.optimize import optimize
@@ -35,7 +36,7 @@ def real_interpolation(params, cell, v, p, theta, order):
     solved afresh (float64, 64 steps) at `params`: the quantity the surrogate differentiates,
     computed without it. Order 1 on the A.1 mapping, stored minus the bent flat-space psi;
     order 2 on the "rel" mapping, minus the shadow radius."""
-    mapping = "a1" if order == 1 else "rel"
+    mapping = bhlut.Mapping.A1 if order == 1 else bhlut.Mapping.REL
     offsets = np.array([[dv, du, dt] for dv in (-1, 0, 1, 2) for du in (0, 1) for dt in (0, 1)])
     ijk = cell[:, None, :] + offsets[None]
     ijk[..., 0] = np.clip(ijk[..., 0], 0, GRID.nv - 1)
@@ -78,15 +79,17 @@ def real_interpolation(params, cell, v, p, theta, order):
 def test_gradients_agree_with_finite_differences(order):
     start = start_mesh(order)
     table = bhlut.build(GRID, start, (order,), progress=False)
-    v, p, theta = (x[:40] for x in errors.samples("paper", 1000, seed=7))
-    cell = ob.cells(start, GRID, v, p, theta, table.mapping(order))
+    v, p, theta = (x[:40] for x in accuracy.samples("paper", 1000, seed=7))
+    lay = table.layer(order)
+    cell = ob.cells(start, GRID, v, p, theta, lay.mapping)
     psi0 = ob.corner_values(table, order, cell)
     free = ob.free_params(order)   # order 1: with the u axis's second peak (weight, strength)
     z0 = ob.to_vector(start, free)
 
     def f(z):
         return ob.interpolated_psi(ob.from_vector(z, start, free), jnp.asarray(GRID, jnp.float64),
-                                   cell, psi0, v, p, theta, order)
+                                   cell, psi0, v, p, theta, order,
+                                   (lay.mapping, lay.base, lay.interpolation))
 
     # at the table's own mesh the surrogate is the lookup (float32 table values: 1e-5 rad)
     np.testing.assert_allclose(np.asarray(f(z0)), np.asarray(table.sample(v, p, theta, order)[0]),
@@ -110,8 +113,8 @@ def test_gradients_agree_with_finite_differences(order):
 def test_optimizer_lowers_the_objective_and_the_mesh_reloads(tmp_path):
     grid = bhlut.Grid(8, 32, 32)
     n = 20_000
-    ref = errors.truth("paper", n, 1, progress=False)[:, 0]
-    v, p, theta = errors.samples("paper", n)
+    ref = accuracy.truth("paper", n, 1, progress=False)[:, 0]
+    v, p, theta = accuracy.samples("paper", n)
     res = optimize(grid, 1, (v, p, theta, ref), START, outer=4)
     first = res.history[0]["psi_max_deg"]
     assert res.max_deg < first, res.history
@@ -142,20 +145,22 @@ def test_mesh_file_refusals(tmp_path):
     assert (params.v_w, params.u_w, params.t_w) == (0.0, 0.0, 0.0)
 
 
-def test_default_mesh_is_the_shipped_one():
-    from bhlut.meshfile import shipped
+def test_resolve_mesh_honours_file_split_and_memory(tmp_path):
+    from bhlut.meshfile import resolve_mesh
 
-    from bhlut.meshfile import mapping_of
-
-    docs = [d for d in shipped() if d.get("mapping", "a1") == mapping_of(int(d["order"]))]
-    assert {int(d["order"]) for d in docs} == {1, 2}
-    for d in docs:
-        grid, params, source = default_mesh(int(d["memory_bytes"]), int(d["order"]))
-        assert "shipped" in source
-        assert tuple(grid) == (d["grid"]["nv"], d["grid"]["nu"], d["grid"]["nt"])
-        assert params._asdict() == pytest.approx(d["mesh"])
-    grid, params, _ = default_mesh(64 * 1024, 1)  # no shipped mesh that small
-    assert grid.nodes * 16 == 64 * 1024
+    grid, params, _ = resolve_mesh(64 * 1024, 1)  # no shipped mesh that small: default split
+    assert grid.bytes == 64 * 1024
+    path = save_mesh(tmp_path / "m.json", mesh_doc(bhlut.Grid(8, 32, 16), START2, 2))
+    g2, p2, source = resolve_mesh(64 * 1024, 2, mesh_file=path)
+    assert (g2, p2, source) == (bhlut.Grid(8, 32, 16), START2, str(path))
+    g3, p3, _ = resolve_mesh(64 * 1024, 2, mesh_file=path, split="4x64x16")
+    assert (g3, p3) == (bhlut.Grid(4, 64, 16), START2)
+    assert resolve_mesh(128 * 1024, 2, mesh_file=path)[0].bytes == 128 * 1024  # file grid too small
+    assert resolve_mesh(64 * 1024, 1, mesh_file=path, other_order="default")[1] != START2
+    with pytest.raises(ValueError, match="order 2, not 1"):
+        resolve_mesh(64 * 1024, 1, mesh_file=path)
+    with pytest.raises(ValueError, match="holds"):
+        resolve_mesh(64 * 1024, 2, split="8x8x8")
 
 
 def run_cli(*args, cwd=None):
@@ -188,7 +193,9 @@ def test_optimize_cli_feeds_export(tmp_path):
     (("optimize", "--out", "never.txt"), ".json"),
     (("error-table", "--sizes", "3", "--out", "never"), "--sizes"),
 ])
-def test_optimize_bad_input(tmp_path, args, needle):
-    r = run_cli(*args, cwd=tmp_path)
-    assert r.returncode == 2 and needle in r.stderr and "Traceback" not in r.stderr, r.stderr
+def test_optimize_bad_input(tmp_path, args, needle, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("BHLUT_CACHE_DIR", str(tmp_path.parent / (tmp_path.name + "-cache")))
+    rc, _, err = run_main(args, capsys)
+    assert rc == 2 and needle in err and "Traceback" not in err, err
     assert not any(tmp_path.iterdir())

@@ -34,9 +34,10 @@ def render_cache(tmp_path_factory):
 @pytest.fixture(scope="session")
 def render_table(render_cache):
     """The renderer's default 3D table (4 MB an order, the shipped meshes), built once."""
-    from renderer import tablecache
+    from bhlut import store
+    from renderer import scene_table
 
-    return tablecache.load(render_cache / tablecache.default_path().name, quiet=True)
+    return store.table(scene_table.default_layers(), quiet=True, folder=render_cache)
 
 
 @pytest.fixture(scope="session")
@@ -142,18 +143,19 @@ def test_einstein_ring_matches_traced_rays_and_solver(gl_ctx, render_table, rend
     = 0.66 px on this axis). The tracer is exact to 1e-9 rad; sampling a band at pixel centres
     moves its inner edge out and its outer edge in by up to ~0.5 px each, which cancels in the
     mid radius but not in an edge (hence 1 px + 0.5 px for the edges)."""
-    from renderer import tablecache
     import bhlut
+    from bhlut import store
+    from bhlut.build import slice_layers
 
     v, p, R = 20.0, 20.0, 0.25
     size = (400, 400)
     cam = looking_at((0.0, 0.0, -v), fov_deg=40.0, size=size)
-    table = tablecache.viewer_slice({1: render_table.mesh(1)}, v, quiet=True,
-                                    cache=render_cache)
+    table = store.table(slice_layers([render_table.layer(1)], v), quiet=True,
+                        folder=render_cache)
     r = Renderer(table, size, orders=(1,), ctx=gl_ctx)
     mesh = r.upload(models.sphere(colour=(1.0, 1.0, 1.0)))
     frame = r.render(cam, [DrawItem(mesh, place((0.0, 0.0, p), R, rot_x(90.0)))],
-                     background=(0.0, 0.0, 0.0), ambient=1.0, colour_shift=False)
+                     background=(0.0, 0.0, 0.0), ambient=1.0, colour_shift=False, stats=True)
     lo, hi = lit_radii(frame.image, (size[0] / 2, size[1] / 2))
     assert np.isfinite(lo).mean() > 0.9, "the ring is not closed"
     mid = np.nanmedian(0.5 * (lo + hi))
@@ -226,7 +228,7 @@ def test_far_model_matches_flat_perspective(gl, renderers, viewer, look):
     m = place(pos, 10.0, rot_x(30.0))
     r = renderers(size)
     frame = r.render(cam, [DrawItem(r.upload(model), m)], background=(0, 0, 0), ambient=1.0,
-                     colour_shift=False)
+                     colour_shift=False, stats=True)
     ours = frame.image.max(-1) > 40
     flat = flat_mask(gl, model, m, cam)
     assert flat.sum() > 2000 and ours.sum() > 2000
@@ -301,7 +303,7 @@ def test_edge_rule_matches_host_twin(gl, renderers, render_table):
     m = place((0.3, 0.2, 8.0), 1.5, rot_x(60.0))
     r = renderers(size, orders=(1,))
     mesh = r.upload(model)
-    frame = r.render(cam, [DrawItem(mesh, m)])
+    frame = r.render(cam, [DrawItem(mesh, m)], stats=True)
     gpu = np.frombuffer(mesh.edge_depth[1].read(), np.int32)
     edges, _ = edge_lists(model.faces)
     W = (np.c_[model.vertices, np.ones(len(model.vertices))] @ m.T)[:, :3]
@@ -326,10 +328,11 @@ def test_tessellation_statistics_follow_the_rule(renderers):
     behind = place((0.3, 0.0, 10.0), 2.0)
     r = renderers(size)
     mesh = r.upload(models.apollo())
-    s_far = r.render(cam, [DrawItem(mesh, far)]).stats
-    s_behind = r.render(cam, [DrawItem(mesh, behind)]).stats
+    s_far = r.render(cam, [DrawItem(mesh, far)], stats=True).stats
+    s_behind = r.render(cam, [DrawItem(mesh, behind)], stats=True).stats
     loose = renderers(size, tol_px=1000.0)
-    s_loose = loose.render(cam, [DrawItem(loose.upload(models.apollo()), behind)]).stats
+    s_loose = loose.render(cam, [DrawItem(loose.upload(models.apollo()), behind)],
+                           stats=True).stats
     assert s_far["tessellated"] < 0.01 * s_far["triangles"]
     assert s_behind["tessellated"] > 0.02 * s_behind["triangles"]
     assert s_behind["dropped"] > 0 and s_behind["sub_drawn"] > 0
@@ -345,7 +348,7 @@ def test_object_through_the_horizon_and_colour_shift(renderers):
     cam = looking_at((0.0, 0.0, -15.0), fov_deg=60.0, size=size)
     r = renderers(size)
     sph = r.upload(models.sphere(colour=(0.9, 0.9, 0.9)))
-    straddle = r.render(cam, [DrawItem(sph, place((0.0, 0.0, 0.8), 0.9))])
+    straddle = r.render(cam, [DrawItem(sph, place((0.0, 0.0, 0.8), 0.9))], stats=True)
     assert straddle.stats["culled"] + straddle.stats["dropped"] > 0
 
     def rb(frame):
@@ -415,7 +418,7 @@ def test_3ds_reader_on_real_files(tmp_path, render_cache):
     distinct corners, every edge shared by two triangles, sides and face diagonals of a box);
     every file reads with finite vertices and valid faces; `bhlut render file.3ds` renders it
     on the demo orbit; a truncated file is refused with a one-line error."""
-    from renderer.tds import load_3ds
+    from renderer.reader_3ds import load_3ds
 
     base = _assimp_models()
     files = sorted(base.glob("*.3[dD][sS]"))
@@ -486,7 +489,34 @@ def run_cli(*args, env=None):
                           timeout=600)
 
 
-def test_cli_render_png_mp4_and_model_file(tmp_path, render_cache):
+def test_scene_table_file_gives_its_layers_from_the_header(tmp_path, monkeypatch):
+    """With `[table] file` the slice is solved on the file's own layers, read from its header
+    alone: a file whose payload is damaged still gives them (the 3D texels are not read), while
+    drawing from the 3D table itself (`slice = false`) refuses it."""
+    import bhlut
+    from bhlut import store
+    from renderer import scene_table
+
+    monkeypatch.setenv("BHLUT_CACHE_DIR", str(tmp_path / "cache"))
+    prm = bhlut.MeshParams(u_k=7.0, t_k=3.0)
+    table = bhlut.build(bhlut.Grid(8, 16, 16), prm, (1, 2), progress=False)
+    path = bhlut.save_table(table, tmp_path / "t.bhlut")
+    raw = bytearray(path.read_bytes())
+    raw[-8] ^= 0x10
+    path.write_bytes(bytes(raw))
+    doc = {"objects": [{"model": "sphere"}], "orders": [2], "table": {"file": str(path)},
+           "observer": {"position": [0, 0, -12]}}
+    got = scene_table.for_scene(scene_mod.from_dict(doc), quiet=True)
+    assert got.orders == (2,) and got.shape == "slice"
+    lay = got.layer(2)
+    assert lay.params == prm and lay.viewer == (12.0, 12.0) and tuple(lay.grid) == (1, 64, 64)
+    assert store.table_path([lay]).is_file()
+    with pytest.raises(bhlut.TableFileError, match="checksum"):
+        scene_table.for_scene(scene_mod.from_dict({**doc, "table": {"file": str(path),
+                                                                    "slice": False}}))
+
+
+def test_cli_render_png_mp4_and_model_file(tmp_path, render_cache, capsys, monkeypatch):
     """`bhlut render` writes a PNG of a scene, an MP4 of an orbit and a PNG of a bare model
     file on the demo orbit; bad input exits 2 with one line and writes nothing."""
     import trimesh
@@ -509,17 +539,22 @@ def test_cli_render_png_mp4_and_model_file(tmp_path, render_cache):
     r = run_cli("render", str(obj), "--size", "160x120", "--time", "3", "--out",
                 str(tmp_path / "m.png"), env=env)
     assert r.returncode == 0, r.stderr
+    from helpers import run_main
+
+    monkeypatch.setenv("BHLUT_CACHE_DIR", str(render_cache))
     for args, msg in [(["nope.toml", "--out", str(tmp_path / "x.png")], "does not exist"),
                       (["apollo", "--out", str(tmp_path / "x.jpg")], "--out must end"),
                       (["apollo", "--frames", "3", "--out", str(tmp_path / "x.png")], ".mp4"),
                       (["apollo", "--size", "0x5", "--out", str(tmp_path / "x.png")], "--size"),
                       (["apollo", "--frames", "0", "--out", str(tmp_path / "x.mp4")], "--frames")]:
-        r = run_cli("render", *args, env=env)
-        assert r.returncode == 2 and msg in r.stderr and "Traceback" not in r.stderr, r.stderr
-        assert len(r.stderr.strip().splitlines()) == 1
+        rc, _, err = run_main(["render", *args], capsys)
+        assert rc == 2 and msg in err and "Traceback" not in err, err
+        assert len(err.strip().splitlines()) == 1
     assert not (tmp_path / "x.png").exists() and not (tmp_path / "x.mp4").exists()
-    r = run_cli("view", "apollo", env={**env, "DISPLAY": "", "WAYLAND_DISPLAY": ""})
-    assert r.returncode == 2 and "needs a display" in r.stderr
+    monkeypatch.setenv("DISPLAY", "")
+    monkeypatch.setenv("WAYLAND_DISPLAY", "")
+    rc, _, err = run_main(["view", "apollo"], capsys)
+    assert rc == 2 and "needs a display" in err
 
 
 @pytest.mark.parametrize("t", [0.0, 4.0])
@@ -544,7 +579,7 @@ def test_model_behind_the_hole_draws_no_chords(renderers, render_table, t):
     for order in (1, 2):
         r = renderers(size, orders=(order,))
         frame = r.render(cam, [DrawItem(r.upload(model), m)], background=(0, 0, 0),
-                         ambient=1.0, colour_shift=False)
+                         ambient=1.0, colour_shift=False, stats=True)
         assert frame.stats["sub_dropped"] > 0 or frame.stats["dropped"] > 0
         d, _, _, _, ok = project.image(render_table, order, cam.position, surface)
         rs = np.linalg.norm(cam.pixel(d[ok]) - hole, axis=1)

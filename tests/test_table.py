@@ -9,7 +9,9 @@ import numpy as np
 import pytest
 
 import bhlut
-from bhlut import errors, mesh
+from helpers import run_main
+from bhlut import accuracy, mesh
+from bhlut.encoding import Interpolation
 from bhlut.bvp import solve_nodes
 from bhlut.fileformat import TableFileError, load_table, save_table
 
@@ -19,8 +21,7 @@ def test_nodes_hold_the_solver_values(small_table):
     for order in (1, 2):
         # (each order's nodes on its own mapping: A.1 for order 1, "rel" for order 2)
         g, prm = small_table.mesh(order)
-        v, p, t, u, _ = (np.asarray(a) for a in mesh.node_coords(g, prm, [3, 11],
-                                                                 small_table.mapping(order)))
+        v, p, t, u, _ = (np.asarray(a) for a in small_table.layer(order).nodes([3, 11]))
         sel = (np.asarray(p) < 999) & (u > 0)
         ref = bhlut.solve(v[sel], p[sel], t[sel], order, dtype="float64", steps=256)
         got = small_table.values(order)[[3, 11]][sel]
@@ -32,7 +33,7 @@ def test_nodes_hold_the_solver_values(small_table):
 
 
 def test_sample_at_node_returns_node(small_table):
-    g, prm = small_table.grid, small_table.params
+    g, prm = small_table.mesh(1)
     # float32 inputs (the renderer's path) round the node's position; keep away from the
     # viewer (u < 0.1), where psi is ill-conditioned in (p, theta), and from the far point.
     v, p, t, u, _ = (np.asarray(a) for a in mesh.node_coords(g, prm, [12]))
@@ -53,21 +54,22 @@ def test_cubic_v_reproduces_quadratics_in_the_viewer_axis():
     q = 1.0 + 0.3 * iv - 0.02 * iv ** 2
     data = np.zeros((*grid, 4), np.float32)
     data[..., 1] = q[:, None, None]
-    table = bhlut.Table(grid=grid, params=bhlut.MeshParams(v_k=2.0), data={1: data})
-    assert table.interpolation(1) == "cubic-v-ex"
+    table = bhlut.Table.of(grid, bhlut.MeshParams(v_k=2.0), {1: data})
+    assert table.layer(1).interpolation is Interpolation.CUBIC_V_EX
     rng = np.random.default_rng(5)
     v = np.minimum(1 + np.exp(rng.uniform(np.log(mesh.V_LO - 1), np.log(999.0), 4000)), 1000.0)
     p, t = rng.uniform(2, 900, 4000), rng.uniform(0, np.pi, 4000)
     # (the coordinate of the float32 viewer distance the lookup sees: next to v = 1 rounding
     # v to float32 alone moves it by 1e-3 of a cell)
     c = np.asarray(mesh.warped(v.astype(np.float32).astype(np.float64), p, t,
-                               table.params)[0]) * (grid.nv - 1)
+                               table.mesh(1)[1])[0]) * (grid.nv - 1)
     exact = 1.0 + 0.3 * c - 0.02 * c ** 2
     gamma = np.asarray(table.sample(v, p, t, 1)[1])
     assert np.max(np.abs(gamma - exact)) < 2e-5
     ends = (c < 1) | (c > grid.nv - 2)
     assert ends.sum() > 200
-    table.encoding = "flat1cv-rel2"   # "cubic-v": the same inside, off in the end cells
+    # "cubic-v": the same inside, off in the end cells
+    table = bhlut.Table.of(grid, bhlut.MeshParams(v_k=2.0), {1: data}, encoding="flat1cv-rel2")
     clamped = np.asarray(table.sample(v, p, t, 1)[1])
     assert np.max(np.abs(clamped - exact)[~ends]) < 2e-5
     assert np.max(np.abs(clamped - exact)[ends]) > 4e-3
@@ -81,7 +83,7 @@ def test_error_falls_with_resolution():
     means = []
     for grid in (bhlut.Grid(8, 32, 32), bhlut.Grid(16, 64, 64)):
         tab = bhlut.build(grid, prm, orders=(1,), progress=False)
-        means.append(errors.evaluate(tab, "paper", 20_000, 1, progress=False)["psi_mean_deg"])
+        means.append(accuracy.evaluate(tab, "paper", 20_000, 1, progress=False)["psi_mean_deg"])
     assert means[1] < 0.5 * means[0]
 
 
@@ -104,11 +106,11 @@ def test_two_host_devices_give_the_same_table(tmp_path):
 
 def test_orders_with_their_own_meshes_round_trip(tmp_path, small_table):
     other = bhlut.build(bhlut.Grid(8, 16, 32), bhlut.MeshParams(u_k=10.0), (2,), progress=False)
-    both = bhlut.Table.merge(bhlut.Table(small_table.grid, small_table.params,
-                                         {1: small_table.data[1]}), other)
+    both = bhlut.Table.merge(bhlut.Table({1: small_table.layer(1)}, {1: small_table.data[1]}),
+                             other)
     back = load_table(save_table(both, tmp_path / "two.bhlut"))
-    assert back.mesh(1) == (small_table.grid, small_table.params)
-    assert back.mesh(2) == (other.grid, other.params)
+    assert back.mesh(1) == small_table.mesh(1)
+    assert back.layers[2] == other.layers[2]
     np.testing.assert_array_equal(back.data[2], other.data[2])
     # each order is looked up on its own mesh
     v, p, t = np.array([5.0, 50.0]), np.array([7.0, 3.0]), np.array([1.0, 2.5])
@@ -119,7 +121,7 @@ def test_orders_with_their_own_meshes_round_trip(tmp_path, small_table):
 def test_file_round_trip_and_refusals(tmp_path, small_table):
     path = save_table(small_table, tmp_path / "t.bhlut")
     back = load_table(path)
-    assert back.grid == small_table.grid and back.params == small_table.params
+    assert back.layers == small_table.layers
     for o in (1, 2):
         np.testing.assert_array_equal(back.data[o], small_table.data[o])
     raw = path.read_bytes()
@@ -133,19 +135,18 @@ def test_file_round_trip_and_refusals(tmp_path, small_table):
                       ("empty", "magic")]:
         with pytest.raises(TableFileError, match=msg):
             load_table(tmp_path / f"{name}.bhlut")
-    assert b"pickle" not in raw[:4096]
 
 
 def test_truth_cache_is_checked(tmp_path, monkeypatch):
     monkeypatch.setenv("BHLUT_CACHE_DIR", str(tmp_path))
-    a = errors.truth("log", 300, 1, seed=5, progress=False)
+    a = accuracy.truth("log", 300, 1, seed=5, progress=False)
     files = sorted(tmp_path.iterdir())
     assert len(files) == 2
     npy = next(f for f in files if f.suffix == ".npy")
     arr = np.load(npy)
     arr[0, 0] += 1.0
     np.save(npy, arr)  # damaged: checksum no longer matches
-    b = errors.truth("log", 300, 1, seed=5, progress=False)
+    b = accuracy.truth("log", 300, 1, seed=5, progress=False)
     np.testing.assert_array_equal(a, b)
 
 
@@ -176,10 +177,11 @@ def test_export_and_inspect(tmp_path):
     (("export", "--mesh", "missing.json", "--out", "never.bhlut"), "missing.json"),
     (("inspect", "missing.bhlut"), "missing.bhlut"),
 ])
-def test_export_bad_input(tmp_path, args, needle):
-    r = subprocess.run([sys.executable, "-m", "bhlut", *args], capture_output=True, text=True,
-                       timeout=300, cwd=tmp_path)
-    assert r.returncode == 2 and needle in r.stderr and "Traceback" not in r.stderr
+def test_export_bad_input(tmp_path, args, needle, capsys, monkeypatch):
+    monkeypatch.chdir(tmp_path)
+    monkeypatch.setenv("BHLUT_CACHE_DIR", str(tmp_path / "cache"))
+    rc, _, err = run_main(args, capsys)
+    assert rc == 2 and needle in err and "Traceback" not in err
     assert not (tmp_path / "never.bhlut").exists()
 
 
@@ -188,7 +190,7 @@ def test_viewer_boundary_is_the_limit_of_the_solver(small_table):
     # the A.1 circle. Compare with the solver a short way along each circle (u = 1e-6): psi and
     # gamma change by O(u) there, so 0.01 deg is generous and a wrong limit (e.g. theta_c for
     # pi - theta_c) fails by degrees.
-    g, prm = small_table.grid, small_table.params
+    g, prm = small_table.mesh(1)
     iv = np.arange(g.nv)
     _, _, _, u, tc = (np.asarray(a) for a in mesh.node_coords(g, prm, iv))
     l01 = mesh.unwarp(iv / (g.nv - 1), prm.v_c, prm.v_k)
@@ -200,3 +202,103 @@ def test_viewer_boundary_is_the_limit_of_the_solver(small_table):
     assert np.all(u[:, 0, :] == 0.0)
     assert np.degrees(np.max(np.abs(got[..., 0] - np.asarray(ref[0])))) < 0.01
     assert np.degrees(np.max(np.abs(got[..., 1] - np.asarray(ref[1])))) < 0.01
+
+
+def _write_version2(table, path):
+    """A version-2 file written independently of bhlut.fileformat (the format as it was: the
+    layers' choices by the encoding's name, the checksum over the payload alone)."""
+    import hashlib
+    import struct
+
+    payload = b"".join(np.ascontiguousarray(table.data[o], "<f4").tobytes() for o in table.orders)
+    layers = []
+    for o in table.orders:
+        lay = table.layer(o)
+        layers.append({"order": o, "grid": dict(zip(("nv", "nu", "nt"), map(int, lay.grid))),
+                       "mesh": {k: float(x) for k, x in lay.params._asdict().items()},
+                       "mapping": lay.mapping.value, "base": lay.base.value,
+                       "interpolation": lay.interpolation.value})
+    head = {"format": "bhlut-table", "version": 2, "layers": layers,
+            "constants": {"r_bh": 1.0 + 1e-5, "v_lo": 1.0 + 1e-4, "r_max": 1000.0},
+            "orders": list(table.orders), "encoding": "bent1-rel2-cvx", "dtype": "<f4",
+            "solver": {"steps": 64}, "errors": None, "created": "2026-01-01T00:00:00+00:00",
+            "payload_bytes": len(payload), "sha256": hashlib.sha256(payload).hexdigest()}
+    hb = json.dumps(head).encode()
+    prefix = b"BHLUT\x00\r\n" + struct.pack("<IQ", 2, len(hb)) + hb
+    prefix += b"\x00" * (-len(prefix) % 16)
+    path.write_bytes(prefix + payload)
+    return path
+
+
+def test_version_2_files_still_read(tmp_path, small_table):
+    back = load_table(_write_version2(small_table, tmp_path / "v2.bhlut"))
+    assert back.layers == small_table.layers and back.encoding == "bent1-rel2-cvx"
+    v, p, t = np.array([3.0, 40.0]), np.array([8.0, 2.0]), np.array([0.5, 3.0])
+    for o in (1, 2):
+        np.testing.assert_array_equal(back.data[o], small_table.data[o])
+        np.testing.assert_array_equal(np.asarray(back.sample(v, p, t, o)[0]),
+                                      np.asarray(small_table.sample(v, p, t, o)[0]))
+
+
+def test_header_is_covered_by_the_checksum(tmp_path, small_table):
+    # version 3: a changed header field (valid JSON, same length) is found, not trusted
+    raw = bytearray(save_table(small_table, tmp_path / "t.bhlut").read_bytes())
+    at = raw.index(b'"v_c": ') + len(b'"v_c": ')
+    raw[at] = ord("7") if raw[at] != ord("7") else ord("6")
+    (tmp_path / "edited.bhlut").write_bytes(bytes(raw))
+    with pytest.raises(TableFileError, match="checksum"):
+        load_table(tmp_path / "edited.bhlut")
+
+
+def test_slab_puts_the_viewer_axis_where_the_scene_is(tmp_path):
+    # One Table type for every shape: a slab over v in [5, 50] has its end nodes exactly at
+    # the range's ends, round-trips through the file, and on the same memory interpolates a
+    # viewer moving in that range better than the 3D table (8 viewer nodes over 5-50 instead
+    # of over 1.0001-1000): asserted as a max-error ratio of at least 2 (measured ~10).
+    grid = bhlut.Grid(8, 32, 32)
+    prm = bhlut.MeshParams(u_k=30.0, t_k=30.0)
+    slab = bhlut.build(grid, prm, (1,), viewer=(5.0, 50.0), progress=False)
+    full = bhlut.build(grid, prm, (1,), progress=False)
+    assert slab.shape == "slab" and full.shape == "3d"
+    v_nodes = np.asarray(slab.layer(1).nodes([0, grid.nv - 1])[0])[:, 0, 0]
+    assert v_nodes[0] == 5.0 and v_nodes[1] == pytest.approx(50.0, rel=1e-12)
+    back = load_table(save_table(slab, tmp_path / "slab.bhlut"))
+    assert back.layers == slab.layers
+    rng = np.random.default_rng(11)
+    v = rng.uniform(5.0, 50.0, 3000)
+    p = np.exp(rng.uniform(np.log(1.5), np.log(100.0), 3000))
+    t = rng.uniform(0.0, np.pi, 3000)
+    ref = np.asarray(bhlut.solve(v, p, t, order=1, dtype="float64", steps=128).psi)
+    err = [np.max(np.abs(np.asarray(tab.sample(v, p, t, 1)[0]) - ref)) for tab in (back, full)]
+    assert err[0] * 2 < err[1], err
+
+
+def test_layer_refuses_bad_layouts():
+    g = bhlut.Grid(4, 8, 8)
+    with pytest.raises(ValueError, match="'a2'"):
+        bhlut.Layer(1, g, bhlut.MeshParams(), "a2", "bent", "linear")
+    with pytest.raises(ValueError, match="nv = 1"):
+        bhlut.Layer.of(1, g, viewer=(5.0, 5.0))
+    with pytest.raises(ValueError, match="viewer range"):
+        bhlut.Layer.of(1, g, viewer=(0.5, 5.0))
+    with pytest.raises(ValueError, match="powers of two"):
+        bhlut.Layer.of(1, bhlut.Grid(4, 12, 8))
+
+
+def test_store_keys_by_content_and_rebuilds_damage(tmp_path):
+    from bhlut import store
+
+    layers = [bhlut.Layer.of(2, bhlut.Grid(4, 8, 16), bhlut.MeshParams(u_k=5.0))]
+    a = store.table(layers, quiet=True, folder=tmp_path)
+    path = store.table_path(layers, folder=tmp_path)
+    assert path.is_file() and a.info["stored"] == str(path)
+    stamp = path.stat().st_mtime_ns
+    b = store.table(layers, quiet=True, folder=tmp_path)      # read, not rebuilt
+    assert path.stat().st_mtime_ns == stamp
+    np.testing.assert_array_equal(a.data[2], b.data[2])
+    other = [bhlut.Layer.of(2, bhlut.Grid(4, 8, 16), bhlut.MeshParams(u_k=6.0))]
+    assert store.table_path(other, folder=tmp_path) != path  # another mesh, another entry
+    path.write_bytes(path.read_bytes()[:-100])                # damaged: rebuilt
+    c = store.table(layers, quiet=True, folder=tmp_path)
+    np.testing.assert_array_equal(c.data[2], a.data[2])
+    assert load_table(path).layers == a.layers

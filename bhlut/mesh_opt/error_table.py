@@ -20,9 +20,10 @@ import time
 
 import numpy as np
 
-from .. import errors
+from .. import accuracy
+from ..constants import NODE_BYTES
 from ..meshfile import mesh_doc, start_mesh
-from ..table import build
+from ..build import build
 from .optimize import candidate_splits, optimize, refine, search_split
 
 # Table 2 of the paper: memory (MB) -> (primary max, primary mean, secondary max, secondary mean)
@@ -34,8 +35,8 @@ PAPER = {4: (4.658, 0.234, 0.044, 0.005), 8: (3.660, 0.034, 0.041, 0.004),
 
 def opt_data(order: int, n_opt: int, n_eval: int):
     """The first n_opt samples of the paper protocol's n_eval, with their true psi."""
-    ref = errors.truth("paper", n_eval, order)[:n_opt, 0]
-    v, p, theta = (x[:n_opt] for x in errors.samples("paper", n_eval))
+    ref = accuracy.truth("paper", n_eval, order)[:n_opt, 0]
+    v, p, theta = (x[:n_opt] for x in accuracy.samples("paper", n_eval))
     return v, p, theta, ref
 
 
@@ -53,7 +54,7 @@ def run(sizes_mb=(4, 8, 16, 32, 64, 128, 256, 512), orders=(1, 2), *, secondary_
         for mb in sizes_mb:
             if order == 2 and mb > secondary_max_mb:
                 continue
-            bits = int(round(math.log2(mb * 2**20 / 16)))
+            bits = int(round(math.log2(mb * 2**20 / NODE_BYTES)))
             t0 = time.perf_counter()
             table, searched = None, []
             if grid is None:
@@ -75,7 +76,7 @@ def run(sizes_mb=(4, 8, 16, 32, 64, 128, 256, 512), orders=(1, 2), *, secondary_
             if table is None:
                 table = build(grid, params, (order,), progress=progress)
             build_s = float(table.info["build_seconds"])
-            ev = {p: errors.evaluate(table, p, n_eval, order, progress=progress)
+            ev = {p: accuracy.evaluate(table, p, n_eval, order, progress=progress)
                   for p in ("paper", "log")}
             paper = PAPER.get(mb, (None,) * 4)[2 * (order - 1):2 * order]
             row = {"order": order, "memory_mb": mb, "grid": list(grid),

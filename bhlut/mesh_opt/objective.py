@@ -30,7 +30,8 @@ import numpy as np
 
 from .. import geodesic, mesh
 from ..mesh import Grid, MeshParams
-from ..table import base_at_nodes, base_psi, catmull_rom, extrapolated_ends, layout
+from ..encoding import Interpolation, Mapping
+from ..table import catmull_rom, extrapolated_ends
 from .implicit import refined_psi
 
 # Parameters the optimiser moves, and how each is kept in range: centres through a logistic,
@@ -77,7 +78,7 @@ def from_vector(z, base: MeshParams, free=FREE) -> MeshParams:
     return MeshParams(**vals)
 
 
-def cells(params: MeshParams, grid: Grid, v, p, theta, mapping: str = "a1"):
+def cells(params: MeshParams, grid: Grid, v, p, theta, mapping=Mapping.A1):
     """Integer lower-corner indices (n, 3) of the samples' cells (viewer, u, theta_c axes)."""
     idx = [np.clip(np.floor(np.asarray(s) * (n - 1)), 0, n - 2)
            for s, n in zip(mesh.warped(v, p, theta, params, mapping), grid)]
@@ -90,9 +91,9 @@ CORNERS_CV = np.array([[dv, du, dt] for dv in (-1, 0, 1, 2) for du in (0, 1) for
                       np.int32)
 
 
-def corners(interpolation: str):
+def corners(interpolation: Interpolation):
     """Offsets (k, 3) from a cell's lower corner of the nodes an interpolation reads."""
-    return CORNERS if interpolation == "linear" else CORNERS_CV
+    return CORNERS_CV if interpolation.viewer_cubic else CORNERS
 
 
 def _corner_nodes(cell, interpolation, nv):
@@ -103,16 +104,16 @@ def _corner_nodes(cell, interpolation, nv):
 
 def corner_values(table, order, cell):
     """Decoded node psi (float64) at the nodes each cell's interpolation reads, (n, k)."""
-    grid, params = table.mesh(order)
-    ijk = np.asarray(_corner_nodes(cell, table.interpolation(order), grid.nv))
+    lay = table.layer(order)
+    ijk = np.asarray(_corner_nodes(cell, lay.interpolation, lay.grid.nv))
     psi = np.asarray(table.data[order][..., 0], np.float64)[ijk[..., 0], ijk[..., 1], ijk[..., 2]]
-    v, p, theta, u, tc = mesh.node_position(ijk[..., 0], ijk[..., 1], ijk[..., 2], grid, params,
-                                            table.mapping(order))
-    return psi + np.asarray(base_at_nodes(table.base(order), v, p, theta, u, tc))
+    v, p, theta, u, theta_c = mesh.node_position(ijk[..., 0], ijk[..., 1], ijk[..., 2],
+                                                 lay.grid, lay.params, lay.mapping, lay.viewer)
+    return psi + np.asarray(lay.base.at_nodes(v, p, theta, u, theta_c))
 
 
 def interpolated_psi(params: MeshParams, sizes, cell, psi0, v, p, theta, order: int,
-                     steps: int = 64):
+                     choices: tuple, steps: int = 64):
     """The table's interpolation of psi at the samples, differentiable in `params` (float64;
     the surrogate).
 
@@ -122,44 +123,45 @@ def interpolated_psi(params: MeshParams, sizes, cell, psi0, v, p, theta, order: 
     base psi); both are held fixed while `params` moves (the weights then
     extrapolate past the cell, and the corner values follow their nodes by one Newton
     step), which is exact to first order. `sizes`: (nv, nu, nt) as numbers, traced, so one
-    compilation serves every table size. The order's mapping, base and interpolation are those
-    of the current encoding (`table.layout`).
+    compilation serves every table size. `choices`: the (Mapping, Base, Interpolation) of the
+    table's layer (`Layer.mapping`, ...), static.
     """
-    mapping, base, interpolation = layout(order)
+    mapping, base, interpolation = choices
     grid = Grid(*(sizes[a] for a in range(3)))
     frac = [s * (n - 1) - cell[:, a]
             for a, (s, n) in enumerate(zip(mesh.warped(v, p, theta, params, mapping), grid))]
     offsets = corners(interpolation)
     ijk = _corner_nodes(cell, interpolation, grid.nv)
-    cv, cp, ct, cu, ctc = mesh.node_position(ijk[..., 0], ijk[..., 1], ijk[..., 2], grid, params,
-                                             mapping)
+    cv, cp, ct, cu, c_theta_c = mesh.node_position(ijk[..., 0], ijk[..., 1], ijk[..., 2], grid,
+                                                   params, mapping)
     psi = refined_psi(psi0, cv, cp, ct, order, steps)
-    if order == 1 and mapping == "a1":
-        psi = jnp.where(cu == 0, geodesic.viewer_limit(cv, ctc), psi)
+    if order == 1 and mapping is Mapping.A1:
+        psi = jnp.where(cu == 0, geodesic.viewer_limit(cv, c_theta_c), psi)
     # as the table stores it: minus the base, added back at the sample
-    psi = psi - base_at_nodes(base, cv, cp, ct, cu, ctc)
-    if interpolation == "cubic-v-ex":   # (offsets viewer-major: four planes of four nodes)
+    psi = psi - base.at_nodes(cv, cp, ct, cu, c_theta_c)
+    if interpolation is Interpolation.CUBIC_V_EX:   # (offsets viewer-major: four planes of four nodes)
         planes = extrapolated_ends(tuple(psi[:, 4 * k:4 * k + 4] for k in range(4)),
                                    cell[:, :1], grid.nv)
         psi = jnp.concatenate(planes, axis=-1)
     w = 1.0
     for a in range(3):
         fa = frac[a][:, None]
-        if a == 0 and interpolation != "linear":
+        if a == 0 and interpolation.viewer_cubic:
             w = w * jnp.stack(catmull_rom(frac[0]), -1)[:, offsets[:, 0] + 1]
         else:
             w = w * jnp.where(offsets[None, :, a] == 1, fa, 1.0 - fa)
-    return jnp.sum(w * psi, axis=-1) + base_psi(base, v, p, theta)
+    return jnp.sum(w * psi, axis=-1) + base.psi(v, p, theta)
 
 
 def surrogate(z, args):
     """Log-sum-exp of the active samples' |psi error| relative to `scale` (the current max), with
     sharpness beta: about 1 at the start, so that gradient steps in the log-strengths are O(1).
     `weight` (1 or 0 a sample) leaves out the padding of a fixed-size active set."""
-    base, free, sizes, cell, psi0, v, p, theta, truth, weight, order, steps, scale, beta = args
+    (base, free, sizes, cell, psi0, v, p, theta, truth, weight, order, choices, steps, scale,
+     beta) = args
     params = from_vector(z, base, free)
     err = jnp.degrees(jnp.abs(interpolated_psi(params, sizes, cell, psi0, v, p, theta, order,
-                                               steps) - truth))
+                                               choices, steps) - truth))
     return jax.nn.logsumexp(beta * err / scale, b=weight) / beta
 
 

@@ -19,7 +19,7 @@ import optimistix as optx
 
 from ..mesh import Grid, MeshParams
 from ..meshfile import mesh_doc, start_mesh
-from ..table import build, layout
+from ..build import build
 from . import objective
 
 @dataclasses.dataclass
@@ -125,13 +125,14 @@ def optimize(grid: Grid, order: int, data, params: MeshParams | None = None, *, 
         act = active[np.argsort(best[2][active])[-active_cap:]]
         weight = np.concatenate([np.ones(len(act)), np.zeros(active_cap - len(act))])
         act = np.concatenate([act, np.full(active_cap - len(act), act[-1])])
-        cell = objective.cells(best[1], grid, v[act], p[act], theta[act], layout(order)[0])
+        lay = table.layer(order)
+        cell = objective.cells(best[1], grid, v[act], p[act], theta[act], lay.mapping)
         psi0 = objective.corner_values(table, order, cell)
         z0 = objective.to_vector(best[1], free)
         base = MeshParams(*(jnp.asarray(x, jnp.float64) for x in best[1]))  # traced, not static
         args = (base, tuple(free), jnp.asarray(grid, jnp.float64), jnp.asarray(cell),
                 jnp.asarray(psi0), v[act], p[act], theta[act], truth[act], jnp.asarray(weight),
-                order, steps,
+                order, (lay.mapping, lay.base, lay.interpolation), steps,
                 jnp.asarray(best[0]), beta)
         sol = optx.minimise(objective.surrogate, solver, z0, args, max_steps=inner, throw=False)
         step = np.asarray(sol.value) - np.asarray(z0)

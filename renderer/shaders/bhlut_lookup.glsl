@@ -1,7 +1,8 @@
 // bhlut lookup: the texture mapping of bhlut/mesh.py and the interpolation of bhlut/table.py
 // (trilinear, or Catmull-Rom along the viewer axis), written once for GLSL. Include after
-// `#version`. The host injects the mesh (uniforms below) from the table file; nothing is
-// hard-coded.
+// the header of renderer/gl.py (`#version` and the BHLUT_* constants and registry codes that
+// bhlut.encoding.glsl_defines generates from Python). The host injects each layer's mesh
+// (uniforms below) from the table; nothing is hard-coded.
 //
 // Texture layout: sampler3D of width nt (theta_c axis, or theta for the "rel" mapping), height
 // nu (A.1 u, or rel y), depth nv (viewer axis log(v - 1)); RGBA32F texels (psi minus a base,
@@ -13,12 +14,11 @@ uniform vec3 bhlut_warp_k;   // density strengths (0: uniform)
 uniform vec3 bhlut_warp_w;   // weights of the second peaks (0: none)
 uniform vec3 bhlut_warp_c2;  // their centres
 uniform vec3 bhlut_warp_k2;  // their strengths
-uniform float bhlut_r_bh;    // hole boundary of the A.1 mapping
-uniform vec2 bhlut_l_range;  // log(v - 1) at the first and last viewer texel
+uniform vec2 bhlut_l_range;  // log(v - 1) at the first and last viewer texel (equal: a slice)
 uniform ivec3 bhlut_size;    // (nt, nu, nv)
-uniform int bhlut_mapping;   // plane mapping: 0 A.1 (u, theta_c), 1 "rel" (y, theta)
-uniform int bhlut_base;      // psi stored minus: 0 nothing, 1 flat psi, 2 shadow, 3 bent psi
-uniform int bhlut_interp;    // 0 trilinear; viewer-axis Catmull-Rom: 1 "cubic-v", 2 "cubic-v-ex"
+uniform int bhlut_mapping;   // plane mapping: BHLUT_MAPPING_A1 (u, theta_c), _REL (y, theta)
+uniform int bhlut_base;      // psi stored minus: BHLUT_BASE_RAW, _FLAT, _SHADOW, _BENT
+uniform int bhlut_interp;    // BHLUT_INTERPOLATION_LINEAR, _CUBIC_V, _CUBIC_V_EX
 
 const float BHLUT_PI = 3.14159265358979;
 
@@ -75,15 +75,16 @@ float bhlut_plane_u(float p, float theta, float rv, float rbh) {
 
 // (v, p, theta) -> texture coordinates (x: theta_c, y: u, z: viewer), texel-centred.
 vec3 bhlut_texcoord(float v, float p, float theta) {
-    float l01 = (log(max(v - 1.0, exp(bhlut_l_range.x))) - bhlut_l_range.x)
-                / (bhlut_l_range.y - bhlut_l_range.x);
+    float span = bhlut_l_range.y - bhlut_l_range.x;
+    float l01 = (span > 0.0)
+        ? (log(max(v - 1.0, exp(bhlut_l_range.x))) - bhlut_l_range.x) / span : 0.0;
     float u, t01;
-    if (bhlut_mapping == 1) {
-        float d = max(p - bhlut_r_bh, 0.0);
+    if (bhlut_mapping == BHLUT_MAPPING_REL) {
+        float d = max(p - BHLUT_R_BH, 0.0);
         u = clamp(d / (d + v), 0.0, 1.0);
         t01 = theta / BHLUT_PI;
     } else {
-        u = bhlut_plane_u(p, theta, v, bhlut_r_bh);
+        u = bhlut_plane_u(p, theta, v, BHLUT_R_BH);
         t01 = atan(v * p * abs(sin(theta)), p * (p - v * cos(theta))) / BHLUT_PI;
     }
     vec3 s = vec3(bhlut_warp2(clamp(t01, 0.0, 1.0), bhlut_warp_c.z, bhlut_warp_k.z,
@@ -107,7 +108,7 @@ vec4 bhlut_plane(sampler3D tex, ivec2 i0, ivec2 i1, vec2 f, int z) {
 }
 
 // GL_LINEAR + CLAMP_TO_EDGE with float32 weights, from eight texelFetch values (four for a
-// viewer slice, bhlut.viewer_slice, nv = 1).
+// viewer slice, nv = 1).
 vec4 bhlut_trilinear(sampler3D tex, vec3 tc) {
     vec3 c = tc * vec3(bhlut_size) - 0.5;
     vec3 i0f = floor(c);
@@ -153,8 +154,10 @@ vec4 bhlut_cubic_v(sampler3D tex, vec3 tc, bool ends) {
 vec4 bhlut_interpolate(sampler3D tex, vec3 tc) {
     // (a viewer slice, nv = 1, is bilinear either way: the four-fetch path; "cubic-v-ex" needs
     // three slices, with two it clamps as "cubic-v")
-    if (bhlut_interp == 0 || bhlut_size.z == 1) return bhlut_trilinear(tex, tc);
-    return bhlut_cubic_v(tex, tc, bhlut_interp == 2 && bhlut_size.z > 2);
+    if (bhlut_interp == BHLUT_INTERPOLATION_LINEAR || bhlut_size.z == 1)
+        return bhlut_trilinear(tex, tc);
+    return bhlut_cubic_v(tex, tc, bhlut_interp == BHLUT_INTERPOLATION_CUBIC_V_EX
+                                  && bhlut_size.z > 2);
 }
 
 // e = nu_observed / nu_emitted for a static emitter at p and a static viewer at v.
@@ -180,14 +183,14 @@ float bhlut_bent_psi(float v, float psi_flat) {
 
 // Shadow radius psi_c seen from v (twin of bhlut.geodesic.shadow_psi).
 float bhlut_shadow_psi(float v) {
-    return atan(5.19615242270663 * sqrt(max(v - 1.0, 0.0)), (2.0 * v - 3.0) * sqrt(v + 3.0));
+    return atan(2.0 * BHLUT_B_CRIT * sqrt(max(v - 1.0, 0.0)), (2.0 * v - 3.0) * sqrt(v + 3.0));
 }
 
-// What the texture's psi is stored minus (bhlut.table.base_psi).
+// What the texture's psi is stored minus (bhlut.encoding.Base.psi).
 float bhlut_base_psi(float v, float p, float theta) {
-    if (bhlut_base == 1) return bhlut_flat_psi(v, p, theta);
-    if (bhlut_base == 2) return bhlut_shadow_psi(v);
-    if (bhlut_base == 3) return bhlut_bent_psi(v, bhlut_flat_psi(v, p, theta));
+    if (bhlut_base == BHLUT_BASE_FLAT) return bhlut_flat_psi(v, p, theta);
+    if (bhlut_base == BHLUT_BASE_SHADOW) return bhlut_shadow_psi(v);
+    if (bhlut_base == BHLUT_BASE_BENT) return bhlut_bent_psi(v, bhlut_flat_psi(v, p, theta));
     return 0.0;
 }
 

@@ -13,9 +13,9 @@ uniform vec2 bhlut_viewport;    // image size in pixels
 uniform int bhlut_order;        // 1: primary image, 2: secondary image
 uniform float bhlut_depth_log;  // log(1 + d_max): depth d in [0, d_max] maps to [-1, 1]
 
-const float BHLUT_P_MAX = 1.0e8;    // the table nodes' range (solved to r = 1e8); beyond it: weak field
-const float BHLUT_P_MIN = 1.0001;   // vertices closer to the horizon are not drawn
-const float BHLUT_B_WEAK = 30.0;    // weak field only where the straight ray misses by this much
+// BHLUT_P_MAX (the table nodes' range; beyond it: weak field), BHLUT_P_MIN (vertices closer to
+// the horizon are not drawn) and BHLUT_B_WEAK (weak field only where the straight ray misses by
+// this much) come from bhlut.constants through the header.
 
 struct BhlutImage {
     vec4 clip;     // clip-space position (w = forward component of the apparent direction)

@@ -1,4 +1,4 @@
-"""Interpolation-error protocols, with cached float64 ground truth.
+"""The accuracy protocol: interpolation errors of a table against cached float64 ground truth.
 
 - "paper": the paper's protocol (Sec. 5.3): v, p uniform in [1, 1000], theta uniform in
   [0, pi] (radii below 1 + 1e-6 are raised to it: the domain is v, p > 1);
@@ -6,21 +6,17 @@
   of the bending happens near the hole).
 
 Ground truth comes from the float64 solver (128 RK4 steps, <= 4e-7 deg max, 3e-8 mean; see
-benchmarks/results/bvp.md), computed once and cached in the user's cache directory under a key
-of protocol, size, seed, order and solver version; the cache holds a checksum, and a missing,
-stale or damaged cache file is recomputed, never trusted.
+benchmarks/results/bvp.md), computed once and kept in the store (`bhlut.store`) under a key of
+protocol, size, seed, order, steps and solver version; a missing, stale or damaged entry is
+recomputed, never trusted.
 """
 
 from __future__ import annotations
 
-import hashlib
-import json
-import os
-from pathlib import Path
-
 import numpy as np
 
-from .bvp import SOLVER_VERSION, solve
+from . import store
+from .bvp import solve
 
 PROTOCOLS = ("paper", "log")
 TRUTH_STEPS = 128
@@ -40,48 +36,26 @@ def samples(protocol: str, n: int, seed: int = 2014):
     return v, p, theta
 
 
-def cache_dir() -> Path:
-    import platformdirs
-
-    return Path(os.environ.get("BHLUT_CACHE_DIR") or platformdirs.user_cache_dir("bhlut"))
-
-
-def _key(protocol, n, seed, order):
-    return f"truth-{protocol}-n{n}-seed{seed}-order{order}-solver{SOLVER_VERSION}-s{TRUTH_STEPS}"
-
-
 def truth(protocol: str, n: int, order: int, seed: int = 2014, *, progress: bool = True):
-    """Float64 (psi, gamma, d, e) of every sample, shape (n, 4), cached."""
-    path = cache_dir() / (_key(protocol, n, seed, order) + ".npy")
-    meta = path.with_suffix(".json")
-    if path.exists() and meta.exists():
-        try:
-            m = json.loads(meta.read_text())
-            arr = np.load(path, allow_pickle=False)
-            if (arr.shape == (n, 4) and arr.dtype == np.float64
-                    and hashlib.sha256(arr.tobytes()).hexdigest() == m["sha256"]):
-                return arr
-        except (OSError, ValueError, KeyError):
-            pass  # damaged: recompute
+    """Float64 (psi, gamma, d, e) of every sample, shape (n, 4), from the store."""
     from tqdm import tqdm
 
-    v, p, theta = samples(protocol, n, seed)
-    out = np.empty((n, 4))
-    chunk = 1 << 18
-    for s in tqdm(range(0, n, chunk), desc=f"truth {protocol} order {order}", unit="chunk",
-                  disable=not progress):
-        sol = solve(v[s:s + chunk], p[s:s + chunk], theta[s:s + chunk], order,
-                    dtype="float64", steps=TRUTH_STEPS)
-        if not bool(np.all(sol.converged)):
-            raise RuntimeError("ground truth solver did not converge")
-        out[s:s + chunk] = np.stack([np.asarray(x) for x in sol[:4]], -1)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(path.name + ".tmp.npy")
-    np.save(tmp, out, allow_pickle=False)
-    os.replace(tmp, path)
-    meta.write_text(json.dumps({"sha256": hashlib.sha256(out.tobytes()).hexdigest(),
-                                "key": _key(protocol, n, seed, order)}))
-    return out
+    def compute():
+        v, p, theta = samples(protocol, n, seed)
+        out = np.empty((n, 4))
+        chunk = 1 << 18
+        for s in tqdm(range(0, n, chunk), desc=f"truth {protocol} order {order}", unit="chunk",
+                      disable=not progress):
+            sol = solve(v[s:s + chunk], p[s:s + chunk], theta[s:s + chunk], order,
+                        dtype="float64", steps=TRUTH_STEPS)
+            if not bool(np.all(sol.converged)):
+                raise RuntimeError("ground truth solver did not converge")
+            out[s:s + chunk] = np.stack([np.asarray(x) for x in sol[:4]], -1)
+        return out
+
+    spec = {"protocol": protocol, "n": int(n), "seed": int(seed), "order": int(order),
+            "steps": TRUTH_STEPS}
+    return store.array("truth", spec, compute)
 
 
 def evaluate(table, protocol: str = "paper", n: int = 5_000_000, order: int = 1,

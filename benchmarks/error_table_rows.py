@@ -1,0 +1,75 @@
+"""Reproduce rows of the error table from the shipped meshes: rebuild each order's table of a
+memory on its shipped mesh (no search, no optimisation) and evaluate the paper and log-uniform
+protocols over 5M samples, beside the figures `benchmarks/results/error_table.json` recorded.
+A check that a refactoring left the tables and the lookup as they were (the differences should
+be float32 rounding, ~1e-7 relative). Writes benchmarks/results/error_table_rows.{json,md}.
+Usage: python benchmarks/error_table_rows.py [--sizes 4] [--samples 5000000]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from bhlut import accuracy  # noqa: E402
+from bhlut.build import build  # noqa: E402
+from bhlut.meshfile import resolve_mesh  # noqa: E402
+from common import RESULTS, write  # noqa: E402
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", default="4", help="memories in MB, e.g. 4,8")
+    ap.add_argument("--samples", type=int, default=5_000_000)
+    args = ap.parse_args(argv)
+    recorded = json.loads((RESULTS / "error_table.json").read_text())["rows"]
+    rows = []
+    for mb in (int(x) for x in args.sizes.split(",")):
+        for order in (1, 2):
+            old = next((r for r in recorded if r["order"] == order and r["memory_mb"] == mb),
+                       None)
+            if old is None:
+                continue
+            grid, params, source = resolve_mesh(mb << 20, order)
+            t0 = time.perf_counter()
+            table = build(grid, params, (order,), progress=False)
+            secs = time.perf_counter() - t0
+            ev = {p: accuracy.evaluate(table, p, args.samples, order, progress=False)
+                  for p in ("paper", "log")}
+            row = {"order": order, "memory_mb": mb, "grid": list(grid), "source": source,
+                   "samples": args.samples, "build_seconds": secs,
+                   "psi_max_deg": ev["paper"]["psi_max_deg"],
+                   "psi_mean_deg": ev["paper"]["psi_mean_deg"],
+                   "log_psi_max_deg": ev["log"]["psi_max_deg"],
+                   "log_psi_mean_deg": ev["log"]["psi_mean_deg"],
+                   "recorded": {k: old[k] for k in ("psi_max_deg", "psi_mean_deg",
+                                                    "log_psi_max_deg", "log_psi_mean_deg")}}
+            rows.append(row)
+            print(json.dumps({k: row[k] for k in ("order", "memory_mb", "psi_max_deg",
+                                                  "recorded")}), flush=True)
+    lines = ["# Error-table rows reproduced from the shipped meshes", "",
+             f"Each order's table rebuilt on its shipped mesh; {args.samples:,} samples a "
+             "protocol; psi error in degrees through the real lookup, beside the figures of "
+             "`error_table.json` (relative difference in brackets).", "",
+             "| order | MB | grid | max | recorded | mean | recorded | log max | recorded |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        rec = r["recorded"]
+
+        def cell(k):
+            return f"{r[k]:.6g} | {rec[k]:.6g} ({(r[k] - rec[k]) / rec[k]:+.1e})"
+
+        lines.append(f"| {r['order']} | {r['memory_mb']} | {'x'.join(map(str, r['grid']))} | "
+                     f"{cell('psi_max_deg')} | {cell('psi_mean_deg')} | "
+                     f"{cell('log_psi_max_deg')} |")
+    write("error_table_rows", {"rows": rows}, "\n".join(lines) + "\n")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

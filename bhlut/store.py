@@ -1,0 +1,102 @@
+"""The one store of what bhlut caches: tables of every shape (the renderer's default 3D
+tables, viewer slices) and arrays (the accuracy protocol's ground truth).
+
+Entries live in the cache folder (`BHLUT_CACHE_DIR`, else the user cache directory), one file
+each (tables as `.bhlut`, arrays as `.npy` with a `.json` checksum beside), named by a key:
+the SHA-256 of the entry's content description (for a table its layers: mapping, base,
+interpolation, grid, mesh, viewer range; the solver's version and steps; the file format).
+Writes are atomic (`bhlut.atomic`); every read is checked (the table file's checksum, the
+array's SHA-256), and a missing, stale or damaged entry is rebuilt, never trusted.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import sys
+from pathlib import Path
+
+import numpy as np
+
+from .atomic import atomic_write
+from .build import build_layers
+from .bvp import SOLVER_VERSION
+from .fileformat import VERSION, TableFileError, load_table, save_table
+
+TABLE_STEPS = 64   # RK4 steps of a stored table's nodes
+
+
+def cache_dir() -> Path:
+    """The cache folder: `BHLUT_CACHE_DIR`, else the user cache directory's `bhlut`."""
+    import platformdirs
+
+    return Path(os.environ.get("BHLUT_CACHE_DIR") or platformdirs.user_cache_dir("bhlut"))
+
+
+def key(kind: str, spec: dict) -> str:
+    """The content key of an entry: SHA-256 (20 hex digits) of its canonical description."""
+    text = json.dumps({"kind": kind, "spec": spec, "solver": SOLVER_VERSION,
+                       "format": VERSION}, sort_keys=True, separators=(",", ":"))
+    return hashlib.sha256(text.encode()).hexdigest()[:20]
+
+
+def _table_spec(layers, steps: int) -> dict:
+    return {"layers": [lay.describe() for lay in sorted(layers, key=lambda x: x.order)],
+            "steps": int(steps), "dtype": "float64"}
+
+
+def table_path(layers, steps: int = TABLE_STEPS, folder=None) -> Path:
+    """Where the table of `layers` is stored."""
+    layers = list(layers)
+    shapes = {lay.shape for lay in layers}
+    shape = shapes.pop() if len(shapes) == 1 else "mixed"
+    orders = "".join(str(lay.order) for lay in sorted(layers, key=lambda x: x.order))
+    k = key("table", _table_spec(layers, steps))
+    return Path(folder or cache_dir()) / f"{shape}-o{orders}-{k}.bhlut"
+
+
+def table(layers, *, steps: int = TABLE_STEPS, quiet: bool = False, folder=None, info=None):
+    """The table of `layers` (`bhlut.table.Layer`, any shape): read from the store, or built
+    (float64 nodes, `steps` RK4 steps) and stored. `info` is added to a new table's info."""
+    layers = list(layers)
+    path = table_path(layers, steps, folder)
+    if path.is_file():
+        try:
+            tab = load_table(path)
+            if {o: lay for o, lay in tab.layers.items()} == {lay.order: lay for lay in layers}:
+                tab.info["stored"] = str(path)
+                return tab
+        except TableFileError as exc:
+            if not quiet:
+                print(f"rebuilding a damaged store entry ({exc})", file=sys.stderr)
+    if not quiet:
+        desc = ", ".join(f"order {lay.order} {lay.shape} {tuple(lay.grid)}" for lay in layers)
+        print(f"building a table ({desc}); stored in {path.parent}", file=sys.stderr)
+    tab = build_layers(layers, steps=steps, progress=not quiet)
+    tab.info.update(info or {})
+    save_table(tab, path)
+    tab.info["stored"] = str(path)
+    return tab
+
+
+def array(name: str, spec: dict, compute, folder=None) -> np.ndarray:
+    """The array of an entry (`spec`: its content description), read from the store when its
+    checksum holds, else `compute()`d and stored."""
+    path = Path(folder or cache_dir()) / f"{name}-{key(name, spec)}.npy"
+    meta = path.with_suffix(".json")
+    if path.is_file() and meta.is_file():
+        try:
+            m = json.loads(meta.read_text())
+            arr = np.load(path, allow_pickle=False)
+            if hashlib.sha256(arr.tobytes()).hexdigest() == m["sha256"] and \
+                    list(arr.shape) == m["shape"] and str(arr.dtype) == m["dtype"]:
+                return arr
+        except (OSError, ValueError, KeyError, TypeError):
+            pass   # damaged: recompute
+    arr = np.ascontiguousarray(compute())
+    atomic_write(path, lambda f: np.save(f, arr, allow_pickle=False))
+    atomic_write(meta, lambda f: json.dump({"sha256": hashlib.sha256(arr.tobytes()).hexdigest(),
+                                            "shape": list(arr.shape), "dtype": str(arr.dtype),
+                                            "spec": spec}, f), "w")
+    return arr

@@ -1,0 +1,63 @@
+"""The triangle model type: float32 vertices, unit vertex normals, linear RGB vertex colours
+and uint32 triangles; built by `make` and `merge` (used by the built-in models and the file
+readers, `renderer.models` and `renderer.reader_3ds`)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+
+@dataclass
+class Model:
+    name: str
+    vertices: np.ndarray   # (n, 3) float32
+    normals: np.ndarray    # (n, 3) float32, unit
+    colours: np.ndarray    # (n, 3) float32, linear RGB in [0, 1]
+    faces: np.ndarray      # (m, 3) uint32
+
+    @property
+    def radius(self) -> float:
+        """Radius of the bounding sphere about the origin."""
+        return float(np.linalg.norm(self.vertices, axis=1).max()) if len(self.vertices) else 0.0
+
+    def centred(self, size: float | None = None) -> "Model":
+        """The model moved to its bounding-box centre and, with `size`, scaled to that radius."""
+        v = self.vertices.astype(np.float64)
+        v = v - 0.5 * (v.min(0) + v.max(0))
+        if size is not None:
+            r = float(np.linalg.norm(v, axis=1).max())
+            v *= size / r if r > 0 else 1.0
+        return Model(self.name, v.astype(np.float32), self.normals, self.colours, self.faces)
+
+
+def vertex_normals(vertices, faces) -> np.ndarray:
+    """Area-weighted unit vertex normals."""
+    v = np.asarray(vertices, np.float64)
+    f = np.asarray(faces, np.int64)
+    fn = np.cross(v[f[:, 1]] - v[f[:, 0]], v[f[:, 2]] - v[f[:, 0]])
+    n = np.zeros_like(v)
+    for k in range(3):
+        np.add.at(n, f[:, k], fn)
+    ln = np.linalg.norm(n, axis=1, keepdims=True)
+    return (n / np.where(ln > 0, ln, 1.0)).astype(np.float32)
+
+
+def make(name, vertices, faces, colours) -> Model:
+    v = np.asarray(vertices, np.float32)
+    f = np.asarray(faces, np.uint32)
+    c = np.broadcast_to(np.asarray(colours, np.float32), v.shape).copy()
+    return Model(name, v, vertex_normals(v, f), c, f)
+
+
+def merge(name, parts) -> Model:
+    verts, faces, cols, off = [], [], [], 0
+    for p in parts:
+        verts.append(p.vertices)
+        faces.append(p.faces.astype(np.int64) + off)
+        cols.append(p.colours)
+        off += len(p.vertices)
+    v = np.concatenate(verts)
+    f = np.concatenate(faces).astype(np.uint32)
+    return Model(name, v, vertex_normals(v, f), np.concatenate(cols), f)

@@ -1,0 +1,109 @@
+"""The architecture, enforced: import layers and cycles (import-linter, configured in
+pyproject.toml), the encoding registry as the only place its names are compared, and the
+shared constants typed once (in Python, generated into the shaders)."""
+
+from __future__ import annotations
+
+import ast
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+from bhlut import constants, encoding
+
+ROOT = Path(__file__).resolve().parents[1]
+PACKAGES = ("bhlut", "renderer")
+
+
+def _modules(package: str) -> list[str]:
+    base = ROOT / package.replace(".", "/")
+    out = []
+    for path in sorted(base.rglob("*.py")):
+        rel = path.relative_to(ROOT).with_suffix("")
+        parts = rel.parts[:-1] if rel.name == "__init__" else rel.parts
+        out.append(".".join(parts))
+    return out
+
+
+def test_import_contracts_are_kept():
+    # lint-imports fails on an upward import or a cycle (a broken contract exits 1)
+    lint = Path(sys.executable).parent / "lint-imports"
+    r = subprocess.run([str(lint)], cwd=ROOT, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stdout[-3000:] + r.stderr[-2000:]
+    assert "2 kept, 0 broken" in r.stdout
+
+
+def test_every_bhlut_module_has_a_layer():
+    # a module missing from the layers contract would escape it: every module of bhlut (but
+    # the package files and the entry point) is named in a layer or lies in a named package
+    cfg = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["importlinter"]
+    layers = next(c for c in cfg["contracts"] if c["id"] == "layers")["layers"]
+    named = {m.strip() for layer in layers for m in layer.replace(":", "|").split("|")}
+    for mod in _modules("bhlut"):
+        if mod in ("bhlut", "bhlut.__main__"):
+            continue
+        assert any(mod == n or mod.startswith(n + ".") for n in named), mod
+
+
+def _registry_names() -> set[str]:
+    return {m.value for kind in (encoding.Mapping, encoding.Base, encoding.Interpolation)
+            for m in kind}
+
+
+def test_registry_names_are_compared_only_in_the_registry():
+    # no `x == "a1"`, `x != "linear"`, `x in ("flat", ...)` outside bhlut/encoding.py: every
+    # consumer asks a layer for its enum members
+    names = _registry_names()
+    found = []
+    for package in PACKAGES:
+        for mod in _modules(package):
+            path = ROOT / (mod.replace(".", "/") + ".py")
+            if not path.is_file():
+                path = ROOT / mod.replace(".", "/") / "__init__.py"
+            if path == ROOT / "bhlut" / "encoding.py":
+                continue
+            for node in ast.walk(ast.parse(path.read_text())):
+                if not isinstance(node, ast.Compare):
+                    continue
+                for side in [node.left, *node.comparators]:
+                    consts = side.elts if isinstance(side, (ast.Tuple, ast.List, ast.Set)) \
+                        else [side]
+                    for c in consts:
+                        if isinstance(c, ast.Constant) and c.value in names:
+                            found.append(f"{path.relative_to(ROOT)}:{node.lineno} {c.value!r}")
+    assert not found, found
+
+
+@pytest.mark.parametrize("value", [constants.P_MAX, constants.V_LO, constants.R_BH,
+                                   constants.B_CRIT, 2 * constants.B_CRIT, constants.P_MIN])
+def test_shared_constants_are_not_typed_in_the_shaders(value):
+    # the shaders get them as #defines (bhlut.encoding.glsl_defines), never as literals
+    import re
+
+    for path in sorted((ROOT / "renderer" / "shaders").glob("*.glsl")):
+        for lit in re.findall(r"(?<![\w.])\d+\.\d*(?:[eE][-+]?\d+)?", path.read_text()):
+            x = float(lit)
+            assert not (x != 0 and abs(x - value) <= 1e-9 * abs(value)), (path.name, lit)
+
+
+def test_glsl_defines_carry_every_code_and_constant():
+    text = encoding.glsl_defines()
+    for kind in (encoding.Mapping, encoding.Base, encoding.Interpolation):
+        for m in kind:
+            assert f"#define BHLUT_{kind.__name__.upper()}_{m.name} {m.code}\n" in text
+    assert len({m.code for m in encoding.Base}) == len(encoding.Base)
+    for name in ("P_MAX", "V_LO", "R_BH", "B_CRIT"):
+        line = next(ln for ln in text.splitlines() if ln.startswith(f"#define BHLUT_{name} "))
+        assert float(line.split()[-1]) == getattr(constants, name)
+
+
+def test_unknown_registry_names_are_refused():
+    for kind, name in ((encoding.Mapping, "a2"), (encoding.Base, "bent2"),
+                       (encoding.Interpolation, "cubic")):
+        with pytest.raises(ValueError, match=repr(name)):
+            kind.parse(name)
+    with pytest.raises(ValueError, match="'nope'"):
+        encoding.preset(1, "nope")
