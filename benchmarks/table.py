@@ -22,7 +22,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import bhlut  # noqa: E402
-from bhlut import accuracy, mesh  # noqa: E402
+from bhlut import accuracy  # noqa: E402
 from bhlut.mesh import split_for_memory  # noqa: E402
 from common import write  # noqa: E402
 

@@ -251,7 +251,12 @@ def build_parser() -> argparse.ArgumentParser:
 
 def _compilation_cache() -> None:
     """JAX's persistent compilation cache in the bhlut cache folder: a second run of a command
-    reuses the compiled solver (most of a viewer slice's 12 s is compilation)."""
+    reuses the compiled solver (most of a viewer slice's 12 s is compilation). BHLUT_JAX_CACHE=0
+    turns it off (the process's own compilations are then kept in memory only)."""
+    import os
+
+    if os.environ.get("BHLUT_JAX_CACHE", "1") == "0":
+        return
     import jax
 
     from .store import cache_dir

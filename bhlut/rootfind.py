@@ -12,7 +12,7 @@ element does not disturb the others (each keeps its own bracket and convergence 
 
 from __future__ import annotations
 
-from typing import Any, Callable, ClassVar
+from typing import Callable, ClassVar
 
 import equinox as eqx
 import jax

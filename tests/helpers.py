@@ -29,18 +29,22 @@ def max_abs_deg(a, b):
 def run_main(argv, capsys):
     """(exit status, stdout, stderr) of the real `bhlut` entry point run in this process
     (`bhlut.cli.main`): argument and input errors need no subprocess and JAX import each."""
-    import jax
+    import os
 
     from bhlut import cli
 
-    keep = {k: getattr(jax.config, k) for k in ("jax_compilation_cache_dir",
-                                                 "jax_persistent_cache_min_compile_time_secs")}
+    # (main turns on JAX's persistent compilation cache in the cache folder: not for the test
+    # session, whose compilations stay in memory and are shared by the tests)
+    keep = os.environ.get("BHLUT_JAX_CACHE")
+    os.environ["BHLUT_JAX_CACHE"] = "0"
     try:
         rc = cli.main([str(a) for a in argv])
     except SystemExit as exc:
         rc = exc.code
-    finally:   # (main turns on the persistent compilation cache: not for the test session)
-        for k, x in keep.items():
-            jax.config.update(k, x)
+    finally:
+        if keep is None:
+            os.environ.pop("BHLUT_JAX_CACHE")
+        else:
+            os.environ["BHLUT_JAX_CACHE"] = keep
     out = capsys.readouterr()
     return rc, out.out, out.err

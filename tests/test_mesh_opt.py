@@ -1,9 +1,6 @@
 """Mesh optimisation: gradients, the optimiser, mesh files."""
 
 import json
-import os
-import subprocess
-import sys
 
 import jax
 import jax.numpy as jnp
@@ -163,24 +160,21 @@ def test_resolve_mesh_honours_file_split_and_memory(tmp_path):
         resolve_mesh(64 * 1024, 2, split="8x8x8")
 
 
-def run_cli(*args, cwd=None):
-    env = {**os.environ}
-    return subprocess.run([sys.executable, "-m", "bhlut", *args], capture_output=True, text=True,
-                          timeout=600, cwd=cwd, env=env)
 
 
-def test_optimize_cli_feeds_export(tmp_path):
+def test_optimize_cli_feeds_export(tmp_path, capsys):
+    # the real entry point, in process (`cli.main`: the session's compiled surrogate is reused)
     out = tmp_path / "mesh.json"
-    r = run_cli("optimize", "--memory", "64KB", "--order", "1", "--samples", "5000",
-                "--iterations", "2", "--out", str(out))
-    assert r.returncode == 0, r.stderr[-3000:]
+    rc, _, err = run_main(["optimize", "--memory", "64KB", "--order", "1", "--samples", "5000",
+                           "--iterations", "2", "--out", out], capsys)
+    assert rc == 0, err[-3000:]
     assert out.exists() and out.with_suffix(".png").exists()
     doc = json.loads(out.read_text())
     assert doc["order"] == 1 and len(doc["history"]) >= 1
     tab = tmp_path / "t.bhlut"
-    r = run_cli("export", "--memory", "64KB", "--orders", "1", "--mesh", str(out), "--errors", "0",
-                "--quiet", "--out", str(tab))
-    assert r.returncode == 0, r.stderr[-3000:]
+    rc, _, err = run_main(["export", "--memory", "64KB", "--orders", "1", "--mesh", out,
+                           "--errors", "0", "--quiet", "--out", tab], capsys)
+    assert rc == 0, err[-3000:]
     t = bhlut.load_table(tab)
     assert t.mesh(1)[1]._asdict() == pytest.approx(doc["mesh"])
 

@@ -4,7 +4,6 @@ its host twin, the GLSL projection against its host twin, models, scenes and the
 
 from __future__ import annotations
 
-import json
 import math
 import os
 import shutil

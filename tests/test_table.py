@@ -150,21 +150,19 @@ def test_truth_cache_is_checked(tmp_path, monkeypatch):
     np.testing.assert_array_equal(a, b)
 
 
-def run_cli(*args, env=None):
-    return subprocess.run([sys.executable, "-m", "bhlut", *args], capture_output=True, text=True,
-                          timeout=600, env=env)
 
 
-def test_export_and_inspect(tmp_path):
-    env = {**os.environ, "BHLUT_CACHE_DIR": str(tmp_path / "cache")}
+def test_export_and_inspect(tmp_path, capsys, monkeypatch):
+    # the real entry point, in process (`cli.main`: the session's compiled solver is reused)
+    monkeypatch.setenv("BHLUT_CACHE_DIR", str(tmp_path / "cache"))
     out = tmp_path / "x.bhlut"
-    r = run_cli("export", "--memory", "64KB", "--orders", "1", "--errors", "2000", "--quiet",
-                "--out", str(out), env=env)
-    assert r.returncode == 0, r.stderr
+    rc, _, err = run_main(["export", "--memory", "64KB", "--orders", "1", "--errors", "2000",
+                           "--quiet", "--out", out], capsys)
+    assert rc == 0, err
     assert out.stat().st_size > 64 * 1024
-    r = run_cli("inspect", str(out), env=env)
-    assert r.returncode == 0, r.stderr
-    head = json.loads(r.stdout)
+    rc, stdout, err = run_main(["inspect", out], capsys)
+    assert rc == 0, err
+    head = json.loads(stdout)
     assert head["orders"] == [1] and head["errors"][0]["samples"] == 2000
     g = head["layers"][0]["grid"]
     assert head["layers"][0]["order"] == 1 and g["nv"] * g["nu"] * g["nt"] * 16 == 64 * 1024
