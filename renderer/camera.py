@@ -1,7 +1,9 @@
-"""The pinhole camera of a static viewer: position, view direction, up vector, field of view.
+"""The viewer's pinhole camera: position, view direction, up vector, field of view, velocity.
 
 The viewer's local orthonormal static frame is identified with the world axes (the radial axis
-is the direction of the viewer's position); a direction seen in that frame projects through a
+is the direction of the viewer's position); a viewer moving with velocity `velocity` through
+that frame (c = 1; zero: a static viewer) has its rest frame's axes identified with the same
+axes (a boost without rotation). A direction seen in the viewer's frame projects through a
 rectilinear (pinhole) camera whose field of view is the full horizontal angle.
 """
 
@@ -30,6 +32,7 @@ class Camera:
     up: tuple = (0.0, 1.0, 0.0)
     fov_deg: float = 60.0    # full horizontal angle
     size: tuple = (800, 600)  # (width, height) in pixels
+    velocity: tuple = (0.0, 0.0, 0.0)  # the viewer's velocity in its static frame, |v| < 1
 
     def __post_init__(self):
         v = float(np.linalg.norm(np.asarray(self.position, np.float64)))
@@ -41,6 +44,10 @@ class Camera:
         w, h = self.size
         if int(w) != w or int(h) != h or not (1 <= w <= 16384 and 1 <= h <= 16384):
             raise ValueError(f"image size must be two integers in [1, 16384], got {self.size}")
+        b = np.asarray(self.velocity, np.float64)
+        if b.shape != (3,) or not np.all(np.isfinite(b)) or float(b @ b) >= 1.0:
+            raise ValueError(f"observer velocity must be a 3-vector slower than light (|v| < 1), "
+                             f"got {np.asarray(self.velocity).tolist()}")
         f = _unit(self.forward, "view direction")
         u = _unit(self.up, "up vector")
         if abs(float(f @ u)) > 1.0 - 1e-9:

@@ -11,6 +11,7 @@ triangles. Built-in models (sizes in units of the Schwarzschild radius, centred 
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import numpy as np
@@ -146,6 +147,12 @@ def shuttle() -> Model:
 
 
 BUILTIN = {"apollo": apollo, "shuttle": shuttle, "sphere": sphere}
+
+
+@functools.lru_cache(maxsize=32)
+def bounding_radius(name_or_path) -> float:
+    """Radius of a model's bounding sphere about its origin (read once)."""
+    return load(name_or_path).radius
 
 
 def load(name_or_path) -> Model:

@@ -49,7 +49,8 @@ put = set_uniform
 
 
 def _lib() -> str:
-    return shader_source("bhlut_lookup.glsl") + shader_source("bhlut_project.glsl")
+    return (shader_source("bhlut_lookup.glsl") + shader_source("bhlut_aberration.glsl")
+            + shader_source("bhlut_project.glsl"))
 
 
 def _programs(ctx, gs_tessellator: bool = False) -> dict:
@@ -207,8 +208,10 @@ class Renderer:
                 put(prog, "bhlut_table", 0)
                 put(prog, "bhlut_blackbody", 1)
         head = header()
-        self.background = ctx.program(vertex_shader=head + shader_source("background_vert.glsl"),
-                                      fragment_shader=head + shader_source("background_frag.glsl"))
+        self.background = ctx.program(
+            vertex_shader=head + shader_source("background_vert.glsl"),
+            fragment_shader=head + shader_source("bhlut_aberration.glsl")
+            + shader_source("background_frag.glsl"))
         self.bg_vao = ctx.vertex_array(self.background, [])
         self.stats_buf = ctx.buffer(reserve=STATS_STRIDE)
         self._blank = (0, b"")
@@ -220,6 +223,7 @@ class Renderer:
 
     def _camera_uniforms(self, prog, cam: Camera):
         put(prog, "bhlut_viewer", tuple(float(x) for x in cam.position))
+        put(prog, "bhlut_observer_beta", tuple(float(x) for x in cam.velocity))
         put(prog, "bhlut_cam", _mat3(cam.basis()))
         put(prog, "bhlut_focal", cam.focal)
         put(prog, "bhlut_viewport", tuple(float(x) for x in self.size))

@@ -1,4 +1,4 @@
-"""Where the static viewer sees a point: the host-side twin of `bhlut_image` in
+"""Where the viewer sees a point: the host-side twin of `bhlut_image` in
 renderer/shaders/bhlut_project.glsl (table lookup through `Table.sample`, the same float32
 path as the shader; the weak-field branch for far vertices of order 1). Used by the tests to
 check the shader and by tools that need image positions without drawing."""
@@ -9,6 +9,8 @@ import numpy as np
 
 from bhlut.constants import B_WEAK, P_MAX, P_MIN
 from bhlut.geodesic import flat_psi
+
+from .observer import aberrate
 
 
 def _perp(n):
@@ -37,9 +39,11 @@ def weak_field(V, P, v, p, theta):
     return np.asarray(flat_psi(v, p, theta), np.float64) + delta, d
 
 
-def image(table, order: int, viewer, points):
-    """Apparent directions (..., 3) (world axes, unit), emission directions, d, e and the
-    drawn mask of world points (..., 3) for a viewer at `viewer`."""
+def image(table, order: int, viewer, points, beta=(0.0, 0.0, 0.0)):
+    """Apparent directions (..., 3) (world axes, unit, the viewer's frame), emission
+    directions, d, e and the drawn mask of world points (..., 3) for a viewer at `viewer`
+    moving with velocity `beta` through its static frame (aberration and the viewer's Doppler
+    factor, `renderer.observer.aberrate`)."""
     V = np.asarray(viewer, np.float64)
     P = np.asarray(points, np.float64)
     v = float(np.linalg.norm(V))
@@ -66,5 +70,6 @@ def image(table, order: int, viewer, points):
             d = np.where(weak, wd, d)
             gamma = np.where(weak, np.arccos(cg), gamma)
     direction = np.cos(psi)[..., None] * (-vh) + s * np.sin(psi)[..., None] * side
+    direction, doppler = aberrate(direction, beta)
     emit = np.cos(gamma)[..., None] * ph + s * np.sin(gamma)[..., None] * tang
-    return direction, emit, d, e, ok
+    return direction, emit, d, e * doppler, ok

@@ -40,12 +40,13 @@ class SceneRenderer:
         for obj, gpu_model in self.items:
             m, vel, spin = obj.placement(t)
             draw.append(DrawItem(gpu_model, m, tuple(vel), tuple(spin), obj.colour))
-        return self.renderer.render(sc.camera, draw, background=sc.background, light=sc.light,
+        return self.renderer.render(sc.camera_at(t), draw, background=sc.background,
+                                    light=sc.light,
                                     ambient=sc.ambient, colour_shift=sc.colour_shift, **kw)
 
     def times(self, n: int) -> np.ndarray:
-        """Coordinate times of n frames covering one period."""
-        return np.arange(n) * (self.scene.period() / max(n, 1))
+        """Coordinate times of n frames over the animation (`Scene.times`)."""
+        return self.scene.times(n)
 
 
 def write_png(image: np.ndarray, path) -> Path:

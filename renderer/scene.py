@@ -52,6 +52,7 @@ import numpy as np
 from bhlut.constants import R_MAX
 from bhlut.parsing import parse_memory, parse_orders
 
+from . import observer
 from .camera import Camera
 from .models import BUILTIN, FILE_TYPES
 
@@ -129,13 +130,47 @@ class Scene:
     duration: float | None = None
     source: str = ""
     extra: dict = field(default_factory=dict)
+    motion: observer.Motion | None = None   # the observer's (None: static at camera.position)
+    clock: str = "coordinate"                # frame times in "coordinate" or "proper" time
+    look: tuple = ("camera", None)           # how the view direction follows the motion
+
+    @property
+    def moving(self) -> bool:
+        return self.motion is not None and not isinstance(self.motion, observer.Static)
 
     def period(self) -> float:
-        """Coordinate time an animation covers."""
+        """Coordinate time an animation covers: `duration`, else the moving observer's motion,
+        else the first orbit's period (100 where nothing moves)."""
+        if self.duration is not None:
+            return float(self.duration)
+        if self.moving:
+            return float(self.motion.duration)
         for o in self.objects:
             if o.orbit is not None:
                 return o.orbit.period
-        return float(self.duration or 100.0)
+        return 100.0
+
+    def times(self, n: int) -> np.ndarray:
+        """Coordinate times of n frames over the animation, evenly spaced in the scene's clock
+        (a moving observer's proper time with clock = "proper")."""
+        if self.clock == "proper" and self.moving:
+            end = self.motion.state(self.period()).tau
+            return np.array([self.motion.t_of_tau(k * end / max(n, 1)) for k in range(n)])
+        return np.arange(n) * (self.period() / max(n, 1))
+
+    def camera_at(self, t: float) -> Camera:
+        """The camera at coordinate time t: the observer's position, view direction and
+        velocity from its motion (the static camera where it does not move)."""
+        if not self.moving:
+            return self.camera
+        s = self.motion.state(t)
+        fwd = _forward(self.look, s)
+        up = np.asarray(self.camera.up, np.float64)
+        if abs(float(up @ fwd)) > (1.0 - 1e-6) * np.linalg.norm(fwd) * np.linalg.norm(up):
+            up = np.cross(fwd, [1.0, 0.0, 0.0] if abs(fwd[0]) < 0.9 * np.linalg.norm(fwd)
+                          else [0.0, 1.0, 0.0])
+        return Camera(tuple(s.position), tuple(fwd), tuple(up), self.camera.fov_deg,
+                      self.camera.size, tuple(s.beta))
 
 
 def _axis_angle(axis, angle) -> np.ndarray:
@@ -185,25 +220,108 @@ def _colour(d, key, where, default):
     return tuple(float(x) for x in c)
 
 
-def _camera(d) -> Camera:
+def _camera(d) -> tuple:
+    """(Camera at t = 0, Motion, clock, look) of the `[observer]` table."""
     w = "observer"
-    _known(d, ("position", "look_at", "direction", "up", "fov", "size"), w)
-    pos = _vec(d, "position", w, DEMO_OBSERVER["position"])
+    _known(d, ("position", "look_at", "direction", "up", "fov", "size", "fall", "orbit", "path",
+               "clock"), w)
+    moves = [k for k in ("fall", "orbit", "path") if k in d]
+    if len(moves) > 1:
+        raise ValueError(f"observer: give one of fall, orbit and path, not {' and '.join(moves)}")
     if "direction" in d and "look_at" in d:
         raise ValueError("observer: give look_at or direction, not both")
-    if "direction" in d:
-        fwd = _vec(d, "direction", w)
-    else:
-        fwd = _vec(d, "look_at", w, DEMO_OBSERVER["look_at"]) - pos
+    clock = d.get("clock", "coordinate")
+    if clock not in ("coordinate", "proper"):
+        raise ValueError(f"observer.clock must be \"coordinate\" or \"proper\", got {clock!r}")
     size = d.get("size", DEMO_OBSERVER["size"])
     if (not isinstance(size, (list, tuple)) or len(size) != 2
             or not all(isinstance(s, int) and not isinstance(s, bool) for s in size)):
         raise ValueError(f"observer.size must be two integers [width, height], got {size!r}")
-    return Camera(tuple(pos), tuple(fwd), tuple(_vec(d, "up", w, DEMO_OBSERVER["up"])),
-                  _num(d, "fov", w, DEMO_OBSERVER["fov"], 0.0, 179.0), tuple(size))
+    up = tuple(_vec(d, "up", w, DEMO_OBSERVER["up"]))
+    fov = _num(d, "fov", w, DEMO_OBSERVER["fov"], 0.0, 179.0)
+    if "path" in d:
+        if any(k in d for k in ("position", "look_at", "direction")):
+            raise ValueError("observer: a path gives the positions and view targets; drop "
+                             "position, look_at and direction")
+        motion = _path(d["path"])
+        look = ("path", None)
+    else:
+        pos = _vec(d, "position", w, DEMO_OBSERVER["position"])
+        if "fall" in d:
+            motion = _fall(d["fall"], pos if "position" in d else None)
+        elif "orbit" in d:
+            motion = _observer_orbit(d["orbit"], pos)
+        else:
+            motion = observer.Static(pos)
+        if "direction" in d:
+            look = ("direction", _vec(d, "direction", w))
+        elif "look_at" in d or motion.__class__ is observer.Static:
+            look = ("target", _vec(d, "look_at", w, DEMO_OBSERVER["look_at"]))
+        else:
+            look = ("target", np.zeros(3))   # a moving observer looks at the hole by default
+    s0 = motion.state(0.0)
+    cam = Camera(tuple(s0.position), tuple(_forward(look, s0)), up, fov, tuple(size),
+                 tuple(s0.beta))
+    return cam, motion, clock, look
 
 
-def _orbit(d, where, observer) -> Orbit:
+def _forward(look, state) -> np.ndarray:
+    kind, x = look
+    if kind == "direction":
+        return np.asarray(x, np.float64)
+    target = state.target if kind == "path" else x
+    f = np.asarray(target, np.float64) - state.position
+    return f if np.linalg.norm(f) > 1e-9 else -state.position
+
+
+def _fall(d, pos) -> observer.Fall:
+    w = "observer.fall"
+    _known(d, ("from", "end"), w)
+    frm = d.get("from", "infinity")
+    if frm == "infinity":
+        r0 = math.inf
+    else:
+        r0 = _num(d, "from", w, 30.0, 1.0)
+        if r0 > R_MAX:
+            raise ValueError(f"{w}.from must be <= {R_MAX:g} or \"infinity\", got {frm!r}")
+    # from rest at r = from: the fall starts there, on the line of `position` (default: the
+    # demo observer's); from rest at infinity: it starts at `position` (default r = 30)
+    line = np.asarray(DEMO_OBSERVER["position"] if pos is None else pos, np.float64)
+    line = line / np.linalg.norm(line)
+    if math.isfinite(r0):
+        start = line * r0
+    else:
+        start = pos if pos is not None else 30.0 * line
+    return observer.Fall(start, r0, _num(d, "end", w, 1.1, 1.0))
+
+
+def _observer_orbit(d, pos) -> observer.Orbit:
+    w = "observer.orbit"
+    _known(d, ("radius", "axis"), w)
+    r = _num(d, "radius", w, float(np.linalg.norm(pos)), 0.0)
+    axis = _vec(d, "axis", w, [0.0, 1.0, 0.0])
+    if np.linalg.norm(axis) == 0:
+        raise ValueError(f"{w}.axis must not be zero")
+    return observer.Orbit(r, axis, pos)
+
+
+def _path(keys) -> observer.Path:
+    w = "observer.path"
+    if not isinstance(keys, list) or len(keys) < 2:
+        raise ValueError(f"{w} must be a list of at least two keyframes, got {keys!r}")
+    times, positions, targets = [], [], []
+    for i, k in enumerate(keys):
+        wk = f"{w}[{i}]"
+        _known(k, ("time", "position", "look_at"), wk)
+        times.append(_num(k, "time", wk, float(i), lo=None))
+        positions.append(_vec(k, "position", wk))
+        targets.append(_vec(k, "look_at", wk, [0.0, 0.0, 0.0]))
+    if any(b <= a for a, b in zip(times, times[1:])):
+        raise ValueError(f"{w}: keyframe times must increase, got {times}")
+    return observer.Path(np.array(times), np.array(positions), np.array(targets))
+
+
+def _orbit(d, where, viewer) -> Orbit:
     _known(d, ("radius", "axis", "phase", "start"), where)
     r = _num(d, "radius", where, DEMO_ORBIT["radius"], 1.5)
     if r > R_MAX:
@@ -212,7 +330,7 @@ def _orbit(d, where, observer) -> Orbit:
     if np.linalg.norm(axis) == 0:
         raise ValueError(f"{where}.axis must not be zero")
     axis = axis / np.linalg.norm(axis)
-    start = _vec(d, "start", where, -observer) if "start" in d else -np.asarray(observer)
+    start = _vec(d, "start", where, -viewer) if "start" in d else -np.asarray(viewer)
     start = start - (start @ axis) * axis
     if np.linalg.norm(start) < 1e-9:   # observer on the axis: any direction in the plane
         start = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
@@ -220,7 +338,7 @@ def _orbit(d, where, observer) -> Orbit:
                  math.radians(_num(d, "phase", where, 0.0)))
 
 
-def _object(d, i, observer) -> SceneObject:
+def _object(d, i, viewer) -> SceneObject:
     w = f"objects[{i}]"
     _known(d, ("model", "position", "orientation", "scale", "colour", "color", "velocity",
                "orbit"), w)
@@ -235,7 +353,7 @@ def _object(d, i, observer) -> SceneObject:
     vel = _vec(d, "velocity", w, [0.0, 0.0, 0.0])
     if np.linalg.norm(vel) >= 1.0:
         raise ValueError(f"{w}.velocity must be slower than light (|v| < 1), got {vel.tolist()}")
-    orbit = _orbit(d["orbit"], f"{w}.orbit", observer) if "orbit" in d else None
+    orbit = _orbit(d["orbit"], f"{w}.orbit", viewer) if "orbit" in d else None
     if orbit is not None and ("velocity" in d or "position" in d):
         raise ValueError(f"{w}: an orbit sets the position and velocity; drop them")
     return SceneObject(model, _vec(d, "position", w, [0.0, 0.0, 8.0]), rot,
@@ -245,12 +363,12 @@ def _object(d, i, observer) -> SceneObject:
 def from_dict(doc: dict, source: str = "", base: Path | None = None) -> Scene:
     _known(doc, ("observer", "table", "objects", "background", "light", "ambient", "orders",
                  "colour_shift", "duration"), "scene")
-    cam = _camera(doc.get("observer", {}))
-    observer = np.asarray(cam.position)
+    cam, motion, clock, look = _camera(doc.get("observer", {}))
+    observer_pos = np.asarray(cam.position)
     objs = doc.get("objects", [])
     if not isinstance(objs, list) or not objs:
         raise ValueError("scene: objects must be a non-empty list")
-    objects = [_object(o, i, observer) for i, o in enumerate(objs)]
+    objects = [_object(o, i, observer_pos) for i, o in enumerate(objs)]
     for o in objects:
         if base is not None and o.model.lower().endswith(FILE_TYPES):
             p = Path(o.model)
@@ -283,7 +401,8 @@ def from_dict(doc: dict, source: str = "", base: Path | None = None) -> Scene:
                  _colour(doc, "background", "scene", [0.02, 0.02, 0.05]),
                  None if light is None else tuple(_vec(doc, "light", "scene")),
                  _num(doc, "ambient", "scene", 0.25, 0.0, 1.0, lo_open=False), orders, shift,
-                 None if duration is None else _num(doc, "duration", "scene", 1.0, 0.0), source)
+                 None if duration is None else _num(doc, "duration", "scene", 1.0, 0.0), source,
+                 motion=motion, clock=clock, look=look)
 
 
 def default_for_model(model: str) -> Scene:

@@ -1,16 +1,24 @@
 """The table a scene renders with: scene -> domain -> layers -> table (from the store).
 
-The domain of a static observer is its distance v: by default (`[table] slice = true`) the
-renderer draws from a viewer slice solved at exactly that v, on the (refined) plane density of
-the scene's 3D table's layers; with `slice = false` from the 3D table itself. The 3D layers
-are those of `[table] file` (read from its header alone; the file is built there when absent)
-or, by default, the shipped optimised meshes of `[table] memory` (`bhlut.meshfile.resolve_mesh`).
-Only the orders the scene draws are built. Slices and default tables live in the one store
-(`bhlut.store`), keyed by their content.
+`domain(scene)` derives what the scene needs: the viewer-distance range of the observer over
+the animation, the vertex-distance range of its objects (their motion and bounding radii) and
+the ray orders drawn. A static observer's domain is one distance: by default (`[table] slice
+= true`) the renderer draws from a viewer slice solved at exactly that v, on the (refined)
+plane density of the scene's 3D layers. A moving observer's is a range: the renderer draws from
+a slab whose viewer axis spans just that range (its memory `[table] memory` an order, the
+shipped meshes' split and plane densities, the viewer nodes evenly spaced in log(v - 1)), so
+the memory goes where the observer is. With `slice = false`, or a `[table] file` that is a full
+3D table, the renderer draws from that table; a file whose viewer range does not cover the
+domain is refused, naming the radii it lacks. The 3D layers are those of `[table] file` (read
+from its header alone; the file is built there when absent) or, by default, the shipped
+optimised meshes of `[table] memory` (`bhlut.meshfile.resolve_mesh`). Only the orders the
+scene draws are built. Slices, slabs and default tables live in the one store (`bhlut.store`),
+keyed by their content.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import sys
 from pathlib import Path
 
@@ -18,16 +26,88 @@ import numpy as np
 
 from bhlut import store
 from bhlut.build import build_layers, slice_layers
+from bhlut.constants import R_MAX, V_LO
 from bhlut.fileformat import load_table, read_layers, save_table
 from bhlut.meshfile import resolve_mesh
 from bhlut.table import Layer
 
 DEFAULT_MEMORY = 4 << 20      # bytes per order
+SLAB_MARGIN = 0.02            # a slab's viewer range reaches this share beyond the domain's
+SLAB_MIN_NV = 8               # viewer nodes of a slab at least (the viewer-axis cubic needs 3)
+
+
+@dataclasses.dataclass(frozen=True)
+class Domain:
+    """What a scene needs of a table: viewer radii (lo, hi), vertex radii (lo, hi), orders."""
+
+    viewer: tuple
+    vertex: tuple
+    orders: tuple
+
+    @property
+    def static(self) -> bool:
+        """One viewer radius (to 1e-9: a circular orbit's radius varies by rounding only)."""
+        return self.viewer[1] - self.viewer[0] <= 1e-9 * self.viewer[1]
+
+
+def domain(scene, frames: int = 256) -> Domain:
+    """The scene's domain: the observer's radii over `frames` times of the animation (one
+    radius for a static observer), the objects' vertex radii over the same times (their
+    placement's centre distance -/+ the model's bounding radius times its scale; from the
+    horizon where that reaches it), and the orders drawn."""
+    from . import models
+
+    times = scene.times(frames) if scene.moving else np.zeros(1)
+    if scene.moving:
+        t_end = scene.period()
+        times = np.unique(np.concatenate([times, [t_end]]))
+    radii = np.array([np.linalg.norm(scene.camera_at(float(t)).position) for t in times])
+    lo_p, hi_p = np.inf, 0.0
+    span = np.linspace(0.0, scene.period(), frames)
+    for obj in scene.objects:
+        size = _bounding_radius(obj, models) * obj.scale
+        centres = np.array([np.linalg.norm(obj.placement(float(t))[0][:3, 3]) for t in span])
+        lo_p = min(lo_p, float(max(centres.min() - size, 1.0)))
+        hi_p = max(hi_p, float(centres.max() + size))
+    return Domain((float(radii.min()), float(radii.max())), (lo_p, hi_p), tuple(scene.orders))
+
+
+def _bounding_radius(obj, models) -> float:
+    """Radius about the model's origin (as placed: a fitted model is centred first)."""
+    return float(obj.fit) if obj.fit is not None else models.bounding_radius(obj.model)
 
 
 def default_layers(memory: int = DEFAULT_MEMORY, orders=(1, 2)) -> list:
     """The 3D layers of the shipped meshes of a memory."""
     return [Layer.of(o, *resolve_mesh(memory, o)[:2]) for o in orders]
+
+
+def slab_layers(layers, viewer: tuple) -> list:
+    """Layers of the same memory, plane densities and choices whose viewer axis spans `viewer`
+    (widened by SLAB_MARGIN in log(v - 1), within the table's range), its nodes evenly spaced:
+    the viewer axis keeps the node spacing it had in the 3D layer (its node count scaled by the
+    slab's share of the log(v - 1) range, a power of two, at least SLAB_MIN_NV), and the
+    memory it frees refines the plane axes (nu and nt doubled in turn)."""
+    lo, hi = viewer
+    l_lo, l_hi = np.log(lo - 1.0), np.log(hi - 1.0)
+    pad = SLAB_MARGIN * max(l_hi - l_lo, 1e-3)
+    lo = max(V_LO, 1.0 + float(np.exp(l_lo - pad)))
+    hi = min(R_MAX, 1.0 + float(np.exp(l_hi + pad)))
+    full = np.log(R_MAX - 1.0) - np.log(V_LO - 1.0)
+    out = []
+    for lay in layers:
+        nv, nu, nt = lay.grid
+        share = (np.log(hi - 1.0) - np.log(lo - 1.0)) / full
+        want = min(nv, max(SLAB_MIN_NV, 1 << int(np.ceil(np.log2(max(nv * share, 1.0))))))
+        k = 0
+        while nv > want:
+            nv //= 2
+            nu, nt = (nu * 2, nt) if k % 2 == 0 else (nu, nt * 2)
+            k += 1
+        out.append(dataclasses.replace(lay, grid=lay.grid._make((nv, nu, nt)),
+                                       params=lay.params._replace(v_k=0.0, v_w=0.0),
+                                       viewer=(lo, hi)))
+    return out
 
 
 def _file_table(path: Path, memory: int, orders, quiet: bool):
@@ -44,7 +124,7 @@ def _file_table(path: Path, memory: int, orders, quiet: bool):
 
 
 def layers_3d(scene, quiet: bool = False) -> list:
-    """The 3D layers of a scene's orders (the table file's, from its header, or the default)."""
+    """The layers of a scene's orders (the table file's, from its header, or the default 3D)."""
     if scene.table_file is None:
         return default_layers(scene.table_memory, scene.orders)
     path = Path(scene.table_file)
@@ -58,15 +138,37 @@ def layers_3d(scene, quiet: bool = False) -> list:
     return [layers[o] for o in scene.orders]
 
 
+def check_covers(layers, dom: Domain, source: str) -> None:
+    """ValueError naming the viewer radii a table's layers lack for a domain."""
+    for lay in layers:
+        lo, hi = lay.viewer
+        if dom.viewer[0] < lo * (1 - 1e-12) or dom.viewer[1] > hi * (1 + 1e-12):
+            raise ValueError(
+                f"{source}: order {lay.order} covers viewer radii {lo:.6g}-{hi:.6g}, the scene "
+                f"needs {dom.viewer[0]:.6g}-{dom.viewer[1]:.6g}; build one for the scene (leave "
+                f"[table] file out) or give a table that covers it")
+
+
 def for_scene(scene, quiet: bool = False):
     """The table a scene renders with (module doc)."""
+    dom = domain(scene)
+    if scene.table_file is not None and not scene.table_slice:
+        table = _file_table(Path(scene.table_file), scene.table_memory, scene.orders, quiet)
+        check_covers([table.layer(o) for o in scene.orders], dom, str(scene.table_file))
+        return table
+    layers = layers_3d(scene, quiet)
+    if scene.table_file is not None and (not dom.static or not scene.table_slice):
+        check_covers(layers, dom, str(scene.table_file))
     if not scene.table_slice:
-        if scene.table_file is not None:
-            return _file_table(Path(scene.table_file), scene.table_memory, scene.orders, quiet)
-        return store.table(default_layers(scene.table_memory, scene.orders), quiet=quiet)
-    v = float(np.linalg.norm(np.asarray(scene.camera.position, np.float64)))
-    layers = slice_layers(layers_3d(scene, quiet), v)
+        return store.table(layers, quiet=quiet)
+    if dom.static:
+        v = 0.5 * (dom.viewer[0] + dom.viewer[1])
+        layers = slice_layers(layers, v)
+        what = f"the table slice at the viewer's distance v = {v:g}"
+    else:
+        layers = slab_layers(layers, dom.viewer)
+        what = (f"a table for the observer's radii {dom.viewer[0]:.4g}-{dom.viewer[1]:.4g} "
+                f"(slab {layers[0].viewer[0]:.4g}-{layers[0].viewer[1]:.4g})")
     if not quiet and not store.table_path(layers).is_file():
-        print(f"solving the table slice at the viewer's distance v = {v:g} (orders "
-              f"{list(scene.orders)}) ...", file=sys.stderr)
-    return store.table(layers, quiet=quiet, info={"viewer": v})
+        print(f"solving {what} (orders {list(scene.orders)}) ...", file=sys.stderr)
+    return store.table(layers, quiet=quiet, info={"viewer": dom.viewer})

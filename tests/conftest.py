@@ -34,3 +34,18 @@ def small_table():
 
     prm = bhlut.MeshParams(v_c=0.3, v_k=2.0, u_c=0.5, u_k=4.0, t_c=0.0, t_k=3.0)
     return bhlut.build(bhlut.Grid(16, 64, 64), prm, orders=(1, 2), progress=False)
+
+
+@pytest.fixture(scope="session")
+def render_cache(tmp_path_factory):
+    """A private cache folder, so the tests never depend on the user's cache."""
+    return tmp_path_factory.mktemp("bhlut-cache")
+
+
+@pytest.fixture(scope="session")
+def render_table(render_cache):
+    """The renderer's default 3D table (4 MB an order, the shipped meshes), built once."""
+    from bhlut import store
+    from renderer import scene_table
+
+    return store.table(scene_table.default_layers(), quiet=True, folder=render_cache)

@@ -25,21 +25,6 @@ BHLUT = [sys.executable, "-m", "bhlut"]
 
 
 @pytest.fixture(scope="session")
-def render_cache(tmp_path_factory):
-    """A private cache folder, so the tests never depend on the user's cache."""
-    return tmp_path_factory.mktemp("bhlut-cache")
-
-
-@pytest.fixture(scope="session")
-def render_table(render_cache):
-    """The renderer's default 3D table (4 MB an order, the shipped meshes), built once."""
-    from bhlut import store
-    from renderer import scene_table
-
-    return store.table(scene_table.default_layers(), quiet=True, folder=render_cache)
-
-
-@pytest.fixture(scope="session")
 def renderers(gl_ctx, render_table):
     made = {}
 

@@ -1,5 +1,7 @@
-// bhlut projection: where the static viewer sees a vertex, for one ray order. Include after
-// bhlut_lookup.glsl. Twin of renderer/project.py (tested to agree).
+// bhlut projection: where the viewer sees a vertex, for one ray order. Include after
+// bhlut_lookup.glsl and bhlut_aberration.glsl. Twin of renderer/project.py (tested to agree).
+// The table gives the direction in the viewer's static frame; a moving viewer's follows by
+// aberration (bhlut_aberration.glsl), and its frequency ratio by its Doppler factor.
 //
 // World coordinates: Cartesian, hole at the origin, Schwarzschild r = |x| (units a = 1).
 // The viewer's local orthonormal static frame is identified with the world axes (its radial
@@ -19,10 +21,10 @@ uniform float bhlut_depth_log;  // log(1 + d_max): depth d in [0, d_max] maps to
 
 struct BhlutImage {
     vec4 clip;     // clip-space position (w = forward component of the apparent direction)
-    vec3 dir;      // apparent direction at the viewer (unit, world axes)
+    vec3 dir;      // apparent direction at the viewer (unit, world axes, the viewer's frame)
     vec3 emit;     // direction in which the photon leaves the vertex (unit, static frame)
     float d;       // depth: coordinate time from vertex to viewer
-    float e;       // nu_observed / nu_emitted, static emitter and viewer
+    float e;       // nu_observed / nu_emitted, static emitter, the viewer as it moves
     bool ok;       // false: inside the horizon (not drawn)
 };
 
@@ -78,10 +80,12 @@ BhlutImage bhlut_image(vec3 P) {
         r = bhlut_lookup(bhlut_table, v, pl, theta);
     }
     float psi = r.x;
-    img.dir = cos(psi) * (-vh) + s * sin(psi) * side;
+    // the direction the static observer sees, then the moving observer's (bhlut_aberration)
+    vec4 seen = bhlut_aberrate(cos(psi) * (-vh) + s * sin(psi) * side, bhlut_observer_beta);
+    img.dir = seen.xyz;
     img.emit = cos(r.y) * ph + s * sin(r.y) * tang;
     img.d = r.z;
-    img.e = r.w;
+    img.e = r.w * seen.w;   // the static frames' ratio times the observer's Doppler factor
     vec3 c = img.dir * bhlut_cam;            // (right, up, forward) components
     float z = 2.0 * log(1.0 + max(img.d, 0.0)) / bhlut_depth_log - 1.0;
     img.clip = vec4(c.x * bhlut_focal.x, c.y * bhlut_focal.y, min(z, 1.0) * c.z, c.z);

@@ -1,0 +1,165 @@
+"""The moving observer: aberration of the shadow against its closed form, the motions against
+their geodesic closed forms, a motionless path against the static scene, the scene's domain
+and the tables that cover it (real renders through EGL where an image is involved)."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from renderer import observer, scene as scene_mod, scene_table
+from renderer.camera import Camera
+
+
+def test_aberration_formula_against_the_angle_law():
+    # cos a' = (cos a + b) / (1 + b cos a), angles from the direction of motion, and the
+    # component across the motion kept in direction; Doppler gamma (1 + b cos a)
+    rng = np.random.default_rng(1)
+    n = rng.normal(size=(500, 3))
+    n /= np.linalg.norm(n, axis=1, keepdims=True)
+    beta = np.array([0.3, -0.5, 0.6])
+    b = np.linalg.norm(beta)
+    m, dop = observer.aberrate(n, beta)
+    c, c2 = n @ beta / b, m @ beta / b
+    np.testing.assert_allclose(c2, (c + b) / (1 + b * c), atol=1e-12)
+    perp, perp2 = n - np.outer(c, beta / b), m - np.outer(c2, beta / b)
+    np.testing.assert_allclose(np.cross(perp, perp2), 0.0, atol=1e-12)
+    np.testing.assert_allclose(dop, (1 + b * c) / math.sqrt(1 - b * b), rtol=1e-12)
+    back, _ = observer.aberrate(m, -beta)   # the inverse is aberration by -beta
+    np.testing.assert_allclose(back, n, atol=1e-12)
+
+
+def test_motions_against_closed_forms():
+    # fall from rest at infinity: beta = sqrt(1/r); proper time from r0 to r is
+    # (2/3)(r0^1.5 - r^1.5) (dr/dtau = -sqrt(1/r)); orbit: beta = sqrt(1 / (2 (R - 1))),
+    # dtau/dt = sqrt(1 - 3 / (2R)). 1e-6: the trapezoid rule on 8193 points of a smooth tau(t).
+    fall = observer.Fall(np.array([0.0, 0.0, -20.0]), math.inf, end=1.5)
+    for t in (0.0, 30.0, 0.9 * fall.duration):
+        s = fall.state(t)
+        r = float(np.linalg.norm(s.position))
+        assert np.linalg.norm(s.beta) == pytest.approx(math.sqrt(1 / r), rel=1e-9)
+        assert s.tau == pytest.approx(2 / 3 * (20.0 ** 1.5 - r ** 1.5), rel=1e-6, abs=1e-6)
+        assert float(s.beta @ s.position) < 0 or t == 0.0
+    rest = observer.Fall(np.array([0.0, 0.0, -10.0]), 10.0, end=2.0)
+    assert np.linalg.norm(rest.state(0.0).beta) < 1e-5   # from rest
+    orb = observer.Orbit(6.0, np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, -6.0]))
+    s = orb.state(17.0)
+    assert np.linalg.norm(s.position) == pytest.approx(6.0)
+    assert np.linalg.norm(s.beta) == pytest.approx(math.sqrt(1 / 10.0))
+    assert s.tau == pytest.approx(17.0 * math.sqrt(0.75))
+    assert abs(float(s.beta @ s.position)) < 1e-12
+    with pytest.raises(ValueError, match="photon sphere"):
+        observer.Orbit(1.4, np.array([0.0, 1.0, 0.0]), np.array([1.0, 0.0, 0.0]))
+
+
+def test_falling_observer_sees_the_aberrated_shadow(gl_ctx, render_table):
+    """An observer falling from rest at infinity, at r = 6, looking at the hole (its direction
+    of motion), sees the shadow's edge at cos a' = (cos a + b) / (1 + b cos a), b = sqrt(1/r),
+    a the static shadow radius (closed form): within 1 px along the horizontal axis; the
+    static observer at the same place sees a (this radius 149 px, the falling one 95 px)."""
+    from bhlut.geodesic import shadow_psi
+    from renderer.pipeline import Renderer
+
+    size, v = (400, 300), 6.0
+    r = Renderer(render_table, size, orders=(1,), ctx=gl_ctx)
+    b = math.sqrt(1.0 / v)
+    a = float(shadow_psi(v))
+    a_moving = math.acos((math.cos(a) + b) / (1 + b * math.cos(a)))
+    for beta, angle in (((0.0, 0.0, b), a_moving), ((0.0, 0.0, 0.0), a)):
+        cam = Camera((0.0, 0.0, -v), (0.0, 0.0, 1.0), fov_deg=60.0, size=size, velocity=beta)
+        row = r.render(cam, [], background=(1.0, 1.0, 1.0)).image[size[1] // 2, :, 0]
+        dark = np.flatnonzero(row < 128)
+        measured = 0.5 * (dark.max() + 1 - dark.min())
+        assert abs(measured - cam.focal_px * math.tan(angle)) <= 1.0, (beta, measured)
+
+
+def _sphere_scene(observer_doc):
+    return scene_mod.from_dict({"objects": [{"model": "sphere", "position": [3.0, 1.0, 6.0],
+                                             "colour": [0.9, 0.8, 0.7]}],
+                                "orders": [1], "observer": {"size": [200, 150], "fov": 50,
+                                                            **observer_doc}})
+
+
+def test_motionless_path_renders_as_the_static_scene(gl_ctx, tmp_path, monkeypatch):
+    # the static observer is the zero-velocity case of the same code: keyframes that do not
+    # move give the same camera (velocity exactly 0), the same slice and the same image
+    from renderer.render import SceneRenderer
+
+    monkeypatch.setenv("BHLUT_CACHE_DIR", str(tmp_path))
+    pos, at = [0.0, 2.0, -14.0], [0.0, 0.0, 0.0]
+    static = _sphere_scene({"position": pos, "look_at": at})
+    still = _sphere_scene({"path": [{"time": 0, "position": pos, "look_at": at},
+                                    {"time": 50, "position": pos, "look_at": at}]})
+    assert still.moving and still.camera_at(20.0) == static.camera
+    a = SceneRenderer(static, ctx=gl_ctx, quiet=True)
+    b = SceneRenderer(still, ctx=gl_ctx, quiet=True)
+    assert a.table.layers == b.table.layers and a.table.shape == "slice"
+    ia, ib = a.frame(20.0).image, b.frame(20.0).image
+    assert (ia.max(-1) > 40).sum() > 500
+    np.testing.assert_array_equal(ia, ib)
+
+
+def test_domain_of_simple_scenes():
+    static = scene_mod.load("apollo")           # demo: viewer at r = 25.08, orbit r = 8
+    d = scene_table.domain(static)
+    assert d.static and d.viewer[0] == pytest.approx(math.sqrt(2 ** 2 + 25 ** 2))
+    radius = 2.0 * float(np.linalg.norm(__import__("renderer.models").models.apollo()
+                                        .vertices, axis=1).max())
+    assert d.vertex == pytest.approx((8 - radius, 8 + radius), rel=1e-6)
+    fall = _sphere_scene({"fall": {"from": 30, "end": 2.0}})
+    d = scene_table.domain(fall)
+    assert d.viewer == pytest.approx((2.0, 30.0), rel=1e-6) and not d.static
+    assert d.vertex == pytest.approx((math.sqrt(46) - 1, math.sqrt(46) + 1))
+    orb = _sphere_scene({"orbit": {"radius": 6}, "position": [0, 0, -6]})
+    assert scene_table.domain(orb).static
+
+
+def test_moving_observer_gets_a_slab_covering_its_domain(tmp_path, monkeypatch):
+    """A falling observer's table is a slab over its radii (from the store) that spends the
+    memory where the observer is: at the domain's edges (v = 2 and 30) its max psi error
+    against the float64 solver is under 3/4 of the 3D table's of the same memory (measured
+    at 256 KB an order: 0.148 against 0.405 deg at v = 2, 0.053 against 0.076 at v = 30; a
+    lookup clamped to a range that missed an edge would be off by degrees there); a table file
+    that does not cover the domain is refused, naming the radii."""
+    import bhlut
+
+    monkeypatch.setenv("BHLUT_CACHE_DIR", str(tmp_path))
+    doc = {"fall": {"from": 30, "end": 2.0}}
+    sc = _sphere_scene(doc)
+    sc.table_memory = 256 << 10
+    table = scene_table.for_scene(sc, quiet=True)
+    lay = table.layer(1)
+    assert table.shape == "slab" and lay.viewer[0] <= 2.0 and lay.viewer[1] >= 30.0
+    rng = np.random.default_rng(4)
+    p, t = np.exp(rng.uniform(np.log(5.0), np.log(9.0), 400)), rng.uniform(0, np.pi, 400)
+    full = bhlut.build_layers(scene_table.default_layers(256 << 10, (1,)), progress=False)
+    for v in (2.0, 30.0):
+        ref = np.asarray(bhlut.solve(v, p, t, order=1, dtype="float64", steps=128).psi)
+        err = [np.max(np.abs(np.asarray(tab.sample(np.full(400, v), p, t, 1)[0]) - ref))
+               for tab in (table, full)]
+        assert err[0] < 0.75 * err[1], (v, np.degrees(err))
+    narrow = bhlut.build(bhlut.Grid(4, 16, 16), orders=(1,), viewer=(5.0, 10.0), progress=False)
+    path = bhlut.save_table(narrow, tmp_path / "narrow.bhlut")
+    sc = scene_mod.from_dict({**{"objects": [{"model": "sphere"}], "orders": [1]},
+                              "observer": doc, "table": {"file": str(path)}})
+    with pytest.raises(ValueError, match="covers viewer radii 5-10, the scene needs 2-30"):
+        scene_table.for_scene(sc, quiet=True)
+
+
+def test_scene_observer_refusals():
+    bad = {
+        "two motions": ({"fall": {}, "orbit": {"radius": 6}}, "one of fall, orbit and path"),
+        "orbit inside the photon sphere": ({"orbit": {"radius": 1.4}}, "photon sphere"),
+        "path faster than light": ({"path": [{"time": 0, "position": [0, 0, -30]},
+                                              {"time": 1, "position": [0, 0, -10]}]},
+                                   "faster than light"),
+        "path times": ({"path": [{"time": 1, "position": [0, 0, -30]},
+                                 {"time": 1, "position": [0, 0, -10]}]}, "times must increase"),
+        "clock": ({"clock": "wall"}, "observer.clock"),
+        "fall end": ({"fall": {"from": 30, "end": 40}}, "observer.fall.end"),
+    }
+    for name, (obs, msg) in bad.items():
+        with pytest.raises(ValueError, match=msg):
+            scene_mod.from_dict({"objects": [{"model": "sphere"}], "observer": obs})
