@@ -239,7 +239,12 @@ def build_parser() -> argparse.ArgumentParser:
     w.add_argument("--table", default=None, help=".bhlut table")
     w.add_argument("--no-colour-shift", action="store_true", help="no red/blue shift")
     w.add_argument("--seconds-per-orbit", type=float, default=10.0,
-                   help="wall-clock seconds an orbit takes (default 10)")
+                   help="wall-clock seconds the scene's animation takes (default 10)")
+    w.add_argument("--keys", default=None, help="controls applied at the start, e.g. "
+                   "left,left,in,pause (left right up down in out pause reset)")
+    w.add_argument("--frames", type=int, default=None, help="quit after N frames")
+    w.add_argument("--screenshot", default=None, help="write the window's picture after "
+                   "--frames frames (default 1) to this PNG and quit")
     w.add_argument("--quiet", action="store_true", help="no progress bars")
     w.set_defaults(func=_cmd_view)
     d = sub.add_parser("demo", help="solve a few rays, build small tables, render the Apollo-like "

@@ -116,16 +116,37 @@ def cmd_render(args) -> int:
 
 
 def cmd_view(args) -> int:
-    """An on-screen window (GLFW) animating the scene; Esc or closing the window quits."""
+    """An on-screen window (GLFW) animating the scene, the observer moved by the user
+    (`renderer.viewer`); escape, q or closing the window quits. With --screenshot the window's
+    picture after --frames frames is written as a PNG and the viewer exits."""
+    from .viewer import ViewState, parse_keys
+
     if not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
         raise ValueError("bhlut view needs a display (DISPLAY or WAYLAND_DISPLAY is unset); "
                          "use bhlut render SCENE --out frame.png instead")
+    if not (args.seconds_per_orbit > 0 and math.isfinite(args.seconds_per_orbit)):
+        raise ValueError(f"--seconds-per-orbit must be a positive number, got "
+                         f"{args.seconds_per_orbit}")
+    keys = parse_keys(args.keys) if args.keys else []
+    shot = Path(args.screenshot) if args.screenshot else None
+    if shot is not None and shot.suffix.lower() != ".png":
+        raise ValueError(f"--screenshot must end in .png, got {args.screenshot!r}")
+    if args.frames is not None and args.frames < 1:
+        raise ValueError(f"--frames must be at least 1, got {args.frames}")
     sc = _scene(args)
     import glfw
     import moderngl
 
-    from .render import SceneRenderer
+    from . import scene_table
+    from .render import SceneRenderer, write_png
 
+    # every view from one table: the scene's 3D table (moving in and out needs no new solve)
+    table = scene_table.for_scene(dataclasses.replace(sc, table_slice=False), quiet=args.quiet)
+    lo = max(lay.viewer[0] for lay in table.layers.values())
+    hi = min(lay.viewer[1] for lay in table.layers.values())
+    state = ViewState(sc, r_range=(lo * 1.0001, hi))
+    for k in keys:
+        state.key(k)
     if not glfw.init():
         raise ValueError("GLFW could not open the display")
     try:
@@ -139,26 +160,69 @@ def cmd_view(args) -> int:
             raise ValueError("could not create an OpenGL 4.3 core window on this display")
         glfw.make_context_current(win)
         ctx = moderngl.create_context(require=430)
-        sr = SceneRenderer(sc, ctx=ctx, quiet=args.quiet)
+        sr = SceneRenderer(sc, ctx=ctx, quiet=args.quiet, table=table)
+        _bind_controls(glfw, win, state)
         period = sc.period()
-        start = time.perf_counter()
-        n, t_last = 0, start
+        t_scene, last = 0.0, time.perf_counter()
+        n, frames, t_title = 0, 0, last
         while not glfw.window_should_close(win):
-            if glfw.get_key(win, glfw.KEY_ESCAPE) == glfw.PRESS:
-                break
-            t = ((time.perf_counter() - start) / args.seconds_per_orbit) * period
-            sr.frame(t, read=False)
+            now = time.perf_counter()
+            if not state.paused:
+                t_scene += (now - last) / args.seconds_per_orbit * period
+            last = now
+            sr.frame(t_scene, read=False, camera=state.camera(t_scene))
             ctx.copy_framebuffer(ctx.screen, sr.renderer.fbo)
+            frames += 1
+            if shot is not None and frames >= (args.frames or 1):
+                ctx.finish()
+                raw = ctx.screen.read(viewport=(0, 0, w, h), components=3, alignment=1)
+                write_png(np.frombuffer(raw, np.uint8).reshape(h, w, 3)[::-1].copy(), shot)
+                print(f"wrote {shot}", file=sys.stderr)
+                break
             glfw.swap_buffers(win)
             glfw.poll_events()
             n += 1
-            now = time.perf_counter()
-            if now - t_last > 1.0:
-                glfw.set_window_title(win, f"bhlut: {sc.source}  {n / (now - t_last):.1f} fps")
-                n, t_last = 0, now
+            if now - t_title > 1.0:
+                glfw.set_window_title(win, f"bhlut: {sc.source}  {n / (now - t_title):.1f} fps"
+                                      f"{'  (paused)' if state.paused else ''}")
+                n, t_title = 0, now
+            if args.frames is not None and shot is None and frames >= args.frames:
+                break
     finally:
         glfw.terminate()
     return 0
+
+
+def _bind_controls(glfw, win, state) -> None:
+    """Key and mouse callbacks of the window onto the view state (`renderer.viewer`)."""
+    names = {glfw.KEY_LEFT: "left", glfw.KEY_A: "left", glfw.KEY_RIGHT: "right",
+             glfw.KEY_D: "right", glfw.KEY_UP: "up", glfw.KEY_DOWN: "down", glfw.KEY_W: "in",
+             glfw.KEY_PAGE_UP: "in", glfw.KEY_EQUAL: "in", glfw.KEY_KP_ADD: "in",
+             glfw.KEY_S: "out", glfw.KEY_PAGE_DOWN: "out", glfw.KEY_MINUS: "out",
+             glfw.KEY_KP_SUBTRACT: "out", glfw.KEY_SPACE: "pause", glfw.KEY_R: "reset"}
+    drag = {"at": None}
+
+    def on_key(window, key, scancode, action, mods):
+        if action not in (glfw.PRESS, glfw.REPEAT):
+            return
+        if key in (glfw.KEY_ESCAPE, glfw.KEY_Q):
+            glfw.set_window_should_close(window, True)
+        elif key in names and not (action == glfw.REPEAT and names[key] in ("pause", "reset")):
+            state.key(names[key])
+
+    def on_button(window, button, action, mods):
+        if button == glfw.MOUSE_BUTTON_LEFT:
+            drag["at"] = glfw.get_cursor_pos(window) if action == glfw.PRESS else None
+
+    def on_move(window, x, y):
+        if drag["at"] is not None:
+            x0, y0 = drag["at"]
+            state.drag(x - x0, y - y0)
+            drag["at"] = (x, y)
+
+    glfw.set_key_callback(win, on_key)
+    glfw.set_mouse_button_callback(win, on_button)
+    glfw.set_cursor_pos_callback(win, on_move)
 
 
 def slice_errors(table, v: float, order: int, n: int = 20_000, seed: int = 0) -> dict:

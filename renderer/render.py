@@ -34,13 +34,15 @@ class SceneRenderer:
     def vertices(self) -> int:
         return sum(m.vertices for _, m in self.items)
 
-    def frame(self, t: float = 0.0, **kw):
+    def frame(self, t: float = 0.0, camera=None, **kw):
+        """Draw the scene at coordinate time t (from `camera`, default the scene's then)."""
         sc = self.scene
         draw = []
         for obj, gpu_model in self.items:
             m, vel, spin = obj.placement(t)
             draw.append(DrawItem(gpu_model, m, tuple(vel), tuple(spin), obj.colour))
-        return self.renderer.render(sc.camera_at(t), draw, background=sc.background,
+        cam = sc.camera_at(t) if camera is None else camera
+        return self.renderer.render(cam, draw, background=sc.background,
                                     light=sc.light,
                                     ambient=sc.ambient, colour_shift=sc.colour_shift, **kw)
 

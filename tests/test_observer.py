@@ -163,3 +163,77 @@ def test_scene_observer_refusals():
     for name, (obs, msg) in bad.items():
         with pytest.raises(ValueError, match=msg):
             scene_mod.from_dict({"objects": [{"model": "sphere"}], "observer": obs})
+
+
+def _xvfb_run():
+    import os
+    import shutil
+    import subprocess
+
+    if shutil.which("xvfb-run") is None and shutil.which("apt-get") and os.geteuid() == 0:
+        subprocess.run(["apt-get", "install", "-y", "-q", "xvfb"], capture_output=True,
+                       timeout=600)
+    path = shutil.which("xvfb-run")
+    if path is None:
+        pytest.skip("a real window needs Debian's xvfb (xvfb-run), which is not installed and "
+                    "could not be installed here (needs root and apt)")
+    return path
+
+
+def test_view_window_matches_render_of_the_same_view(tmp_path, render_cache, render_table,
+                                                     capsys, monkeypatch):
+    """`bhlut view` in a real window (Xvfb): the controls move the observer (orbit left twice,
+    move in, pause), and the window's picture equals `bhlut render` of that view from the same
+    table (`slice = false`) but for at most 1% of the pixels (the draw order of the two ray
+    orders' appends is not fixed, issue 15), and differs from the scene's own view."""
+    import json
+    import subprocess
+    import sys
+    import tomllib
+    from pathlib import Path
+
+    from PIL import Image
+
+    from helpers import run_main
+    from renderer.viewer import ViewState, parse_keys
+
+    xvfb = _xvfb_run()
+    root = Path(__file__).resolve().parents[1]
+    scene_file = root / "examples" / "orbit.toml"
+    keys = "left,left,in,pause"
+    shot = tmp_path / "window.png"
+    env = {**__import__("os").environ, "BHLUT_CACHE_DIR": str(render_cache)}
+    r = subprocess.run([xvfb, "-a", "-s", "-screen 0 640x480x24", sys.executable, "-m", "bhlut",
+                        "view", str(scene_file), "--keys", keys, "--frames", "2", "--size",
+                        "320x240", "--screenshot", str(shot), "--quiet"],
+                       capture_output=True, text=True, timeout=600, env=env)
+    assert r.returncode == 0, r.stderr[-3000:]
+    window = np.asarray(Image.open(shot))
+    doc = tomllib.loads(scene_file.read_text())
+    sc = scene_mod.from_dict({**doc, "observer": {**doc["observer"], "size": [320, 240]}})
+    state = ViewState(sc, r_range=render_table.layer(1).viewer)
+    for k in parse_keys(keys):
+        state.key(k)
+    cam = state.camera(0.0)
+    doc["observer"] = {"position": list(cam.position),
+                       "look_at": list(np.add(cam.position, cam.forward)),
+                       "up": list(cam.up), "fov": cam.fov_deg, "size": [320, 240]}
+    doc["table"] = {"slice": False}
+    for obj in doc["objects"]:   # (an orbit starts behind the hole as the scene's observer sees)
+        if "orbit" in obj:
+            obj["orbit"].setdefault("start", list(-np.asarray(sc.camera.position)))
+    (tmp_path / "view.json").write_text(json.dumps(doc))
+    monkeypatch.setenv("BHLUT_CACHE_DIR", str(render_cache))
+    rc, _, err = run_main(["render", tmp_path / "view.json", "--out", tmp_path / "render.png",
+                           "--quiet"], capsys)
+    assert rc == 0, err
+    rendered = np.asarray(Image.open(tmp_path / "render.png"))
+    assert window.shape == rendered.shape == (240, 320, 3)
+    assert (rendered.max(-1) > 40).sum() > 500
+    differ = np.abs(window.astype(int) - rendered.astype(int)).max(-1) > 8
+    assert differ.mean() < 0.01, differ.mean()
+    # the keys moved the observer: 10 deg round the hole and 5% closer
+    own = np.asarray(sc.camera.position)
+    assert np.linalg.norm(cam.position) == pytest.approx(np.linalg.norm(own) / 1.05)
+    cosang = np.dot(cam.position, own) / (np.linalg.norm(cam.position) * np.linalg.norm(own))
+    assert math.degrees(math.acos(min(cosang, 1.0))) == pytest.approx(10.0, abs=0.5)
