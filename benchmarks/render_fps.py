@@ -46,7 +46,7 @@ def orbit(sr, frames: int, read: bool = False) -> dict:
     s = summary(sr, rendered)
     return {**s, "ms_mean": s["ms_per_frame"], "ms_median": float(1e3 * np.median(secs)),
             "ms_max": float(1e3 * secs.max()),
-            "drawn_triangles_per_s": s["source_triangles_per_s"] * len(sr.scene.orders),
+            "drawn_triangles_per_s": s["source_triangles_per_s"] * len(sr.orders),
             "generated_per_frame": sum(f.stats["sub_drawn"] for f in rendered) / len(rendered),
             "generated_dropped_per_frame": s["generated_dropped"] / len(rendered)}
 

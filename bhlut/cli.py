@@ -57,34 +57,57 @@ def check_samples(n: int, option: str = "--samples") -> None:
 
 
 def _cmd_export(args) -> int:
-    from .accuracy import evaluate
-    from .build import build_orders
+    from .accuracy import HELD_OUT_SEED, Box, evaluate
+    from .build import build_layers
     from .fileformat import save_table
     from .meshfile import resolve_mesh
+    from .table import Layer
 
     memory = parse_memory(args.memory)
     orders = parse_orders(args.orders)
     if args.errors != 0:
         check_samples(args.errors, "--errors")
-    meshes = {}
-    for order in orders:
-        # (a mesh file of one order leaves the other order its default mesh)
-        grid, params, source = resolve_mesh(memory, order, mesh_file=args.mesh,
-                                            other_order="default")
+    protocol = "paper"
+    if args.scene is not None:
+        # a table for a scene's domain (renderer.scene_table): a viewer slice for a static
+        # observer, a slab over a moving one's radii; errors over the domain's samples
+        from renderer import scene as scene_mod, scene_table
+
+        if args.mesh is not None:
+            raise ValueError("--scene takes the shipped meshes of --memory; drop --mesh")
+        sc = scene_mod.load(args.scene)
+        sc.orders, sc.table_memory = orders, memory
+        dom = scene_table.domain(sc)
+        base = scene_table.default_layers(memory, dom.orders)
+        layers = scene_table.scene_layers(base, dom)
+        protocol = Box(dom.viewer, dom.vertex)
+        orders = dom.orders
         if not args.quiet:
-            print(f"order {order}: grid {tuple(grid)}, mesh from {source}", file=sys.stderr)
-        meshes[order] = (grid, params)
-    table = build_orders(meshes, steps=args.steps, progress=not args.quiet)
+            print(f"scene {args.scene}: domain {protocol}, orders {list(orders)}",
+                  file=sys.stderr)
+    else:
+        layers = []
+        for order in orders:
+            # (a mesh file of one order leaves the other order its default mesh)
+            grid, params, source = resolve_mesh(memory, order, mesh_file=args.mesh,
+                                                other_order="default")
+            if not args.quiet:
+                print(f"order {order}: grid {tuple(grid)}, mesh from {source}", file=sys.stderr)
+            layers.append(Layer.of(order, grid, params))
+    table = build_layers(layers, steps=args.steps, progress=not args.quiet)
     if args.errors:
-        table.info["errors"] = [evaluate(table, "paper", args.errors, o, progress=not args.quiet)
+        # held out (a seed no optimiser saw), then raised by a local ascent from the worst 32
+        table.info["errors"] = [evaluate(table, protocol, args.errors, o, seed=HELD_OUT_SEED,
+                                         progress=not args.quiet, ascend_from=32)
                                 for o in orders]
     path = save_table(table, args.out)
-    print(f"wrote {path} ({path.stat().st_size / 2**20:.1f} MiB): orders {orders}, grids "
-          f"{[tuple(table.mesh(o)[0]) for o in orders]}, built in "
+    print(f"wrote {path} ({path.stat().st_size / 2**20:.1f} MiB): orders {orders}, "
+          f"{table.shape} table, grids {[tuple(table.mesh(o)[0]) for o in orders]}, built in "
           f"{table.info['build_seconds']:.1f} s")
     for e in table.info.get("errors") or []:
-        print(f"  order {e['order']}: psi max {e['psi_max_deg']:.4g} deg, mean "
-              f"{e['psi_mean_deg']:.4g} deg ({e['samples']} samples, {e['protocol']} protocol)")
+        print(f"  order {e['order']}: psi max {e['psi_max_deg']:.4g} deg held out, "
+              f"{e['psi_max_ascended_deg']:.4g} deg ascended, mean {e['psi_mean_deg']:.4g} deg "
+              f"({e['samples']} samples, {e['protocol']} protocol, seed {e['seed']})")
     return 0
 
 
@@ -193,7 +216,10 @@ def build_parser() -> argparse.ArgumentParser:
                    "default: the shipped optimised mesh for the memory and order")
     e.add_argument("--steps", type=int, default=64, help="RK4 steps per ray (default 64)")
     e.add_argument("--errors", type=int, default=100_000,
-                   help="paper-protocol samples to measure at export (0: none)")
+                   help="held-out samples to measure at export (paper protocol, or the "
+                   "scene's domain; 0: none)")
+    e.add_argument("--scene", default=None, help="a table for this scene's domain only (a "
+                   "viewer slice for a static observer, a slab over a moving one's radii)")
     e.add_argument("--quiet", action="store_true", help="no progress bars")
     e.add_argument("--out", required=True, help="output file")
     e.set_defaults(func=_cmd_export)

@@ -49,7 +49,7 @@ def summary(sr, frames) -> dict:
     return {
         "frames": len(frames), "fps": float(len(frames) / secs.sum()),
         "ms_per_frame": float(1e3 * secs.mean()),
-        "triangles": sr.triangles, "vertices": sr.vertices, "orders": list(sr.scene.orders),
+        "triangles": sr.triangles, "vertices": sr.vertices, "orders": list(sr.orders),
         "source_triangles_per_s": float(sr.triangles * len(frames) / secs.sum()),
         "tessellated_share": tess / max(st["triangles"], 1),
         "mean_depth": st["depth_sum"] / max(tess, 1),

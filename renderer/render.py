@@ -20,8 +20,11 @@ class SceneRenderer:
             if key not in loaded:
                 m = models.load(obj.model)
                 loaded[key] = m.centred(obj.fit) if obj.fit is not None else m
-        self.table = table or scene_table.for_scene(scene, quiet)
-        self.renderer = Renderer(self.table, scene.camera.size, orders=scene.orders, ctx=ctx,
+        # only the orders whose images can reach the screen are built and drawn
+        self.domain = scene_table.domain(scene) if table is None else None
+        self.orders = self.domain.orders if table is None else tuple(scene.orders)
+        self.table = table or scene_table.for_scene(scene, quiet, self.domain)
+        self.renderer = Renderer(self.table, scene.camera.size, orders=self.orders, ctx=ctx,
                                  **renderer_kw)
         self._models = {key: self.renderer.upload(m) for key, m in loaded.items()}
         self.items = [(obj, self._models[(obj.model, obj.fit)]) for obj in scene.objects]

@@ -69,7 +69,55 @@ def domain(scene, frames: int = 256) -> Domain:
         centres = np.array([np.linalg.norm(obj.placement(float(t))[0][:3, 3]) for t in span])
         lo_p = min(lo_p, float(max(centres.min() - size, 1.0)))
         hi_p = max(hi_p, float(centres.max() + size))
-    return Domain((float(radii.min()), float(radii.max())), (lo_p, hi_p), tuple(scene.orders))
+    cams = [scene.camera_at(float(t)) for t in times]
+    orders = tuple(o for o in scene.orders if o == 1 or _secondary_reaches(cams, (lo_p, hi_p)))
+    return Domain((float(radii.min()), float(radii.max())), (lo_p, hi_p), orders)
+
+
+def _screen_edge(cam, n: int = 48) -> np.ndarray:
+    """World directions (observer frame) through the image's border, (4 n, 3)."""
+    s = np.linspace(-1.0, 1.0, n)
+    fx, fy = cam.focal
+    pts = np.concatenate([np.c_[s, np.full(n, -1.0)], np.c_[s, np.full(n, 1.0)],
+                          np.c_[np.full(n, -1.0), s], np.c_[np.full(n, 1.0), s]])
+    d = np.c_[pts[:, 0] / fx, pts[:, 1] / fy, np.ones(len(pts))] @ cam.basis().T
+    return d / np.linalg.norm(d, axis=1, keepdims=True)
+
+
+SECONDARY_MARGIN_DEG = 1.0
+
+
+def _secondary_reaches(cams, vertex: tuple) -> bool:
+    """Whether secondary images can reach the screen in any frame: they lie within the largest
+    order-2 psi of the domain's vertices (solver, 12 radii x 25 angles at each frame's
+    distance) of the hole's direction in the static frame; a frame reaches them if the hole's
+    direction is in view, or the image's border comes within that angle (plus 1 deg) of it,
+    the border's directions aberrated back into the static frame."""
+    from bhlut import solve
+
+    from .observer import aberrate
+
+    def hole_in_view(cam):
+        d = -np.asarray(cam.position, np.float64)
+        seen, _ = aberrate(d / np.linalg.norm(d), np.asarray(cam.velocity, np.float64))
+        c = seen @ cam.basis()
+        fx, fy = cam.focal
+        return c[2] > 0 and abs(c[0] / c[2] * fx) <= 1 and abs(c[1] / c[2] * fy) <= 1
+
+    if any(hole_in_view(c) for c in cams):
+        return True
+    p = np.geomspace(max(vertex[0], 1.0 + 1e-3), min(max(vertex[1], 1.01), R_MAX), 12)
+    theta = np.linspace(0.0, np.pi, 25)
+    P, T = (a.ravel() for a in np.meshgrid(p, theta))
+    for cam in cams[:: max(1, len(cams) // 32)] + cams[-1:]:
+        v = float(np.linalg.norm(cam.position))
+        psi2 = float(np.max(np.asarray(solve(v, P, T, order=2, dtype="float64").psi)))
+        back, _ = aberrate(_screen_edge(cam), -np.asarray(cam.velocity, np.float64))
+        hole = -np.asarray(cam.position, np.float64) / v
+        nearest = float(np.arccos(np.clip(np.max(back @ hole), -1.0, 1.0)))
+        if nearest <= psi2 + np.radians(SECONDARY_MARGIN_DEG):
+            return True
+    return False
 
 
 def _bounding_radius(obj, models) -> float:
@@ -108,6 +156,14 @@ def slab_layers(layers, viewer: tuple) -> list:
                                        params=lay.params._replace(v_k=0.0, v_w=0.0),
                                        viewer=(lo, hi)))
     return out
+
+
+def scene_layers(layers, dom: Domain) -> list:
+    """The layers of a domain's table from 3D `layers`: a viewer slice at a static observer's
+    distance, a slab over a moving one's radii."""
+    if dom.static:
+        return slice_layers(layers, 0.5 * (dom.viewer[0] + dom.viewer[1]))
+    return slab_layers(layers, dom.viewer)
 
 
 def _file_table(path: Path, memory: int, orders, quiet: bool):
@@ -149,9 +205,11 @@ def check_covers(layers, dom: Domain, source: str) -> None:
                 f"[table] file out) or give a table that covers it")
 
 
-def for_scene(scene, quiet: bool = False):
-    """The table a scene renders with (module doc)."""
-    dom = domain(scene)
+def for_scene(scene, quiet: bool = False, dom: Domain | None = None):
+    """The table a scene renders with (module doc), for the orders of its domain (`dom`,
+    default `domain(scene)`): orders whose images cannot reach the screen are not built."""
+    dom = domain(scene) if dom is None else dom
+    scene = dataclasses.replace(scene, orders=dom.orders)
     if scene.table_file is not None and not scene.table_slice:
         table = _file_table(Path(scene.table_file), scene.table_memory, scene.orders, quiet)
         check_covers([table.layer(o) for o in scene.orders], dom, str(scene.table_file))
@@ -161,12 +219,10 @@ def for_scene(scene, quiet: bool = False):
         check_covers(layers, dom, str(scene.table_file))
     if not scene.table_slice:
         return store.table(layers, quiet=quiet)
+    layers = scene_layers(layers, dom)
     if dom.static:
-        v = 0.5 * (dom.viewer[0] + dom.viewer[1])
-        layers = slice_layers(layers, v)
-        what = f"the table slice at the viewer's distance v = {v:g}"
+        what = f"the table slice at the viewer's distance v = {layers[0].viewer[0]:g}"
     else:
-        layers = slab_layers(layers, dom.viewer)
         what = (f"a table for the observer's radii {dom.viewer[0]:.4g}-{dom.viewer[1]:.4g} "
                 f"(slab {layers[0].viewer[0]:.4g}-{layers[0].viewer[1]:.4g})")
     if not quiet and not store.table_path(layers).is_file():

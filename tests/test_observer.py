@@ -237,3 +237,61 @@ def test_view_window_matches_render_of_the_same_view(tmp_path, render_cache, ren
     assert np.linalg.norm(cam.position) == pytest.approx(np.linalg.norm(own) / 1.05)
     cosang = np.dot(cam.position, own) / (np.linalg.norm(cam.position) * np.linalg.norm(own))
     assert math.degrees(math.acos(min(cosang, 1.0))) == pytest.approx(10.0, abs=0.5)
+
+
+def test_orders_that_cannot_reach_the_screen_are_not_drawn(gl_ctx, render_table, tmp_path,
+                                                          monkeypatch):
+    """Looking 40 deg away from the hole (field 40 deg), secondary images (within the shadow's
+    neighbourhood) cannot reach the screen: the domain leaves order 2 out and the scene renders
+    order 1 only; an order-2 render of that view, drawn anyway, has no lit pixel. Looking at
+    the hole keeps both orders."""
+    from renderer.pipeline import DrawItem, Renderer
+    from renderer.render import SceneRenderer
+
+    monkeypatch.setenv("BHLUT_CACHE_DIR", str(tmp_path))
+    obj = [{"model": "sphere", "position": [9.0, 0.0, 12.0], "scale": 2.0}]
+    away = scene_mod.from_dict({"objects": obj, "observer": {"position": [0, 2, -25],
+                                                             "direction": [1, 0, 1.2],
+                                                             "size": [200, 150]}})
+    at = scene_mod.from_dict({"objects": obj, "observer": {"position": [0, 2, -25],
+                                                           "look_at": [0, 0, 0]}})
+    assert scene_table.domain(away).orders == (1,)
+    assert scene_table.domain(at).orders == (1, 2)
+    sr = SceneRenderer(away, ctx=gl_ctx, quiet=True)
+    assert sr.orders == (1,) and sr.table.orders == (1,)
+    assert (sr.frame(0.0).image.max(-1) > 40).sum() > 200      # the sphere itself is in view
+    r = Renderer(render_table, (200, 150), orders=(2,), ctx=gl_ctx)
+    from renderer import models
+
+    model = r.upload(models.sphere())
+    m, _, _ = away.objects[0].placement(0.0)
+    img = r.render(away.camera, [DrawItem(model, m)], background=(0, 0, 0), ambient=1.0).image
+    assert img.max() == 0
+
+
+def test_export_for_a_scene_writes_its_domain_table(tmp_path, capsys, monkeypatch):
+    # `bhlut export --scene`: a slab over the falling observer's radii, errors measured over
+    # the domain's held-out samples (seed 7) and raised by the local ascent (never below them)
+    import bhlut
+    from helpers import run_main
+    from pathlib import Path
+
+    monkeypatch.setenv("BHLUT_CACHE_DIR", str(tmp_path / "cache"))
+    scene = Path(__file__).resolve().parents[1] / "examples" / "fall.toml"
+    out = tmp_path / "fall.bhlut"
+    rc, stdout, err = run_main(["export", "--scene", scene, "--memory", "64KB", "--errors",
+                                "2000", "--quiet", "--out", out], capsys)
+    assert rc == 0, err
+    table = bhlut.load_table(out)
+    dom = scene_table.domain(scene_mod.load(scene))
+    assert table.shape == "slab" and table.orders == dom.orders
+    for o in table.orders:
+        lo, hi = table.layer(o).viewer
+        assert lo <= dom.viewer[0] and hi >= dom.viewer[1]
+    for e in table.info["errors"]:
+        assert e["seed"] == 7 and e["protocol"].startswith("box v 1.2-30")
+        assert e["psi_max_ascended_deg"] >= e["psi_max_deg"] > 0
+    assert "held out" in stdout and "ascended" in stdout
+    rc, _, err = run_main(["export", "--scene", scene, "--mesh", "m.json", "--out", out],
+                          capsys)
+    assert rc == 2 and "--mesh" in err
