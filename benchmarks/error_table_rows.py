@@ -3,7 +3,12 @@ memory on its shipped mesh (no search, no optimisation) and evaluate the paper a
 protocols over 5M samples, beside the figures `benchmarks/results/error_table.json` recorded.
 A check that a refactoring left the tables and the lookup as they were (the differences should
 be float32 rounding, ~1e-7 relative). Writes benchmarks/results/error_table_rows.{json,md}.
-Usage: python benchmarks/error_table_rows.py [--sizes 4] [--samples 5000000]
+
+With --held-out the same tables are measured honestly instead: on 5M samples of another seed
+(`bhlut.accuracy.HELD_OUT_SEED`; the search and the optimiser saw seed 2014's first 1M), the max
+then raised by a local ascent from the 32 worst (`bhlut.accuracy.ascend`), beside the recorded
+(seed-2014) figures and the paper's. Writes benchmarks/results/error_table_heldout.{json,md}.
+Usage: python benchmarks/error_table_rows.py [--sizes 4] [--samples 5000000] [--held-out]
 """
 
 from __future__ import annotations
@@ -26,7 +31,10 @@ def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="4", help="memories in MB, e.g. 4,8")
     ap.add_argument("--samples", type=int, default=5_000_000)
+    ap.add_argument("--held-out", action="store_true")
     args = ap.parse_args(argv)
+    if args.held_out:
+        return held_out(args)
     recorded = json.loads((RESULTS / "error_table.json").read_text())["rows"]
     rows = []
     for mb in (int(x) for x in args.sizes.split(",")):
@@ -68,6 +76,52 @@ def main(argv=None) -> int:
                      f"{cell('psi_max_deg')} | {cell('psi_mean_deg')} | "
                      f"{cell('log_psi_max_deg')} |")
     write("error_table_rows", {"rows": rows}, "\n".join(lines) + "\n")
+    return 0
+
+
+def held_out(args) -> int:
+    recorded = json.loads((RESULTS / "error_table.json").read_text())["rows"]
+    rows = []
+    for mb in (int(x) for x in args.sizes.split(",")):
+        for order in (1, 2):
+            old = next((r for r in recorded if r["order"] == order and r["memory_mb"] == mb),
+                       None)
+            if old is None:
+                continue
+            grid, params, _ = resolve_mesh(mb << 20, order)
+            t0 = time.perf_counter()
+            table = build(grid, params, (order,), progress=False)
+            secs = time.perf_counter() - t0
+            row = {"order": order, "memory_mb": mb, "grid": list(grid), "samples": args.samples,
+                   "seed": accuracy.HELD_OUT_SEED, "build_seconds": secs,
+                   "recorded_max_deg": old["psi_max_deg"], "paper_max_deg": old["paper_max_deg"],
+                   "paper_mean_deg": old["paper_mean_deg"]}
+            for proto in ("paper", "log"):
+                e = accuracy.evaluate(table, proto, args.samples, order,
+                                      seed=accuracy.HELD_OUT_SEED, progress=False,
+                                      ascend_from=32)
+                row[proto] = {k: e[k] for k in ("psi_max_deg", "psi_mean_deg",
+                                                "psi_max_ascended_deg", "ascended_at")}
+            rows.append(row)
+            print(json.dumps({k: row[k] for k in ("order", "memory_mb", "paper")}), flush=True)
+            del table
+    lines = ["# Error table, held out and ascended", "",
+             f"The shipped meshes' tables measured on {args.samples:,} samples of seed "
+             f"{accuracy.HELD_OUT_SEED} (the split search and the optimiser saw seed 2014's "
+             "first 1M), the max then raised by a local ascent from the 32 worst; psi error in "
+             "degrees through the real lookup; the recorded max is the seed-2014 figure of "
+             "error_table.md.", "",
+             "| order | MB | split | held-out max | ascended max | recorded max | paper max | "
+             "mean | paper mean | log held-out max | log ascended max |",
+             "|---|---|---|---|---|---|---|---|---|---|---|"]
+    for r in rows:
+        p, lg = r["paper"], r["log"]
+        lines.append(f"| {r['order']} | {r['memory_mb']} | {'x'.join(map(str, r['grid']))} | "
+                     f"{p['psi_max_deg']:.4g} | {p['psi_max_ascended_deg']:.4g} | "
+                     f"{r['recorded_max_deg']:.4g} | {r['paper_max_deg']} | "
+                     f"{p['psi_mean_deg']:.3g} | {r['paper_mean_deg']} | "
+                     f"{lg['psi_max_deg']:.4g} | {lg['psi_max_ascended_deg']:.4g} |")
+    write("error_table_heldout", {"rows": rows}, "\n".join(lines) + "\n")
     return 0
 
 

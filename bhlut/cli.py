@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import math
 import sys
@@ -73,13 +74,19 @@ def _cmd_export(args) -> int:
         # observer, a slab over a moving one's radii; errors over the domain's samples
         from renderer import scene as scene_mod, scene_table
 
-        if args.mesh is not None:
-            raise ValueError("--scene takes the shipped meshes of --memory; drop --mesh")
         sc = scene_mod.load(args.scene)
         sc.orders, sc.table_memory = orders, memory
         dom = scene_table.domain(sc)
         base = scene_table.default_layers(memory, dom.orders)
         layers = scene_table.scene_layers(base, dom)
+        if args.mesh is not None:   # a mesh tuned for the scene (bhlut optimize --scene)
+            from .meshfile import load_mesh
+
+            mparams, mgrid, morder = load_mesh(args.mesh)
+            for i, lay in enumerate(layers):
+                if morder in (None, lay.order):
+                    grid = mgrid if mgrid is not None and mgrid.bytes == memory else lay.grid
+                    layers[i] = dataclasses.replace(lay, grid=grid, params=mparams)
         protocol = Box(dom.viewer, dom.vertex)
         orders = dom.orders
         if not args.quiet:
@@ -126,19 +133,49 @@ def _cmd_optimize(args) -> int:
     grid, params, source = resolve_mesh(memory, args.order, mesh_file=args.start,
                                         split=args.split)
 
-    from .mesh_opt import error_table, optimize
+    from . import accuracy
+    from .mesh import FULL_VIEWER
+    from .mesh_opt import optimize
 
-    print(f"optimising the order-{args.order} mesh for {args.memory} (grid {tuple(grid)}), "
-          f"start: {source}; objective: max |psi error| over {args.samples} paper-protocol "
-          "samples through the real lookup", file=sys.stderr)
-    data = error_table.opt_data(args.order, args.samples, args.samples)
+    viewer, protocol = FULL_VIEWER, "paper"
+    if args.scene is not None:
+        # the mesh of a moving observer's scene table: a slab over its radii, tuned on
+        # samples of its domain (renderer.scene_table)
+        from renderer import scene as scene_mod, scene_table
+
+        from .table import Layer
+
+        sc = scene_mod.load(args.scene)
+        sc.orders, sc.table_memory = (args.order,), memory
+        dom = scene_table.domain(sc)
+        if dom.static:
+            raise ValueError(f"--scene {args.scene}: a static observer renders from a viewer "
+                             "slice at its distance, which has no viewer axis to tune; "
+                             "optimize takes a moving observer's scene")
+        if args.order not in dom.orders:
+            raise ValueError(f"--scene {args.scene}: order {args.order}'s images cannot reach "
+                             "the screen, so its table is not built")
+        lay = scene_table.slab_layers([Layer.of(args.order, grid, params)], dom.viewer)[0]
+        grid, params, viewer = lay.grid, lay.params, lay.viewer
+        protocol = accuracy.Box(dom.viewer, dom.vertex)
+    print(f"optimising the order-{args.order} mesh for {args.memory} (grid {tuple(grid)}, "
+          f"viewer {viewer[0]:.4g}-{viewer[1]:.4g}), start: {source}; objective: max |psi "
+          f"error| over {args.samples} samples ({protocol} protocol, seed 2014) through the "
+          f"real lookup; {args.optimizer}", file=sys.stderr)
+    v, p, theta = accuracy.samples(protocol, args.samples)
+    data = (v, p, theta, accuracy.truth(protocol, args.samples, args.order)[:, 0])
 
     def log(e):
         print(f"  [{e['iter']:2d}] {e['kind']:>10}: max {e['psi_max_deg']:.5g} deg, mean "
               f"{e['psi_mean_deg']:.4g} deg ({e['seconds']:.1f} s)", file=sys.stderr, flush=True)
 
-    res = optimize.optimize(grid, args.order, data, params, outer=args.iterations, log=log)
-    save_mesh(out, res.to_json())
+    res = optimize.optimize(grid, args.order, data, params, outer=args.iterations, log=log,
+                            method=args.optimizer, viewer=viewer)
+    doc = res.to_json()
+    doc["objective"]["protocol"] = str(protocol)
+    if viewer != FULL_VIEWER:
+        doc["viewer"] = list(viewer)
+    save_mesh(out, doc)
     png = out.with_suffix(".png")
     optimize.plot_history(res.history, png, f"order {args.order}, {args.memory}, {tuple(grid)}")
     print(f"wrote {out} and {png}: max {res.max_deg:.5g} deg, mean {res.mean_deg:.4g} deg "
@@ -231,6 +268,11 @@ def build_parser() -> argparse.ArgumentParser:
     o.add_argument("--samples", type=int, default=1_000_000,
                    help="paper-protocol samples of the objective (default 1000000)")
     o.add_argument("--iterations", type=int, default=6, help="table builds at most (default 6)")
+    o.add_argument("--optimizer", choices=("bfgs", "lbfgsb"), default="bfgs",
+                   help="the surrogate's minimiser: optimistix BFGS in logistic/log variables "
+                   "(default) or jaxopt's box-constrained L-BFGS-B")
+    o.add_argument("--scene", default=None, help="tune the mesh of this scene's table (a "
+                   "moving observer's slab) on samples of its domain")
     o.add_argument("--out", required=True, help="output mesh.json (a .png plot goes beside it)")
     o.set_defaults(func=_cmd_optimize)
     t = sub.add_parser("error-table", help="the paper's Table 2 with optimised meshes")

@@ -133,20 +133,22 @@ def default_layers(memory: int = DEFAULT_MEMORY, orders=(1, 2)) -> list:
 def slab_layers(layers, viewer: tuple) -> list:
     """Layers of the same memory, plane densities and choices whose viewer axis spans `viewer`
     (widened by SLAB_MARGIN in log(v - 1), within the table's range), its nodes evenly spaced:
-    the viewer axis keeps the node spacing it had in the 3D layer (its node count scaled by the
-    slab's share of the log(v - 1) range, a power of two, at least SLAB_MIN_NV), and the
-    memory it frees refines the plane axes (nu and nt doubled in turn)."""
+    the viewer axis keeps at least the nodes the 3D layer had in that range (its warped nodes
+    counted, plus two; a power of two, at least SLAB_MIN_NV), and the memory it frees refines
+    the plane axes (nu and nt doubled in turn). Measured (benchmarks/results/scene_tables.md)
+    with the count scaled by the range's share alone instead: order 2 got fewer viewer nodes
+    there than the 3D warp had and came out worse (fly-in 4 MB: 0.018 against 0.0035 deg)."""
     lo, hi = viewer
     l_lo, l_hi = np.log(lo - 1.0), np.log(hi - 1.0)
     pad = SLAB_MARGIN * max(l_hi - l_lo, 1e-3)
     lo = max(V_LO, 1.0 + float(np.exp(l_lo - pad)))
     hi = min(R_MAX, 1.0 + float(np.exp(l_hi + pad)))
-    full = np.log(R_MAX - 1.0) - np.log(V_LO - 1.0)
     out = []
     for lay in layers:
         nv, nu, nt = lay.grid
-        share = (np.log(hi - 1.0) - np.log(lo - 1.0)) / full
-        want = min(nv, max(SLAB_MIN_NV, 1 << int(np.ceil(np.log2(max(nv * share, 1.0))))))
+        v_nodes = np.asarray(lay.nodes(np.arange(nv))[0])[:, 0, 0]
+        inside = int(np.sum((v_nodes >= lo) & (v_nodes <= hi))) + 2
+        want = min(nv, max(SLAB_MIN_NV, 1 << int(np.ceil(np.log2(inside)))))
         k = 0
         while nv > want:
             nv //= 2

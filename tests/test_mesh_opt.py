@@ -86,7 +86,7 @@ def test_gradients_agree_with_finite_differences(order):
     def f(z):
         return ob.interpolated_psi(ob.from_vector(z, start, free), jnp.asarray(GRID, jnp.float64),
                                    cell, psi0, v, p, theta, order,
-                                   (lay.mapping, lay.base, lay.interpolation))
+                                   (lay.mapping, lay.base, lay.interpolation, lay.viewer))
 
     # at the table's own mesh the surrogate is the lookup (float32 table values: 1e-5 rad)
     np.testing.assert_allclose(np.asarray(f(z0)), np.asarray(table.sample(v, p, theta, order)[0]),

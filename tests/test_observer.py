@@ -294,4 +294,39 @@ def test_export_for_a_scene_writes_its_domain_table(tmp_path, capsys, monkeypatc
     assert "held out" in stdout and "ascended" in stdout
     rc, _, err = run_main(["export", "--scene", scene, "--mesh", "m.json", "--out", out],
                           capsys)
-    assert rc == 2 and "--mesh" in err
+    assert rc == 2 and "m.json" in err and "Traceback" not in err
+
+
+def test_optimize_for_a_scene_feeds_export(tmp_path, capsys, monkeypatch):
+    # `bhlut optimize --scene`: the slab's mesh tuned on the domain's samples (its start is
+    # the shipped mesh on the slab, recorded first), written with its viewer range; `export
+    # --scene --mesh` builds the slab on it
+    import json
+
+    import bhlut
+    from helpers import run_main
+    from pathlib import Path
+
+    monkeypatch.setenv("BHLUT_CACHE_DIR", str(tmp_path / "cache"))
+    scene = Path(__file__).resolve().parents[1] / "examples" / "fall.toml"
+    mesh_json = tmp_path / "m.json"
+    rc, _, err = run_main(["optimize", "--scene", scene, "--memory", "64KB", "--order", "1",
+                           "--samples", "5000", "--iterations", "2", "--out", mesh_json], capsys)
+    assert rc == 0, err[-2000:]
+    doc = json.loads(mesh_json.read_text())
+    dom = scene_table.domain(scene_mod.load(scene))
+    assert doc["viewer"][0] <= dom.viewer[0] and doc["viewer"][1] >= dom.viewer[1]
+    assert doc["objective"]["protocol"].startswith("box v 1.2-30")
+    hist = doc["history"]
+    assert doc["objective"]["psi_max_deg"] <= hist[0]["psi_max_deg"]
+    out = tmp_path / "t.bhlut"
+    rc, _, err = run_main(["export", "--scene", scene, "--memory", "64KB", "--orders", "1",
+                           "--mesh", mesh_json, "--errors", "0", "--quiet", "--out", out],
+                          capsys)
+    assert rc == 0, err
+    lay = bhlut.load_table(out).layer(1)
+    assert lay.params._asdict() == pytest.approx(doc["mesh"]) and lay.shape == "slab"
+    static = Path(__file__).resolve().parents[1] / "examples" / "orbit.toml"
+    rc, _, err = run_main(["optimize", "--scene", static, "--memory", "64KB", "--out",
+                           tmp_path / "never.json"], capsys)
+    assert rc == 2 and "static observer" in err and not (tmp_path / "never.json").exists()

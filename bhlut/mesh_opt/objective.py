@@ -78,10 +78,11 @@ def from_vector(z, base: MeshParams, free=FREE) -> MeshParams:
     return MeshParams(**vals)
 
 
-def cells(params: MeshParams, grid: Grid, v, p, theta, mapping=Mapping.A1):
+def cells(params: MeshParams, grid: Grid, v, p, theta, mapping=Mapping.A1,
+          viewer=mesh.FULL_VIEWER):
     """Integer lower-corner indices (n, 3) of the samples' cells (viewer, u, theta_c axes)."""
     idx = [np.clip(np.floor(np.asarray(s) * (n - 1)), 0, n - 2)
-           for s, n in zip(mesh.warped(v, p, theta, params, mapping), grid)]
+           for s, n in zip(mesh.warped(v, p, theta, params, mapping, viewer), grid)]
     return np.stack(idx, -1).astype(np.int32)
 
 
@@ -123,17 +124,18 @@ def interpolated_psi(params: MeshParams, sizes, cell, psi0, v, p, theta, order: 
     base psi); both are held fixed while `params` moves (the weights then
     extrapolate past the cell, and the corner values follow their nodes by one Newton
     step), which is exact to first order. `sizes`: (nv, nu, nt) as numbers, traced, so one
-    compilation serves every table size. `choices`: the (Mapping, Base, Interpolation) of the
-    table's layer (`Layer.mapping`, ...), static.
+    compilation serves every table size. `choices`: the (Mapping, Base, Interpolation, viewer
+    range) of the table's layer (`Layer.mapping`, ...), static.
     """
-    mapping, base, interpolation = choices
+    mapping, base, interpolation, viewer = choices
     grid = Grid(*(sizes[a] for a in range(3)))
     frac = [s * (n - 1) - cell[:, a]
-            for a, (s, n) in enumerate(zip(mesh.warped(v, p, theta, params, mapping), grid))]
+            for a, (s, n) in enumerate(zip(mesh.warped(v, p, theta, params, mapping, viewer),
+                                           grid))]
     offsets = corners(interpolation)
     ijk = _corner_nodes(cell, interpolation, grid.nv)
     cv, cp, ct, cu, c_theta_c = mesh.node_position(ijk[..., 0], ijk[..., 1], ijk[..., 2], grid,
-                                                   params, mapping)
+                                                   params, mapping, viewer)
     psi = refined_psi(psi0, cv, cp, ct, order, steps)
     if order == 1 and mapping is Mapping.A1:
         psi = jnp.where(cu == 0, geodesic.viewer_limit(cv, c_theta_c), psi)
@@ -163,6 +165,44 @@ def surrogate(z, args):
     err = jnp.degrees(jnp.abs(interpolated_psi(params, sizes, cell, psi0, v, p, theta, order,
                                                choices, steps) - truth))
     return jax.nn.logsumexp(beta * err / scale, b=weight) / beta
+
+
+# Box-constrained variables (`jaxopt.LBFGSB`): centres and weights as they are, in [0, 1]
+# (weights of a second peak below the first's, [0, 0.6]); strengths as log k, within
+# [log K_MIN, log 1e7]. The bounds hold the parameters in range instead of the logistic / exp
+# maps of `to_vector`.
+LOG_K_MAX = float(np.log(1e7))
+
+
+def box_bounds(free) -> tuple:
+    lo = [0.0 if _bounded(n) else float(np.log(mesh.K_MIN)) for n in free]
+    hi = [(0.6 if n.endswith("_w") else 1.0) if _bounded(n) else LOG_K_MAX for n in free]
+    return jnp.asarray(lo, jnp.float64), jnp.asarray(hi, jnp.float64)
+
+
+def to_box(params: MeshParams, free) -> jax.Array:
+    lo, hi = (np.asarray(b) for b in box_bounds(free))
+    y = [float(getattr(params, n)) if _bounded(n) else np.log(max(getattr(params, n),
+                                                                  mesh.K_MIN)) for n in free]
+    return jnp.asarray(np.clip(y, lo, hi), jnp.float64)
+
+
+def from_box(y, base: MeshParams, free) -> MeshParams:
+    vals = base._asdict()
+    for i, name in enumerate(free):
+        vals[name] = y[i] if _bounded(name) else jnp.exp(y[i])
+    return MeshParams(**vals)
+
+
+def box_surrogate(free, order: int, choices: tuple, steps: int, beta: float):
+    """The surrogate (as `surrogate`) in the box variables, its static parts bound: a function
+    of (y, base, sizes, cell, psi0, v, p, theta, truth, weight, scale) for `jaxopt`."""
+    def f(y, base, sizes, cell, psi0, v, p, theta, truth, weight, scale):
+        params = from_box(y, base, free)
+        err = jnp.degrees(jnp.abs(interpolated_psi(params, sizes, cell, psi0, v, p, theta,
+                                                   order, choices, steps) - truth))
+        return jax.nn.logsumexp(beta * err / scale, b=weight) / beta
+    return f
 
 
 def lookup_errors(table, order: int, v, p, theta, truth_psi, chunk: int = 1 << 20):

@@ -20,6 +20,9 @@ import optimistix as optx
 from ..mesh import Grid, MeshParams
 from ..meshfile import mesh_doc, start_mesh
 from ..build import build
+from ..mesh import FULL_VIEWER
+
+METHODS = ("bfgs", "lbfgsb")
 from . import objective
 
 @dataclasses.dataclass
@@ -47,12 +50,12 @@ def _better(err, best_err) -> bool:
     return m < bm * (1 - 1e-4) or (m <= bm * (1 + 1e-4) and err.mean() < best_err.mean())
 
 
-def _measure(grid, params, order, data, steps, table=None):
+def _measure(grid, params, order, data, steps, table=None, viewer=FULL_VIEWER):
     """(table, its |psi errors| over the samples, seconds); the table is built unless given."""
     v, p, theta, truth = data
     t0 = time.perf_counter()
     if table is None:
-        table = build(grid, params, (order,), steps=steps, progress=False)
+        table = build(grid, params, (order,), steps=steps, progress=False, viewer=viewer)
     err = objective.lookup_errors(table, order, v, p, theta, truth)
     return table, err, time.perf_counter() - t0
 
@@ -60,7 +63,7 @@ def _measure(grid, params, order, data, steps, table=None):
 def optimize(grid: Grid, order: int, data, params: MeshParams | None = None, *, outer: int = 6,
              inner: int = 8, top: int = 512, active_cap: int = 4096, steps: int = 64,
              beta: float = 30.0, free=None, scan: bool = False, table=None,
-             log=None) -> Result:
+             log=None, method: str = "bfgs", viewer=FULL_VIEWER) -> Result:
     """Minimise the max |psi error| of the `order` table on `grid` over the samples `data`.
 
     **Arguments:**
@@ -73,9 +76,15 @@ def optimize(grid: Grid, order: int, data, params: MeshParams | None = None, *, 
     - `top`, `active_cap`: worst samples added to / kept in the active set.
     - `table`: the table already built on `grid` and `params`, if there is one (saves a build).
     - `log`: called with each history entry (dict) as it is made.
+    - `method`: the surrogate's minimiser: "bfgs" (optimistix BFGS in logistic / log
+      variables, a 10x backtracking line search) or "lbfgsb" (jaxopt's box-constrained
+      L-BFGS-B on the parameters themselves, strengths as log k; `objective.box_bounds`).
+    - `viewer`: the viewer range of the tables built (a slab's; default the whole range).
 
     **Returns:** the best mesh found (by the real max error) as a `Result`.
     """
+    if method not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {method!r}")
     t_start = time.perf_counter()
     params = start_mesh(order) if params is None else params
     free = objective.free_params(order) if free is None else tuple(free)
@@ -90,7 +99,7 @@ def optimize(grid: Grid, order: int, data, params: MeshParams | None = None, *, 
         if log is not None:
             log(entry)
 
-    table, err, secs = _measure(grid, params, order, data, steps, table)
+    table, err, secs = _measure(grid, params, order, data, steps, table, viewer)
     record("start", params, err, secs)
     best = (float(err.max()), params, err)
     active = np.argsort(err)[-top:]
@@ -108,7 +117,7 @@ def optimize(grid: Grid, order: int, data, params: MeshParams | None = None, *, 
             else:
                 x = x * factor
             cand = best[1]._replace(**{name: float(x)})
-            table_c, err_c, secs = _measure(grid, cand, order, data, steps)
+            table_c, err_c, secs = _measure(grid, cand, order, data, steps, viewer=viewer)
             record(f"scan {name}", cand, err_c, secs)
             active = np.union1d(active, np.argsort(err_c)[-top:])
             if _better(err_c, best[2]):
@@ -126,23 +135,37 @@ def optimize(grid: Grid, order: int, data, params: MeshParams | None = None, *, 
         weight = np.concatenate([np.ones(len(act)), np.zeros(active_cap - len(act))])
         act = np.concatenate([act, np.full(active_cap - len(act), act[-1])])
         lay = table.layer(order)
-        cell = objective.cells(best[1], grid, v[act], p[act], theta[act], lay.mapping)
+        cell = objective.cells(best[1], grid, v[act], p[act], theta[act], lay.mapping,
+                               lay.viewer)
         psi0 = objective.corner_values(table, order, cell)
-        z0 = objective.to_vector(best[1], free)
         base = MeshParams(*(jnp.asarray(x, jnp.float64) for x in best[1]))  # traced, not static
-        args = (base, tuple(free), jnp.asarray(grid, jnp.float64), jnp.asarray(cell),
-                jnp.asarray(psi0), v[act], p[act], theta[act], truth[act], jnp.asarray(weight),
-                order, (lay.mapping, lay.base, lay.interpolation), steps,
-                jnp.asarray(best[0]), beta)
-        sol = optx.minimise(objective.surrogate, solver, z0, args, max_steps=inner, throw=False)
-        step = np.asarray(sol.value) - np.asarray(z0)
+        choices = (lay.mapping, lay.base, lay.interpolation, lay.viewer)
+        arrays = (base, jnp.asarray(grid, jnp.float64), jnp.asarray(cell), jnp.asarray(psi0),
+                  v[act], p[act], theta[act], truth[act], jnp.asarray(weight))
+        if method == "lbfgsb":
+            import jaxopt
+
+            to_params = objective.from_box
+            z0 = objective.to_box(best[1], free)
+            fun = objective.box_surrogate(tuple(free), order, choices, steps, beta)
+            sol = jaxopt.LBFGSB(fun=fun, maxiter=inner).run(
+                z0, objective.box_bounds(free), *arrays, jnp.asarray(best[0]))
+            step = np.asarray(sol.params) - np.asarray(z0)
+        else:
+            to_params = objective.from_vector
+            z0 = objective.to_vector(best[1], free)
+            args = (arrays[0], tuple(free), *arrays[1:], order, choices, steps,
+                    jnp.asarray(best[0]), beta)
+            sol = optx.minimise(objective.surrogate, solver, z0, args, max_steps=inner,
+                                throw=False)
+            step = np.asarray(sol.value) - np.asarray(z0)
         improved = False
         for frac in (1.0, 0.5, 0.25):
             if steps_left <= 1:
                 break
-            cand = objective.from_vector(np.asarray(z0) + frac * step, best[1], free)
+            cand = to_params(np.asarray(z0) + frac * step, best[1], free)
             cand = MeshParams(*(float(x) for x in cand))
-            table_c, err_c, secs = _measure(grid, cand, order, data, steps)
+            table_c, err_c, secs = _measure(grid, cand, order, data, steps, viewer=viewer)
             steps_left -= 1
             record(f"step x{frac:g}", cand, err_c, secs)
             active = np.union1d(active, np.argsort(err_c)[-top:])
