@@ -155,7 +155,7 @@ def _cmd_optimize(args) -> int:
         if args.order not in dom.orders:
             raise ValueError(f"--scene {args.scene}: order {args.order}'s images cannot reach "
                              "the screen, so its table is not built")
-        lay = scene_table.slab_layers([Layer.of(args.order, grid, params)], dom.viewer)[0]
+        lay = scene_table.scene_layers([Layer.of(args.order, grid, params)], dom)[0]
         grid, params, viewer = lay.grid, lay.params, lay.viewer
         protocol = accuracy.Box(dom.viewer, dom.vertex)
     print(f"optimising the order-{args.order} mesh for {args.memory} (grid {tuple(grid)}, "

@@ -130,7 +130,61 @@ def default_layers(memory: int = DEFAULT_MEMORY, orders=(1, 2)) -> list:
     return [Layer.of(o, *resolve_mesh(memory, o)[:2]) for o in orders]
 
 
-def slab_layers(layers, viewer: tuple) -> list:
+def _resplit(grid, nv: int) -> tuple:
+    """The grid of the same memory with nv viewer nodes (plane axes doubled in turn)."""
+    g_nv, nu, nt = grid
+    k = 0
+    while g_nv > nv:
+        g_nv //= 2
+        nu, nt = (nu * 2, nt) if k % 2 == 0 else (nu, nt * 2)
+        k += 1
+    return grid._make((g_nv, nu, nt))
+
+
+def slab_candidates(layer, viewer: tuple) -> list:
+    """The slab layers of one 3D layer over `viewer` with SLAB_MIN_NV, 2 SLAB_MIN_NV, ... up to
+    the 3D layer's viewer nodes (memory kept, the plane axes refined in turn)."""
+    (base,) = slab_layers([layer], viewer, nv_set=layer.grid.nv)
+    out, nv = [], SLAB_MIN_NV
+    while nv <= layer.grid.nv:
+        out.append(dataclasses.replace(base, grid=_resplit(layer.grid, nv)))
+        nv *= 2
+    return out or [base]
+
+
+def search_slab(layers, dom: "Domain", *, samples: int = 20_000, quiet: bool = True) -> list:
+    """Per order, the slab candidate (`slab_candidates`) with the lowest max psi error over
+    samples of the domain (seed 2014, log-uniform in the domain's radii): order 1's error in a
+    slab is mostly in the plane and wants few viewer nodes, order 2's mostly along the viewer
+    axis (benchmarks/results/scene_tables.md)."""
+    from bhlut import accuracy
+    from bhlut.mesh_opt.objective import lookup_errors
+
+    box = accuracy.Box(dom.viewer, dom.vertex)
+    v, p, theta = accuracy.samples(box, samples)
+    best = []
+    for lay in layers:
+        cands = slab_candidates(lay, dom.viewer)
+
+        def scores():
+            truth = accuracy.truth(box, samples, lay.order, progress=False)[:, 0]
+            out = []
+            for cand in cands:
+                table = store.table([cand], quiet=True)   # (the chosen one is then read back)
+                out.append(float(lookup_errors(table, lay.order, v, p, theta, truth).max()))
+                if not quiet:
+                    print(f"  slab order {lay.order} {tuple(cand.grid)}: max {out[-1]:.4g} "
+                          "deg", file=sys.stderr)
+            return np.array(out)
+
+        # the search's result is kept in the store, keyed by the candidates and the domain
+        spec = {"candidates": [c.describe() for c in cands], "samples": samples,
+                "box": [list(dom.viewer), list(dom.vertex)]}
+        best.append(cands[int(np.argmin(store.array("slab-search", spec, scores)))])
+    return best
+
+
+def slab_layers(layers, viewer: tuple, nv_set: int | None = None) -> list:
     """Layers of the same memory, plane densities and choices whose viewer axis spans `viewer`
     (widened by SLAB_MARGIN in log(v - 1), within the table's range), its nodes evenly spaced:
     the viewer axis keeps at least the nodes the 3D layer had in that range (its warped nodes
@@ -149,22 +203,22 @@ def slab_layers(layers, viewer: tuple) -> list:
         v_nodes = np.asarray(lay.nodes(np.arange(nv))[0])[:, 0, 0]
         inside = int(np.sum((v_nodes >= lo) & (v_nodes <= hi))) + 2
         want = min(nv, max(SLAB_MIN_NV, 1 << int(np.ceil(np.log2(inside)))))
-        k = 0
-        while nv > want:
-            nv //= 2
-            nu, nt = (nu * 2, nt) if k % 2 == 0 else (nu, nt * 2)
-            k += 1
-        out.append(dataclasses.replace(lay, grid=lay.grid._make((nv, nu, nt)),
+        if nv_set is not None:
+            want = min(nv, nv_set)
+        out.append(dataclasses.replace(lay, grid=_resplit(lay.grid, want),
                                        params=lay.params._replace(v_k=0.0, v_w=0.0),
                                        viewer=(lo, hi)))
     return out
 
 
-def scene_layers(layers, dom: Domain) -> list:
+def scene_layers(layers, dom: Domain, *, search: bool = True, quiet: bool = True) -> list:
     """The layers of a domain's table from 3D `layers`: a viewer slice at a static observer's
-    distance, a slab over a moving one's radii."""
+    distance, a slab over a moving one's radii (its split chosen by `search_slab`, or with
+    search=False the rule of `slab_layers`)."""
     if dom.static:
         return slice_layers(layers, 0.5 * (dom.viewer[0] + dom.viewer[1]))
+    if search:
+        return search_slab(layers, dom, quiet=quiet)
     return slab_layers(layers, dom.viewer)
 
 
