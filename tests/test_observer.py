@@ -330,3 +330,17 @@ def test_optimize_for_a_scene_feeds_export(tmp_path, capsys, monkeypatch):
     rc, _, err = run_main(["optimize", "--scene", static, "--memory", "64KB", "--out",
                            tmp_path / "never.json"], capsys)
     assert rc == 2 and "static observer" in err and not (tmp_path / "never.json").exists()
+
+
+@pytest.mark.parametrize("name", ["orbit", "fall", "flyby", "observer_orbit"])
+def test_examples_load_with_their_domains(name):
+    # every example scene parses, moves slower than light and has a domain inside the table's
+    from pathlib import Path
+
+    from bhlut.constants import R_MAX, V_LO
+
+    sc = scene_mod.load(Path(__file__).resolve().parents[1] / "examples" / f"{name}.toml")
+    d = scene_table.domain(sc)
+    assert V_LO < d.viewer[0] <= d.viewer[1] <= R_MAX and 1.0 <= d.vertex[0] < d.vertex[1]
+    for t in sc.times(16):
+        assert np.linalg.norm(sc.camera_at(float(t)).velocity) < 1.0
