@@ -111,16 +111,22 @@ def held_out(args) -> int:
              "first 1M), the max then raised by a local ascent from the 32 worst; psi error in "
              "degrees through the real lookup; the recorded max is the seed-2014 figure of "
              "error_table.md.", "",
-             "| order | MB | split | held-out max | ascended max | recorded max | paper max | "
-             "mean | paper mean | log held-out max | log ascended max |",
-             "|---|---|---|---|---|---|---|---|---|---|---|"]
+             "| order | MB | split | held-out max | ascended max | at (v, p, theta) | recorded "
+             "max | paper max | mean | paper mean | log held-out max | log ascended max |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         p, lg = r["paper"], r["log"]
         lines.append(f"| {r['order']} | {r['memory_mb']} | {'x'.join(map(str, r['grid']))} | "
                      f"{p['psi_max_deg']:.4g} | {p['psi_max_ascended_deg']:.4g} | "
+                     f"{', '.join(f'{x:.4g}' for x in p['ascended_at'])} | "
                      f"{r['recorded_max_deg']:.4g} | {r['paper_max_deg']} | "
                      f"{p['psi_mean_deg']:.3g} | {r['paper_mean_deg']} | "
                      f"{lg['psi_max_deg']:.4g} | {lg['psi_max_ascended_deg']:.4g} |")
+    lines += ["", "Where an ascended max sits matters: a vertex within about 1e-3 of the viewer "
+              "(v = p, theta ~ 1e-6 rad) is the float32 limit of the lookup path itself (the "
+              "shader's inputs round such a vertex's position by more than its distance, issue "
+              "15), not the mesh; the log protocol's ascended maxima sit where viewer and "
+              "vertex are both within 0.01 of the horizon.", ""]
     write("error_table_heldout", {"rows": rows}, "\n".join(lines) + "\n")
     return 0
 
