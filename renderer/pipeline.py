@@ -334,7 +334,11 @@ class Renderer:
         totals = {}
         if stats:   # after the frame: no wait
             counts = np.frombuffer(self.stats_buf.read(), np.uint32).reshape(-1, stride // 4)
-            sums = counts[:len(slots), :len(STATS)].astype(np.int64).sum(0)
+            counts = counts[:len(slots)].astype(np.int64)
+            # the list sizes are the draw commands' index counts (scene_classify.glsl)
+            counts[:, STATS.index("plain")] = counts[:, CMD_PLAIN] // 3
+            counts[:, STATS.index("tessellated")] = counts[:, CMD_TESS] // 3
+            sums = counts[:, :len(STATS)].sum(0)
             totals = dict(zip(STATS, (int(c) for c in sums)))
         return Frame(img, totals, seconds)
 
