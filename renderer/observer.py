@@ -138,6 +138,9 @@ class Orbit(Motion):
     def period(self) -> float:
         return 2.0 * math.pi / self.omega
 
+    def t_of_tau(self, tau: float) -> float:
+        return float(tau) / math.sqrt(1.0 - 1.5 / self.radius)
+
     def state(self, t: float) -> State:
         R, w = self.radius, self.omega
         a = w * t
@@ -189,6 +192,9 @@ class Fall(Motion):
         self._tau = np.concatenate([[0.0], np.cumsum(0.5 * (dtau[1:] + dtau[:-1])
                                                       * np.diff(self._t))])
         self.direction = _unit(self.start)
+
+    def t_of_tau(self, tau: float) -> float:
+        return float(np.interp(tau, self._tau, self._t))
 
     def _beta(self, r):
         E2 = 1.0 if math.isinf(self.r0) else 1.0 - 1.0 / self.r0
@@ -257,6 +263,9 @@ class Path(Motion):
         rates = np.array(rates)
         tau = np.concatenate([[0.0], np.cumsum(0.5 * (rates[1:] + rates[:-1]) * np.diff(ts))])
         self._tau = (ts - self.times[0], tau)
+
+    def t_of_tau(self, tau: float) -> float:
+        return float(np.interp(tau, self._tau[1], self._tau[0]))
 
     def state(self, t: float) -> State:
         tt = float(t) + self.times[0]

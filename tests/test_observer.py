@@ -76,10 +76,11 @@ def test_falling_observer_sees_the_aberrated_shadow(gl_ctx, render_table):
 
 
 def _sphere_scene(observer_doc):
+    # (256 KB an order: the tests' tables stay small)
     return scene_mod.from_dict({"objects": [{"model": "sphere", "position": [3.0, 1.0, 6.0],
                                              "colour": [0.9, 0.8, 0.7]}],
-                                "orders": [1], "observer": {"size": [200, 150], "fov": 50,
-                                                            **observer_doc}})
+                                "orders": [1], "table": {"memory": "256KB"},
+                                "observer": {"size": [200, 150], "fov": 50, **observer_doc}})
 
 
 def test_motionless_path_renders_as_the_static_scene(gl_ctx, tmp_path, monkeypatch):
@@ -194,7 +195,6 @@ def test_view_window_matches_render_of_the_same_view(tmp_path, render_cache, ren
 
     from PIL import Image
 
-    from helpers import run_main
     from renderer.viewer import ViewState, parse_keys
 
     xvfb = _xvfb_run()
@@ -223,10 +223,11 @@ def test_view_window_matches_render_of_the_same_view(tmp_path, render_cache, ren
         if "orbit" in obj:
             obj["orbit"].setdefault("start", list(-np.asarray(sc.camera.position)))
     (tmp_path / "view.json").write_text(json.dumps(doc))
-    monkeypatch.setenv("BHLUT_CACHE_DIR", str(render_cache))
-    rc, _, err = run_main(["render", tmp_path / "view.json", "--out", tmp_path / "render.png",
-                           "--quiet"], capsys)
-    assert rc == 0, err
+    # (a subprocess: an in-process render would create a second GL context and make it current)
+    r = subprocess.run([sys.executable, "-m", "bhlut", "render", str(tmp_path / "view.json"),
+                        "--out", str(tmp_path / "render.png"), "--quiet"], capture_output=True,
+                       text=True, timeout=600, env=env)
+    assert r.returncode == 0, r.stderr[-3000:]
     rendered = np.asarray(Image.open(tmp_path / "render.png"))
     assert window.shape == rendered.shape == (240, 320, 3)
     assert (rendered.max(-1) > 40).sum() > 500
@@ -250,9 +251,9 @@ def test_orders_that_cannot_reach_the_screen_are_not_drawn(gl_ctx, render_table,
 
     monkeypatch.setenv("BHLUT_CACHE_DIR", str(tmp_path))
     obj = [{"model": "sphere", "position": [9.0, 0.0, 12.0], "scale": 2.0}]
-    away = scene_mod.from_dict({"objects": obj, "observer": {"position": [0, 2, -25],
-                                                             "direction": [1, 0, 1.2],
-                                                             "size": [200, 150]}})
+    away = scene_mod.from_dict({"objects": obj, "table": {"memory": "256KB"},
+                                "observer": {"position": [0, 2, -25], "direction": [1, 0, 1.2],
+                                             "size": [200, 150]}})
     at = scene_mod.from_dict({"objects": obj, "observer": {"position": [0, 2, -25],
                                                            "look_at": [0, 0, 0]}})
     assert scene_table.domain(away).orders == (1,)
@@ -269,38 +270,10 @@ def test_orders_that_cannot_reach_the_screen_are_not_drawn(gl_ctx, render_table,
     assert img.max() == 0
 
 
-def test_export_for_a_scene_writes_its_domain_table(tmp_path, capsys, monkeypatch):
-    # `bhlut export --scene`: a slab over the falling observer's radii, errors measured over
-    # the domain's held-out samples (seed 7) and raised by the local ascent (never below them)
-    import bhlut
-    from helpers import run_main
-    from pathlib import Path
-
-    monkeypatch.setenv("BHLUT_CACHE_DIR", str(tmp_path / "cache"))
-    scene = Path(__file__).resolve().parents[1] / "examples" / "fall.toml"
-    out = tmp_path / "fall.bhlut"
-    rc, stdout, err = run_main(["export", "--scene", scene, "--memory", "64KB", "--errors",
-                                "2000", "--quiet", "--out", out], capsys)
-    assert rc == 0, err
-    table = bhlut.load_table(out)
-    dom = scene_table.domain(scene_mod.load(scene))
-    assert table.shape == "slab" and table.orders == dom.orders
-    for o in table.orders:
-        lo, hi = table.layer(o).viewer
-        assert lo <= dom.viewer[0] and hi >= dom.viewer[1]
-    for e in table.info["errors"]:
-        assert e["seed"] == 7 and e["protocol"].startswith("box v 1.2-30")
-        assert e["psi_max_ascended_deg"] >= e["psi_max_deg"] > 0
-    assert "held out" in stdout and "ascended" in stdout
-    rc, _, err = run_main(["export", "--scene", scene, "--mesh", "m.json", "--out", out],
-                          capsys)
-    assert rc == 2 and "m.json" in err and "Traceback" not in err
-
-
-def test_optimize_for_a_scene_feeds_export(tmp_path, capsys, monkeypatch):
+def test_optimize_and_export_for_a_scene(tmp_path, capsys, monkeypatch):
     # `bhlut optimize --scene`: the slab's mesh tuned on the domain's samples (its start is
     # the shipped mesh on the slab, recorded first), written with its viewer range; `export
-    # --scene --mesh` builds the slab on it
+    # --scene --mesh` builds the scene's table on it
     import json
 
     import bhlut
@@ -320,12 +293,26 @@ def test_optimize_for_a_scene_feeds_export(tmp_path, capsys, monkeypatch):
     hist = doc["history"]
     assert doc["objective"]["psi_max_deg"] <= hist[0]["psi_max_deg"]
     out = tmp_path / "t.bhlut"
-    rc, _, err = run_main(["export", "--scene", scene, "--memory", "64KB", "--orders", "1",
-                           "--mesh", mesh_json, "--errors", "0", "--quiet", "--out", out],
-                          capsys)
+    rc, stdout, err = run_main(["export", "--scene", scene, "--memory", "64KB", "--orders",
+                                "1", "--mesh", mesh_json, "--errors", "1000", "--quiet",
+                                "--out", out], capsys)
     assert rc == 0, err
-    lay = bhlut.load_table(out).layer(1)
+    table = bhlut.load_table(out)
+    lay = table.layer(1)
     assert lay.params._asdict() == pytest.approx(doc["mesh"]) and lay.shape == "slab"
+    # the scene's table: a slab over the falling observer's radii for every order, errors over
+    # the domain's held-out samples (seed 7), raised by the local ascent (never below them)
+    assert table.orders == (1,)
+    for o in table.orders:
+        lo, hi = table.layer(o).viewer
+        assert lo <= dom.viewer[0] and hi >= dom.viewer[1] and table.shape == "slab"
+    for e in table.info["errors"]:
+        assert e["seed"] == 7 and e["protocol"].startswith("box v 1.2-30")
+        assert e["psi_max_ascended_deg"] >= e["psi_max_deg"] > 0
+    assert "held out" in stdout and "ascended" in stdout
+    rc, _, err = run_main(["export", "--scene", scene, "--mesh", "m.json", "--out", out],
+                          capsys)
+    assert rc == 2 and "m.json" in err and "Traceback" not in err
     static = Path(__file__).resolve().parents[1] / "examples" / "orbit.toml"
     rc, _, err = run_main(["optimize", "--scene", static, "--memory", "64KB", "--out",
                            tmp_path / "never.json"], capsys)
