@@ -45,6 +45,12 @@ def aberrate(n, beta):
     return m / np.linalg.norm(m, axis=-1, keepdims=True), gamma * (1.0 + bn)
 
 
+def kepler_omega(radius: float) -> float:
+    """Coordinate angular velocity dphi/dt of the circular geodesic of a radius, a = 1
+    (M = 1/2): sqrt(1 / (2 R^3)); the objects' orbits and the observer's."""
+    return math.sqrt(0.5 / radius ** 3)
+
+
 def static_frame_velocity(position, dxdt) -> np.ndarray:
     """The local static frame's velocity of a coordinate velocity dx/dt at `position`
     (radial component / f, tangential / sqrt(f))."""
@@ -132,7 +138,7 @@ class Orbit(Motion):
 
     @property
     def omega(self) -> float:
-        return math.sqrt(0.5 / self.radius ** 3)
+        return kepler_omega(self.radius)
 
     @property
     def period(self) -> float:

@@ -70,8 +70,8 @@ class Orbit:
 
     @property
     def omega(self) -> float:
-        """Coordinate angular velocity of the circular geodesic, a = 1 (M = 1/2)."""
-        return math.sqrt(0.5 / self.radius ** 3)
+        """Coordinate angular velocity of the circular geodesic (`observer.kepler_omega`)."""
+        return observer.kepler_omega(self.radius)
 
     @property
     def period(self) -> float:
