@@ -27,17 +27,11 @@ from bhlut.meshfile import resolve_mesh  # noqa: E402
 from common import RESULTS, write  # noqa: E402
 
 
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--sizes", default="4", help="memories in MB, e.g. 4,8")
-    ap.add_argument("--samples", type=int, default=5_000_000)
-    ap.add_argument("--held-out", action="store_true")
-    args = ap.parse_args(argv)
-    if args.held_out:
-        return held_out(args)
+def shipped_tables(sizes: str):
+    """(memory MB, order, recorded row, grid, mesh source, table, build seconds) of each
+    error-table row of `sizes` ("4,8"): its order's table rebuilt on the shipped mesh."""
     recorded = json.loads((RESULTS / "error_table.json").read_text())["rows"]
-    rows = []
-    for mb in (int(x) for x in args.sizes.split(",")):
+    for mb in (int(x) for x in sizes.split(",")):
         for order in (1, 2):
             old = next((r for r in recorded if r["order"] == order and r["memory_mb"] == mb),
                        None)
@@ -46,20 +40,32 @@ def main(argv=None) -> int:
             grid, params, source = resolve_mesh(mb << 20, order)
             t0 = time.perf_counter()
             table = build(grid, params, (order,), progress=False)
-            secs = time.perf_counter() - t0
-            ev = {p: accuracy.evaluate(table, p, args.samples, order, progress=False)
-                  for p in ("paper", "log")}
-            row = {"order": order, "memory_mb": mb, "grid": list(grid), "source": source,
-                   "samples": args.samples, "build_seconds": secs,
-                   "psi_max_deg": ev["paper"]["psi_max_deg"],
-                   "psi_mean_deg": ev["paper"]["psi_mean_deg"],
-                   "log_psi_max_deg": ev["log"]["psi_max_deg"],
-                   "log_psi_mean_deg": ev["log"]["psi_mean_deg"],
-                   "recorded": {k: old[k] for k in ("psi_max_deg", "psi_mean_deg",
-                                                    "log_psi_max_deg", "log_psi_mean_deg")}}
-            rows.append(row)
-            print(json.dumps({k: row[k] for k in ("order", "memory_mb", "psi_max_deg",
-                                                  "recorded")}), flush=True)
+            yield mb, order, old, grid, source, table, time.perf_counter() - t0
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sizes", default="4", help="memories in MB, e.g. 4,8")
+    ap.add_argument("--samples", type=int, default=5_000_000)
+    ap.add_argument("--held-out", action="store_true")
+    args = ap.parse_args(argv)
+    if args.held_out:
+        return held_out(args)
+    rows = []
+    for mb, order, old, grid, source, table, secs in shipped_tables(args.sizes):
+        ev = {p: accuracy.evaluate(table, p, args.samples, order, progress=False)
+              for p in ("paper", "log")}
+        row = {"order": order, "memory_mb": mb, "grid": list(grid), "source": source,
+               "samples": args.samples, "build_seconds": secs,
+               "psi_max_deg": ev["paper"]["psi_max_deg"],
+               "psi_mean_deg": ev["paper"]["psi_mean_deg"],
+               "log_psi_max_deg": ev["log"]["psi_max_deg"],
+               "log_psi_mean_deg": ev["log"]["psi_mean_deg"],
+               "recorded": {k: old[k] for k in ("psi_max_deg", "psi_mean_deg",
+                                                "log_psi_max_deg", "log_psi_mean_deg")}}
+        rows.append(row)
+        print(json.dumps({k: row[k] for k in ("order", "memory_mb", "psi_max_deg",
+                                              "recorded")}), flush=True)
     lines = ["# Error-table rows reproduced from the shipped meshes", "",
              f"Each order's table rebuilt on its shipped mesh; {args.samples:,} samples a "
              "protocol; psi error in degrees through the real lookup, beside the figures of "
@@ -80,31 +86,21 @@ def main(argv=None) -> int:
 
 
 def held_out(args) -> int:
-    recorded = json.loads((RESULTS / "error_table.json").read_text())["rows"]
     rows = []
-    for mb in (int(x) for x in args.sizes.split(",")):
-        for order in (1, 2):
-            old = next((r for r in recorded if r["order"] == order and r["memory_mb"] == mb),
-                       None)
-            if old is None:
-                continue
-            grid, params, _ = resolve_mesh(mb << 20, order)
-            t0 = time.perf_counter()
-            table = build(grid, params, (order,), progress=False)
-            secs = time.perf_counter() - t0
-            row = {"order": order, "memory_mb": mb, "grid": list(grid), "samples": args.samples,
-                   "seed": accuracy.HELD_OUT_SEED, "build_seconds": secs,
-                   "recorded_max_deg": old["psi_max_deg"], "paper_max_deg": old["paper_max_deg"],
-                   "paper_mean_deg": old["paper_mean_deg"]}
-            for proto in ("paper", "log"):
-                e = accuracy.evaluate(table, proto, args.samples, order,
-                                      seed=accuracy.HELD_OUT_SEED, progress=False,
-                                      ascend_from=32)
-                row[proto] = {k: e[k] for k in ("psi_max_deg", "psi_mean_deg",
-                                                "psi_max_ascended_deg", "ascended_at")}
-            rows.append(row)
-            print(json.dumps({k: row[k] for k in ("order", "memory_mb", "paper")}), flush=True)
-            del table
+    for mb, order, old, grid, _, table, secs in shipped_tables(args.sizes):
+        row = {"order": order, "memory_mb": mb, "grid": list(grid), "samples": args.samples,
+               "seed": accuracy.HELD_OUT_SEED, "build_seconds": secs,
+               "recorded_max_deg": old["psi_max_deg"], "paper_max_deg": old["paper_max_deg"],
+               "paper_mean_deg": old["paper_mean_deg"]}
+        for proto in ("paper", "log"):
+            e = accuracy.evaluate(table, proto, args.samples, order,
+                                  seed=accuracy.HELD_OUT_SEED, progress=False,
+                                  ascend_from=32)
+            row[proto] = {k: e[k] for k in ("psi_max_deg", "psi_mean_deg",
+                                            "psi_max_ascended_deg", "ascended_at")}
+        rows.append(row)
+        print(json.dumps({k: row[k] for k in ("order", "memory_mb", "paper")}), flush=True)
+        del table
     lines = ["# Error table, held out and ascended", "",
              f"The shipped meshes' tables measured on {args.samples:,} samples of seed "
              f"{accuracy.HELD_OUT_SEED} (the split search and the optimiser saw seed 2014's "
