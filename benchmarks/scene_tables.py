@@ -3,18 +3,23 @@ the demo scene's own.
 
 For each domain (viewer radii, vertex radii) and memory (4, 16, 64 MB an order): the general 3D
 table on the shipped meshes, and the scene table `renderer.scene_table` builds for it (a viewer
-slice for a single radius, else a slab over the viewer range: the 3D split's viewer node
-spacing kept, the memory it frees given to the plane axes). Errors: psi against the float64
+slice for a single radius, else a slab over the viewer range of the same memory, its split
+searched and order 1's warps scanned on training samples of the domain). Errors: psi against the float64
 solver over held-out samples of the domain (v, p log-uniform, theta uniform; seed 7, never
 seen by an optimiser), max and mean, and the max raised by a local ascent from the 32 worst
-(`bhlut.accuracy.ascend`); build seconds. Writes benchmarks/results/scene_tables.{json,md,png}.
+(`bhlut.accuracy.ascend`); build seconds (the scene table's on an empty store: the slab search
+with its warp scan, `renderer.scene_table.search_slab`, and the build).
+Writes benchmarks/results/scene_tables.{json,md,png}.
 Usage: python benchmarks/scene_tables.py [--sizes 4,16,64] [--samples 200000]
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import os
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -31,6 +36,21 @@ DOMAINS = {
     "far": ((50.0, 1000.0), (1.05, 1000.0)),
     "demo scene": ((25.0798724, 25.0798724), (6.54398, 9.45602)),
 }
+
+
+@contextlib.contextmanager
+def fresh_store():
+    """An empty store for the block (`BHLUT_CACHE_DIR` on a temporary folder)."""
+    old = os.environ.get("BHLUT_CACHE_DIR")
+    with tempfile.TemporaryDirectory() as tmp:
+        os.environ["BHLUT_CACHE_DIR"] = tmp
+        try:
+            yield
+        finally:
+            if old is None:
+                os.environ.pop("BHLUT_CACHE_DIR")
+            else:
+                os.environ["BHLUT_CACHE_DIR"] = old
 
 
 def main(argv=None) -> int:
@@ -50,10 +70,11 @@ def main(argv=None) -> int:
                                     progress=False), time.perf_counter() - t0)
         for name, (viewer, vertex) in DOMAINS.items():
             dom = scene_table.Domain(viewer, vertex, orders)
-            t0 = time.perf_counter()
-            scene = build_layers(scene_table.scene_layers(
-                scene_table.default_layers(mb << 20, orders), dom), progress=False)
-            secs = time.perf_counter() - t0
+            with fresh_store():   # what a user waits for the first time: search and build
+                t0 = time.perf_counter()
+                scene = build_layers(scene_table.scene_layers(
+                    scene_table.default_layers(mb << 20, orders), dom), progress=False)
+                secs = time.perf_counter() - t0
             box = accuracy.Box(viewer, vertex)
             for order in orders:
                 for kind, (tab, build_s) in (("general", general[mb]), ("scene", (scene, secs))):
@@ -75,7 +96,9 @@ def main(argv=None) -> int:
              "samples a domain (v, p log-uniform in the domain, theta uniform; seed 7), the max "
              "also raised by a local ascent from the 32 worst; general: the shipped 3D meshes; "
              "scene: the viewer slice (single radius) or slab (viewer range) of the same "
-             "memory an order.", "",
+             "memory an order (its split searched and order 1's warps scanned on "
+             "training samples of the domain, one per five nodes up to 50,000, seed 2014); "
+             "the scene table's build seconds on an empty store (search, scan and build).", "",
              "| domain | v | p | MB | order | general max / ascended / mean | scene max / "
              "ascended / mean | scene table | build s (general / scene) |",
              "|---|---|---|---|---|---|---|---|---|"]

@@ -102,6 +102,8 @@ def _cmd_export(args) -> int:
                 print(f"order {order}: grid {tuple(grid)}, mesh from {source}", file=sys.stderr)
             layers.append(Layer.of(order, grid, params))
     table = build_layers(layers, steps=args.steps, progress=not args.quiet)
+    if args.scene is not None:   # the scene's domain, shown by `inspect` and its error map
+        table.info["domain"] = dom.describe()
     if args.errors:
         # held out (a seed no optimiser saw), then raised by a local ascent from the worst 32
         table.info["errors"] = [evaluate(table, protocol, args.errors, o, seed=HELD_OUT_SEED,
@@ -178,8 +180,15 @@ def _cmd_optimize(args) -> int:
     save_mesh(out, doc)
     png = out.with_suffix(".png")
     optimize.plot_history(res.history, png, f"order {args.order}, {args.memory}, {tuple(grid)}")
-    print(f"wrote {out} and {png}: max {res.max_deg:.5g} deg, mean {res.mean_deg:.4g} deg "
-          f"({res.seconds:.0f} s)")
+    # where the result's error sits, on held-out samples (the table's domain: the scene's)
+    from .error_map import error_map
+
+    emap = out.with_suffix(".error-map.png")
+    if args.scene is not None:
+        res.table.info["domain"] = dom.describe()
+    error_map(res.table, (args.order,), emap, samples=min(args.samples, 40_000))
+    print(f"wrote {out}, {png} and {emap}: max {res.max_deg:.5g} deg, mean "
+          f"{res.mean_deg:.4g} deg ({res.seconds:.0f} s)")
     return 0
 
 
@@ -227,10 +236,24 @@ def _cmd_view(args) -> int:
 def _cmd_inspect(args) -> int:
     from .fileformat import load_table, read_header
 
-    load_table(args.file)  # validates size and checksum
+    if args.error_map is not None:
+        if not str(args.error_map).lower().endswith(".png"):
+            raise ValueError(f"--error-map must be a .png file, got {args.error_map!r}")
+        check_samples(args.samples)
+    table = load_table(args.file)  # validates size and checksum
     head, offset = read_header(args.file)
     head = {**head, "payload_offset": offset}
     print(json.dumps(head, indent=2))
+    if args.error_map is not None:
+        from .error_map import error_map
+
+        rows = error_map(table, table.orders, args.error_map, samples=args.samples)
+        for row in rows:
+            for pn in row["panels"]:
+                p, theta, err = pn["worst"][0]
+                print(f"order {row['order']}, v = {pn['v']:.5g}: held-out max {err:.4g} deg "
+                      f"at p = {p:.5g}, theta = {theta:.4g} rad", file=sys.stderr)
+        print(f"wrote {args.error_map}", file=sys.stderr)
     return 0
 
 
@@ -283,6 +306,11 @@ def build_parser() -> argparse.ArgumentParser:
     t.set_defaults(func=_cmd_error_table)
     i = sub.add_parser("inspect", help="print a table file's header")
     i.add_argument("file")
+    i.add_argument("--error-map", default=None, metavar="PNG",
+                   help="draw the held-out max psi error over (p, theta) at a few viewer "
+                   "distances of the table's domain to this PNG")
+    i.add_argument("--samples", type=int, default=40_000,
+                   help="held-out samples a viewer distance of the error map (default 40000)")
     i.set_defaults(func=_cmd_inspect)
     r = sub.add_parser("render", help="render a scene (or a model file on the demo orbit) to "
                        "PNG, or an orbit to MP4")

@@ -44,6 +44,11 @@ class Domain:
     vertex: tuple
     orders: tuple
 
+    def describe(self) -> dict:
+        """The domain as JSON (a table file's `info.domain`)."""
+        return {"viewer": list(self.viewer), "vertex": list(self.vertex),
+                "orders": list(self.orders)}
+
     @property
     def static(self) -> bool:
         """One viewer radius (to 1e-9: a circular orbit's radius varies by rounding only)."""
@@ -130,10 +135,11 @@ def default_layers(memory: int = DEFAULT_MEMORY, orders=(1, 2)) -> list:
     return [Layer.of(o, *resolve_mesh(memory, o)[:2]) for o in orders]
 
 
-def _resplit(grid, nv: int) -> tuple:
-    """The grid of the same memory with nv viewer nodes (plane axes doubled in turn)."""
+def _resplit(grid, nv: int, first: int = 0) -> tuple:
+    """The grid of the same memory with nv viewer nodes (plane axes doubled in turn, the
+    first axis `first`: 0 nu, 1 nt)."""
     g_nv, nu, nt = grid
-    k = 0
+    k = first
     while g_nv > nv:
         g_nv //= 2
         nu, nt = (nu * 2, nt) if k % 2 == 0 else (nu, nt * 2)
@@ -143,44 +149,86 @@ def _resplit(grid, nv: int) -> tuple:
 
 def slab_candidates(layer, viewer: tuple) -> list:
     """The slab layers of one 3D layer over `viewer` with SLAB_MIN_NV, 2 SLAB_MIN_NV, ... up to
-    the 3D layer's viewer nodes (memory kept, the plane axes refined in turn)."""
+    the 3D layer's viewer nodes (memory kept, the plane axes refined in turn: order 1 theta_c
+    first, order 2 its distance axis first). Measured on the fly-in domain at 4 MB (20,000
+    samples, shipped meshes): order 1 16 x 128 x 128 0.057 deg against 16 x 256 x 64 0.205;
+    order 2 16 x 256 x 64 0.0033 against 16 x 128 x 128 0.0037."""
     (base,) = slab_layers([layer], viewer, nv_set=layer.grid.nv)
+    first = 1 if layer.order == 1 else 0
     out, nv = [], SLAB_MIN_NV
     while nv <= layer.grid.nv:
-        out.append(dataclasses.replace(base, grid=_resplit(layer.grid, nv)))
+        out.append(dataclasses.replace(base, grid=_resplit(layer.grid, nv, first)))
         nv *= 2
     return out or [base]
 
 
-def search_slab(layers, dom: "Domain", *, samples: int = 20_000, quiet: bool = True) -> list:
-    """Per order, the slab candidate (`slab_candidates`) with the lowest max psi error over
-    samples of the domain (seed 2014, log-uniform in the domain's radii): order 1's error in a
-    slab is mostly in the plane and wants few viewer nodes, order 2's mostly along the viewer
-    axis (benchmarks/results/scene_tables.md)."""
+# The warp parameters the slab search scans (order 1), and by which factors: the A.1 u and
+# theta_c axes' strengths down, the theta_c axis's uniform floor up. The shipped meshes
+# concentrate u at infinity and theta_c at 0 for the whole viewer range, where far viewers set
+# the max; near the hole the max sits next to the viewer, at every theta_c. Measured on the
+# fly-in domain at 4 MB (16 x 128 x 128, 50,000 samples), scanning all seven free parameters
+# by 1/10, 1/3, 3 and 10: only these three moved the max by more than 2 % (0.056 -> 0.018 deg,
+# with u_k and t_k down by 30 and t_w up to 0.6), never in the other direction; the gradient
+# steps after the scan, by 1 %.
+SCAN = {"u_k": (1 / 10, 1 / 3), "t_k": (1 / 10, 1 / 3), "t_w": (3, 10)}
+# Training samples of the search: one per five nodes of the layer, 5,000 to 50,000. Measured
+# on the fly-in domain at 4 MB (2^18 nodes): with 20,000 the scan's max was 0.0195 deg on them
+# and 0.0246 on 200,000 held-out samples; with 50,000, 0.0147 and 0.0152.
+SEARCH_SAMPLES = (5_000, 50_000)
+NODES_PER_SAMPLE = 5
+
+
+def search_samples(layer) -> int:
+    """Training samples of a layer's slab search."""
+    lo, hi = SEARCH_SAMPLES
+    return int(min(max(layer.grid.nodes // NODES_PER_SAMPLE, lo), hi))
+
+
+def search_slab(layers, dom: "Domain", *, quiet: bool = True) -> list:
+    """Per order, the slab (`slab_candidates`) with the lowest max psi error over samples of
+    the domain (`search_samples`, seed 2014, log-uniform in the domain's radii), then for
+    order 1 a scan of the SCAN warp parameters (`bhlut.mesh_opt.optimize`'s derivative-free
+    scan, a change kept if the max falls): order 1's error in a slab is mostly in the plane,
+    order 2's mostly along the viewer axis (benchmarks/results/scene_tables.md). The result is
+    kept in the store, keyed by the candidates, samples and domain."""
     from bhlut import accuracy
+    from bhlut.mesh import MeshParams
     from bhlut.mesh_opt.objective import lookup_errors
+    from bhlut.mesh_opt.optimize import optimize
 
     box = accuracy.Box(dom.viewer, dom.vertex)
-    v, p, theta = accuracy.samples(box, samples)
     best = []
     for lay in layers:
         cands = slab_candidates(lay, dom.viewer)
+        samples = search_samples(lay)
+        v, p, theta = accuracy.samples(box, samples)
 
-        def scores():
+        def search():
             truth = accuracy.truth(box, samples, lay.order, progress=False)[:, 0]
-            out = []
+            errs = []
             for cand in cands:
                 table = store.table([cand], quiet=True)   # (the chosen one is then read back)
-                out.append(float(lookup_errors(table, lay.order, v, p, theta, truth).max()))
+                errs.append(float(lookup_errors(table, lay.order, v, p, theta, truth).max()))
                 if not quiet:
-                    print(f"  slab order {lay.order} {tuple(cand.grid)}: max {out[-1]:.4g} "
+                    print(f"  slab order {lay.order} {tuple(cand.grid)}: max {errs[-1]:.4g} "
                           "deg", file=sys.stderr)
-            return np.array(out)
+            i = int(np.argmin(errs))
+            params = cands[i].params
+            if lay.order == 1:
+                res = optimize(cands[i].grid, 1, (v, p, theta, truth), params, outer=1,
+                               scan=True, scan_factors=SCAN, viewer=cands[i].viewer)
+                params = res.params
+                if not quiet:
+                    print(f"  slab order 1 scan of {', '.join(SCAN)}: max "
+                          f"{res.max_deg:.4g} deg", file=sys.stderr)
+            return np.array([i, *params], np.float64)
 
-        # the search's result is kept in the store, keyed by the candidates and the domain
         spec = {"candidates": [c.describe() for c in cands], "samples": samples,
-                "box": [list(dom.viewer), list(dom.vertex)]}
-        best.append(cands[int(np.argmin(store.array("slab-search", spec, scores)))])
+                "box": [list(dom.viewer), list(dom.vertex)],
+                "scan": {k: list(f) for k, f in SCAN.items()}}
+        found = store.array("slab-search", spec, search)
+        best.append(dataclasses.replace(cands[int(found[0])],
+                                        params=MeshParams(*(float(x) for x in found[1:]))))
     return best
 
 
@@ -283,4 +331,5 @@ def for_scene(scene, quiet: bool = False, dom: Domain | None = None):
                 f"(slab {layers[0].viewer[0]:.4g}-{layers[0].viewer[1]:.4g})")
     if not quiet and not store.table_path(layers).is_file():
         print(f"solving {what} (orders {list(scene.orders)}) ...", file=sys.stderr)
-    return store.table(layers, quiet=quiet, info={"viewer": dom.viewer})
+    return store.table(layers, quiet=quiet, info={"viewer": dom.viewer,
+                                                  "domain": dom.describe()})

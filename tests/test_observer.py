@@ -292,6 +292,7 @@ def test_optimize_and_export_for_a_scene(tmp_path, capsys, monkeypatch):
     assert doc["objective"]["protocol"].startswith("box v 1.2-30")
     hist = doc["history"]
     assert doc["objective"]["psi_max_deg"] <= hist[0]["psi_max_deg"]
+    assert (tmp_path / "m.error-map.png").stat().st_size > 10_000   # beside the mesh file
     out = tmp_path / "t.bhlut"
     rc, stdout, err = run_main(["export", "--scene", scene, "--memory", "64KB", "--orders",
                                 "1", "--mesh", mesh_json, "--errors", "1000", "--quiet",

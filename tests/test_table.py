@@ -166,6 +166,14 @@ def test_export_and_inspect(tmp_path, capsys, monkeypatch):
     assert head["orders"] == [1] and head["errors"][0]["samples"] == 2000
     g = head["layers"][0]["grid"]
     assert head["layers"][0]["order"] == 1 and g["nv"] * g["nu"] * g["nt"] * 16 == 64 * 1024
+    # the error map: a PNG, each panel's worst sample printed; a non-PNG name refused first
+    rc, _, err = run_main(["inspect", out, "--error-map", tmp_path / "m.png", "--samples",
+                           "2000"], capsys)
+    assert rc == 0, err
+    assert (tmp_path / "m.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert err.count("held-out max") == 4
+    rc, _, err = run_main(["inspect", out, "--error-map", tmp_path / "m.txt"], capsys)
+    assert rc == 2 and "--error-map" in err and not (tmp_path / "m.txt").exists()
 
 
 @pytest.mark.parametrize("args,needle", [

@@ -63,7 +63,8 @@ def _measure(grid, params, order, data, steps, table=None, viewer=FULL_VIEWER):
 def optimize(grid: Grid, order: int, data, params: MeshParams | None = None, *, outer: int = 6,
              inner: int = 8, top: int = 512, active_cap: int = 4096, steps: int = 64,
              beta: float = 30.0, free=None, scan: bool = False, table=None,
-             log=None, method: str = "bfgs", viewer=FULL_VIEWER) -> Result:
+             log=None, method: str = "bfgs", viewer=FULL_VIEWER,
+             scan_factors: dict | None = None) -> Result:
     """Minimise the max |psi error| of the `order` table on `grid` over the samples `data`.
 
     **Arguments:**
@@ -72,7 +73,8 @@ def optimize(grid: Grid, order: int, data, params: MeshParams | None = None, *, 
       fields moved (default `objective.free_params(order)`).
     - `outer`: table builds of the gradient stage at most; `inner`: BFGS steps per surrogate
       solve.
-    - `scan`: first scan each free parameter by factors 1/10, 1/3, 3, 10 (16 builds).
+    - `scan`: first scan each free parameter by factors 1/10, 1/3, 3, 10 (16 builds);
+      `scan_factors` ({name: factors}, in its order) scans those instead.
     - `top`, `active_cap`: worst samples added to / kept in the active set.
     - `table`: the table already built on `grid` and `params`, if there is one (saves a build).
     - `log`: called with each history entry (dict) as it is made.
@@ -106,8 +108,9 @@ def optimize(grid: Grid, order: int, data, params: MeshParams | None = None, *, 
     # Coarse scan first (derivative-free): the max is flat in some strengths over wide ranges
     # (one region sets it), where a gradient sees nothing; a factor-of-3 scan of each free
     # parameter finds the wide moves, and ties in the max are broken by the mean.
-    for name in (free if scan else ()):
-        for factor in (1 / 10, 1 / 3, 3, 10):
+    plan = scan_factors or {name: (1 / 10, 1 / 3, 3, 10) for name in free}
+    for name, factors in (plan.items() if scan else ()):
+        for factor in factors:
             x = getattr(best[1], name)
             if name.endswith("_c"):
                 x = min(max(x + 0.05 * np.sign(factor - 1) * (1 + (factor in (1 / 10, 10))),
