@@ -8,6 +8,7 @@ import json
 import math
 import sys
 
+from .atomic import check_target
 from .parsing import is_power_of_two, parse_memory, parse_orders
 
 
@@ -68,6 +69,7 @@ def _cmd_export(args) -> int:
     orders = parse_orders(args.orders)
     if args.errors != 0:
         check_samples(args.errors, "--errors")
+    check_target(args.out)   # (before the build: an unwritable path fails at once)
     protocol = "paper"
     if args.scene is not None:
         # a table for a scene's domain (renderer.scene_table): a viewer slice for a static
@@ -132,6 +134,8 @@ def _cmd_optimize(args) -> int:
     out = Path(args.out)
     if out.suffix.lower() != ".json":
         raise ValueError(f"--out must be a .json file, got {args.out!r}")
+    for path in (out, out.with_suffix(".png"), out.with_suffix(".error-map.png")):
+        check_target(path)
     grid, params, source = resolve_mesh(memory, args.order, mesh_file=args.start,
                                         split=args.split)
 
@@ -240,6 +244,7 @@ def _cmd_inspect(args) -> int:
         if not str(args.error_map).lower().endswith(".png"):
             raise ValueError(f"--error-map must be a .png file, got {args.error_map!r}")
         check_samples(args.samples)
+        check_target(args.error_map)
     table = load_table(args.file)  # validates size and checksum
     head, offset = read_header(args.file)
     head = {**head, "payload_offset": offset}
@@ -381,6 +386,9 @@ def main(argv=None) -> int:
         return args.func(args)
     except ValueError as exc:
         parser.error(str(exc))
+    except OSError as exc:   # a file the user named that cannot be read or written
+        where = f"{exc.filename}: " if getattr(exc, "filename", None) else ""
+        parser.error(f"{where}{exc.strerror or exc}")
     return 2
 
 

@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import datetime
 import hashlib
+import io
 import json
 import struct
 from pathlib import Path
@@ -80,9 +81,7 @@ def save_table(table: Table, path) -> Path:
     for a in payload:
         digest.update(memoryview(a).cast("B"))
     head["sha256"] = digest.hexdigest()
-    hbytes = json.dumps(head, indent=1).encode()
-    prefix = MAGIC + struct.pack("<IQ", VERSION, len(hbytes)) + hbytes
-    prefix += b"\x00" * (-len(prefix) % 16)
+    prefix = encode_header(head)
 
     def write(f):
         f.write(prefix)
@@ -92,31 +91,48 @@ def save_table(table: Table, path) -> Path:
     return atomic_write(path, write)
 
 
+def encode_header(head: dict) -> bytes:
+    """The bytes before the payload: magic, version, header length, header JSON, padding to
+    16 bytes."""
+    hbytes = json.dumps(head, indent=1).encode()
+    prefix = MAGIC + struct.pack("<IQ", VERSION, len(hbytes)) + hbytes
+    return prefix + b"\x00" * (-len(prefix) % 16)
+
+
 def read_header(path) -> tuple[dict, int]:
     """(header, payload offset) of a table file; raises `TableFileError` on a bad file."""
     path = Path(path)
     try:
         with open(path, "rb") as f:
-            start = f.read(len(MAGIC) + 12)
-            if len(start) < len(MAGIC) + 12 or start[: len(MAGIC)] != MAGIC:
-                raise TableFileError(f"{path}: not a bhlut table file (bad magic)")
-            version, hlen = struct.unpack("<IQ", start[len(MAGIC):])
-            if version not in READS:
-                raise TableFileError(f"{path}: table format version {version}, this bhlut "
-                                     f"reads versions {', '.join(map(str, READS))}")
-            if hlen > MAX_HEADER:
-                raise TableFileError(f"{path}: corrupt header length {hlen}")
-            hbytes = f.read(hlen)
+            return _read_header(f, str(path))
     except OSError as exc:
         raise TableFileError(f"{path}: cannot read: {exc.strerror or exc}") from exc
+
+
+def read_header_bytes(buf: bytes) -> tuple[dict, int]:
+    """`read_header` of a table file's bytes."""
+    return _read_header(io.BytesIO(buf), "<bytes>")
+
+
+def _read_header(f, name: str) -> tuple[dict, int]:
+    start = f.read(len(MAGIC) + 12)
+    if len(start) < len(MAGIC) + 12 or start[: len(MAGIC)] != MAGIC:
+        raise TableFileError(f"{name}: not a bhlut table file (bad magic)")
+    version, hlen = struct.unpack("<IQ", start[len(MAGIC):])
+    if version not in READS:
+        raise TableFileError(f"{name}: table format version {version}, this bhlut "
+                             f"reads versions {', '.join(map(str, READS))}")
+    if hlen > MAX_HEADER:
+        raise TableFileError(f"{name}: corrupt header length {hlen}")
+    hbytes = f.read(hlen)
     if len(hbytes) != hlen:
-        raise TableFileError(f"{path}: truncated header")
+        raise TableFileError(f"{name}: truncated header")
     try:
         head = json.loads(hbytes.decode())
         if not isinstance(head, dict) or head.get("version") != version:
             raise ValueError(f"header version {head.get('version')!r} != {version}")
-    except (ValueError, AttributeError) as exc:
-        raise TableFileError(f"{path}: corrupt header ({exc})") from exc
+    except (ValueError, AttributeError, RecursionError) as exc:
+        raise TableFileError(f"{name}: corrupt header ({exc})") from None
     offset = len(MAGIC) + 12 + hlen
     offset += -offset % 16
     return head, offset
@@ -160,6 +176,10 @@ def read_layers(path) -> tuple[dict, int, dict]:
             raise ValueError(f"unsupported dtype {head.get('dtype')!r}")
         if not isinstance(head["sha256"], str):
             raise ValueError("sha256 must be a string")
+        for name, kinds in (("solver", (dict, type(None))), ("info", (dict, type(None))),
+                            ("errors", (list, type(None)))):
+            if not isinstance(head.get(name), kinds):
+                raise ValueError(f"{name} must be {' or '.join(k.__name__ for k in kinds)}")
         const = head["constants"]
         if float(const["r_bh"]) != mesh.R_BH or float(const["v_lo"]) != mesh.V_LO:
             raise ValueError("mesh constants differ from this bhlut's")
@@ -188,5 +208,5 @@ def load_table(path) -> Table:
     for o, n in zip(orders, sizes):
         data[o] = raw[start:start + n].reshape(*layers[o].grid, 4)
         start += n
-    info = {"errors": head.get("errors"), **head.get("solver", {}), **(head.get("info") or {})}
+    info = {"errors": head.get("errors"), **(head.get("solver") or {}), **(head.get("info") or {})}
     return Table(layers, data, info)

@@ -90,10 +90,29 @@ REQUIRED = ("v_c", "v_k", "u_c", "u_k", "t_c", "t_k")  # the second peaks' field
 
 def params_from_dict(d) -> MeshParams:
     """MeshParams of a dict (a file's "mesh"); KeyError / TypeError / ValueError if malformed
-    (a missing first-peak field, a non-number); absent second-peak fields are off."""
-    return MeshParams(**{k: float(d[k]) if k in REQUIRED else
-                         float(d.get(k, MeshParams._field_defaults[k]))
-                         for k in MeshParams._fields})
+    (a missing first-peak field, a non-number, a value out of its range: `check_params`);
+    absent second-peak fields are off."""
+    for k, x in d.items():
+        if isinstance(x, bool) or (k in MeshParams._fields and
+                                   not isinstance(x, (int, float, np.floating, np.integer))):
+            raise ValueError(f"mesh field {k!r} must be a number, got {x!r}")
+    return check_params(MeshParams(**{k: float(d[k]) if k in REQUIRED else
+                                      float(d.get(k, MeshParams._field_defaults[k]))
+                                      for k in MeshParams._fields}))
+
+
+def check_params(params: MeshParams) -> MeshParams:
+    """`params` if every field is finite, centres in [0, 1], strengths >= 0 and weights in
+    [0, 1); ValueError naming the first field that is not."""
+    for k, x in params._asdict().items():
+        x = float(x)
+        ok = np.isfinite(x) and (0.0 <= x <= 1.0 if k.endswith(("_c", "_c2")) else
+                                 0.0 <= x < 1.0 if k.endswith("_w") else x >= 0.0)
+        if not ok:
+            want = ("in [0, 1]" if k.endswith(("_c", "_c2")) else
+                    "in [0, 1)" if k.endswith("_w") else "finite and >= 0")
+            raise ValueError(f"mesh field {k!r} must be {want}, got {x!r}")
+    return params
 
 
 def axis_params(params: MeshParams, axis: str) -> tuple:
@@ -364,11 +383,20 @@ def node_position(iv, iu, it, grid: Grid, params: MeshParams, mapping=Mapping.A1
     return v, p, theta, b, c * jnp.pi
 
 
+# node_position compiled for concrete sizes (grid, mapping and viewer range static): one
+# compilation per table shape instead of an op-by-op dispatch of each warp's bisection.
+# Measured on a 4 MB layer's nodes: 7.2 s the first call and 0.89 s after, op by op; 1.5 s and
+# 0.017 s compiled (the same positions to 1e-11 relative: XLA's fused rounding).
+node_position_compiled = jax.jit(node_position, static_argnums=(3, 5, 6))
+
+
 def node_coords(grid: Grid, params: MeshParams, iv, mapping=Mapping.A1, viewer=FULL_VIEWER):
     """(v, p, theta, u, theta_c) of every node in viewer slice(s) `iv` (float64 arrays)."""
     iv = jnp.atleast_1d(jnp.asarray(iv))
-    return node_position(iv[:, None, None], jnp.arange(grid.nu)[None, :, None],
-                         jnp.arange(grid.nt)[None, None, :], grid, params, mapping, viewer)
+    return node_position_compiled(iv[:, None, None], jnp.arange(grid.nu)[None, :, None],
+                                  jnp.arange(grid.nt)[None, None, :], Grid(*map(int, grid)),
+                                  MeshParams(*(float(x) for x in params)), Mapping.parse(mapping),
+                                  tuple(float(x) for x in viewer))
 
 
 def split_for_memory(memory_bytes: int) -> Grid:

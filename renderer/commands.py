@@ -13,6 +13,7 @@ from pathlib import Path
 
 import numpy as np
 
+from bhlut.atomic import check_target
 from bhlut.parsing import parse_orders
 
 
@@ -108,6 +109,9 @@ def cmd_render(args) -> int:
         raise ValueError(f"--frames must be at least 1, got {args.frames}")
     if not (args.fps > 0 and math.isfinite(args.fps)):
         raise ValueError(f"--fps must be a positive number, got {args.fps}")
+    if not math.isfinite(args.time):
+        raise ValueError(f"--time must be a finite number, got {args.time}")
+    check_target(args.out)   # (before any solving: an unwritable path fails at once)
     sc = _scene(args)
     s = render_scene(sc, Path(args.out), args.frames, args.fps, args.time, args.quiet)
     print(f"wrote {s['out']}", file=sys.stderr)

@@ -44,7 +44,33 @@ def vertex_normals(vertices, faces) -> np.ndarray:
     return (n / np.where(ln > 0, ln, 1.0)).astype(np.float32)
 
 
+def check(name, vertices, faces) -> None:
+    """ValueError naming the model and the first bad entry unless the vertices are finite
+    (n, 3) numbers (in float32 too) and the faces (m, 3) indices of them."""
+    v = np.asarray(vertices)
+    f = np.asarray(faces)
+    if v.ndim != 2 or v.shape[1] != 3:
+        raise ValueError(f"model {name!r}: vertices must be (n, 3), got shape {v.shape}")
+    if f.ndim != 2 or f.shape[1] != 3:
+        raise ValueError(f"model {name!r}: faces must be triangles (m, 3), got shape {f.shape}")
+    with np.errstate(over="ignore", invalid="ignore"):
+        bad = ~np.isfinite(np.asarray(v, np.float64)).all(1) | \
+            ~np.isfinite(v.astype(np.float32)).all(1)
+    if bad.any():
+        i = int(np.argmax(bad))
+        raise ValueError(f"model {name!r}: vertex {i} is not finite in float32 "
+                         f"({', '.join(repr(float(x)) for x in v[i])})")
+    if f.size and (not np.issubdtype(f.dtype, np.integer) or f.min() < 0 or f.max() >= len(v)):
+        if not np.issubdtype(f.dtype, np.integer):
+            raise ValueError(f"model {name!r}: face indices must be integers")
+        j = int(np.argmax((f < 0).any(1) | (f >= len(v)).any(1)))
+        raise ValueError(f"model {name!r}: face {j} refers to vertex "
+                         f"{int(f[j][(f[j] < 0) | (f[j] >= len(v))][0])}, the model has "
+                         f"{len(v)} vertices")
+
+
 def make(name, vertices, faces, colours) -> Model:
+    check(name, vertices, faces)
     v = np.asarray(vertices, np.float32)
     f = np.asarray(faces, np.uint32)
     c = np.broadcast_to(np.asarray(colours, np.float32), v.shape).copy()

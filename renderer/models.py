@@ -172,11 +172,29 @@ def load(name_or_path) -> Model:
     return _load_trimesh(path)
 
 
+def _check_obj_indices(path: Path) -> None:
+    """ValueError for an OBJ face index 0 (OBJ counts from 1; trimesh would wrap it to the
+    last vertex)."""
+    with open(path, "rb") as f:
+        for n, line in enumerate(f, 1):
+            if line.startswith(b"f ") or line.startswith(b"f\t"):
+                for tok in line.split()[1:]:
+                    if tok.split(b"/")[0] in (b"0", b"+0", b"-0"):
+                        raise ValueError(f"model file {str(path)!r}: line {n}: face index 0 "
+                                         "(OBJ indices start at 1)")
+
+
 def _load_trimesh(path: Path) -> Model:
     import trimesh
 
+    if path.suffix.lower() == ".obj":
+        _check_obj_indices(path)
     try:
         scene = trimesh.load(str(path), force="scene", process=False)
+    except ImportError:   # trimesh asks an optional text-encoding detector for undecodable text
+        raise ValueError(f"model file {str(path)!r} could not be read: its text is neither "
+                         "UTF-8 nor ASCII, or it is not a valid "
+                         f"{path.suffix.lstrip('.').upper()} file") from None
     except Exception as exc:
         raise ValueError(f"model file {str(path)!r} could not be read: {exc}") from None
     parts = []
@@ -190,7 +208,7 @@ def _load_trimesh(path: Path) -> Model:
                 col = vc[:, :3] / 255.0
         except Exception:
             pass
-        parts.append(make(path.stem, geom.vertices, geom.faces, col))
+        parts.append(make(path.name, geom.vertices, geom.faces, col))
     if not parts:
         raise ValueError(f"model file {str(path)!r} has no triangles")
     return merge(path.stem, parts)

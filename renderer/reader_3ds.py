@@ -92,7 +92,7 @@ def load_3ds(path) -> Model:
     buf = path.read_bytes()
     try:
         return _parse(buf, path.stem)
-    except (FormatError, struct.error) as exc:
+    except (ValueError, struct.error) as exc:   # FormatError, a bad model, a short buffer
         raise ValueError(f"{str(path)!r} is not a readable .3DS file: {exc}") from None
 
 
@@ -126,7 +126,7 @@ def _parse(buf: bytes, name: str) -> Model:
         for mname, idx in groups:
             idx = idx[idx < len(faces)]
             col[faces[idx].ravel()] = materials.get(mname, DEFAULT_COLOUR)
-        parts.append(make(oname, verts.astype(np.float32), faces, col))
+        parts.append(make(f"{name}, object {oname}", verts, faces, col))
     if not parts:
         raise FormatError("no triangle mesh in the file")
     return merge(name, parts)

@@ -206,9 +206,14 @@ def _num(d, key, where, default, lo=None, hi=None, lo_open=True):
 def _known(d, keys, where):
     if not isinstance(d, dict):
         raise ValueError(f"{where} must be a table/object, got {d!r}")
-    bad = sorted(set(d) - set(keys))
+    bad = sorted(set(d) - set(keys), key=str)
     if bad:
-        raise ValueError(f"{where}: unknown field {bad[0]!r} (known: {', '.join(sorted(keys))})")
+        import difflib
+
+        near = difflib.get_close_matches(str(bad[0]), keys, n=1, cutoff=0.6)
+        hint = f"did you mean {near[0]!r}? " if near else ""
+        raise ValueError(f"{where}: unknown field {bad[0]!r} ({hint}known: "
+                         f"{', '.join(sorted(keys))})")
 
 
 def _colour(d, key, where, default):
@@ -436,6 +441,10 @@ def load(path) -> Scene:
         doc = tomllib.loads(text) if ext == ".toml" else json.loads(text)
     except (tomllib.TOMLDecodeError, json.JSONDecodeError, UnicodeDecodeError) as exc:
         raise ValueError(f"scene file {key!r} is not valid {ext[1:].upper()}: {exc}") from None
+    except RecursionError:
+        raise ValueError(f"scene file {key!r} is nested too deeply to be a scene") from None
+    except OSError as exc:
+        raise ValueError(f"scene file {key!r} cannot be read: {exc.strerror or exc}") from None
     if not isinstance(doc, dict):
         raise ValueError(f"scene file {key!r} must hold a table/object at the top")
     return from_dict(doc, source=key, base=p.parent)

@@ -108,8 +108,8 @@ def corner_values(table, order, cell):
     lay = table.layer(order)
     ijk = np.asarray(_corner_nodes(cell, lay.interpolation, lay.grid.nv))
     psi = np.asarray(table.data[order][..., 0], np.float64)[ijk[..., 0], ijk[..., 1], ijk[..., 2]]
-    v, p, theta, u, theta_c = mesh.node_position(ijk[..., 0], ijk[..., 1], ijk[..., 2],
-                                                 lay.grid, lay.params, lay.mapping, lay.viewer)
+    v, p, theta, u, theta_c = mesh.node_position_compiled(
+        ijk[..., 0], ijk[..., 1], ijk[..., 2], lay.grid, lay.params, lay.mapping, lay.viewer)
     return psi + np.asarray(lay.base.at_nodes(v, p, theta, u, theta_c))
 
 
