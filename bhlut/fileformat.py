@@ -163,6 +163,11 @@ def read_layers(path) -> tuple[dict, int, dict]:
     payload is neither read nor checked: `load_table` does that); `TableFileError` if the
     header is malformed."""
     head, offset = read_header(path)
+    return _layers_of(head, path), offset, head
+
+
+def _layers_of(head: dict, path) -> dict:
+    """{order: Layer} of a header; `TableFileError` if it is malformed."""
     version = head["version"]
     try:
         entries = head["layers"]
@@ -185,25 +190,33 @@ def read_layers(path) -> tuple[dict, int, dict]:
             raise ValueError("mesh constants differ from this bhlut's")
     except (ValueError, KeyError, TypeError, AttributeError, OverflowError) as exc:
         raise TableFileError(f"{path}: corrupt header ({type(exc).__name__}: {exc})") from None
-    return {lay.order: lay for lay in layers}, offset, head
+    return {lay.order: lay for lay in layers}
 
 
 def load_table(path) -> Table:
     """Read and validate a table file (size, checksum, fields); see the module doc."""
     path = Path(path)
-    layers, offset, head = read_layers(path)
+    head, offset = read_header(path)
+    size = path.stat().st_size
+    promised = head.get("payload_bytes")
+    if not isinstance(promised, int) or isinstance(promised, bool) or promised % 4 or \
+            size != offset + promised:
+        raise TableFileError(f"{path}: truncated or padded payload ({size - offset} bytes, "
+                             f"the header says {promised!r})")
+    # the checksum first (header and payload), so that any changed byte is named as such
+    raw = np.fromfile(path, dtype="<u1", offset=offset)
+    digest = hashlib.sha256(_canonical(head)) if head["version"] >= 3 else hashlib.sha256()
+    digest.update(memoryview(raw))
+    if digest.hexdigest() != head.get("sha256"):
+        raise TableFileError(f"{path}: checksum mismatch (corrupt header or payload)")
+    layers = _layers_of(head, path)
     orders = list(layers)
     sizes = [layers[o].grid.nodes * 4 for o in orders]
     expected = 4 * sum(sizes)
-    size = path.stat().st_size
     if head.get("payload_bytes") != expected or size != offset + expected:
         raise TableFileError(f"{path}: truncated or padded payload ({size - offset} bytes, "
                              f"expected {expected})")
-    raw = np.fromfile(path, dtype="<f4", offset=offset)
-    digest = hashlib.sha256(_canonical(head)) if head["version"] >= 3 else hashlib.sha256()
-    digest.update(memoryview(raw).cast("B"))
-    if digest.hexdigest() != head["sha256"]:
-        raise TableFileError(f"{path}: checksum mismatch (corrupt header or payload)")
+    raw = raw.view("<f4")
     data, start = {}, 0
     for o, n in zip(orders, sizes):
         data[o] = raw[start:start + n].reshape(*layers[o].grid, 4)

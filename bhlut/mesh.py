@@ -110,7 +110,8 @@ def check_params(params: MeshParams) -> MeshParams:
                                  0.0 <= x < 1.0 if k.endswith("_w") else x >= 0.0)
         if not ok:
             want = ("in [0, 1]" if k.endswith(("_c", "_c2")) else
-                    "in [0, 1)" if k.endswith("_w") else "finite and >= 0")
+                    "in [0, 1) (weights stay below 1)" if k.endswith("_w") else
+                    "finite and >= 0")
             raise ValueError(f"mesh field {k!r} must be {want}, got {x!r}")
     return params
 
