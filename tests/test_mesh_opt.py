@@ -38,8 +38,8 @@ def real_interpolation(params, cell, v, p, theta, order):
     ijk = cell[:, None, :] + offsets[None]
     ijk[..., 0] = np.clip(ijk[..., 0], 0, GRID.nv - 1)
     cv, cp, ct, cu, ctc = (np.asarray(a) for a in
-                           mesh.node_position(ijk[..., 0], ijk[..., 1], ijk[..., 2], GRID, params,
-                                              mapping))
+                           mesh.node_position_compiled(ijk[..., 0], ijk[..., 1], ijk[..., 2],
+                                                       GRID, params, mapping))
     psi = np.asarray(solve_nodes(cv.ravel(), cp.ravel(), ct.ravel(), order, steps=64,
                                  dtype="float64").psi).reshape(cv.shape)
     if order == 1:  # the table's encoding: psi minus the bent flat-space psi
