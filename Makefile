@@ -20,7 +20,7 @@ demo: $(STAMP)
 	$(VENV)/bin/bhlut demo
 
 test: $(STAMP)
-	$(VENV)/bin/python -m pytest -q --durations=12
+	$(VENV)/bin/python -m pytest -q -n auto --durations=12
 
 bench: $(STAMP)
 	$(VENV)/bin/python benchmarks/bvp.py
