@@ -158,8 +158,11 @@ def _solve(v, p, theta, guess=None, *, order, steps, newton_steps, r_max=R_MAX):
     in_domain = (v > 1) & (v <= R_MAX) & (p > 1) & (p <= r_max) & (theta >= 0) & (theta <= pi)
     sweep = theta if order == 1 else 2 * pi - theta
     # Order 1 at theta = 0 is the radial ray (no sweep): solved in closed form below. Such
-    # elements get a harmless stand-in problem so that they cannot disturb the batch.
-    radial = sweep <= 0
+    # elements get a harmless stand-in problem so that they cannot disturb the batch. So are
+    # sweeps below sqrt(tiny) (1.5e-154 rad in float64, 1.1e-19 in float32): their psi, at
+    # most the sweep over (v - p) / p, is below the closed form's rounding, and cot(psi)^2
+    # would overflow (found by tests/test_properties.py: theta = 1.3e-233 did not converge).
+    radial = sweep <= jnp.sqrt(jnp.finfo(dt).tiny)
     sweep_s = jnp.where(radial, jnp.asarray(0.5, dt), sweep)
     v_s = jnp.where(in_domain, v, 2.0)
     p_s = jnp.where(in_domain & ~radial, p, v_s)
