@@ -1,0 +1,94 @@
+"""Interrupted writes (real subprocesses, real signals): a write killed mid-way by SIGKILL or
+SIGINT leaves the previous file (or none), never a damaged one; SIGINT also removes its
+temporary file; a store entry whose write was killed is recomputed by the next run."""
+
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+
+# a child that writes half a file through atomic_write, says so, then waits to be killed
+WRITER = """
+import sys, time
+from bhlut.atomic import atomic_write
+def write(f):
+    f.write(b"new data, first half ")
+    f.flush()
+    print("writing", flush=True)
+    time.sleep(60)
+    f.write(b"second half")
+atomic_write(sys.argv[1], write)
+"""
+
+STORE = """
+import sys, time
+import numpy as np
+from bhlut import store
+def compute():
+    print("computing", flush=True)
+    if sys.argv[2] == "slow":
+        time.sleep(60)
+    return np.arange(10.0)
+print(store.array("probe", {"n": 10}, compute).sum(), flush=True)
+"""
+
+
+def _child(code, *args, env=None):
+    return subprocess.Popen([sys.executable, "-c", code, *map(str, args)], cwd=ROOT,
+                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            env={**os.environ, **(env or {})})
+
+
+def _wait_for(proc, word, timeout=60):
+    t0 = time.time()
+    while time.time() - t0 < timeout:
+        line = proc.stdout.readline()
+        if word in line:
+            return
+        if proc.poll() is not None:
+            break
+    raise AssertionError(f"child never said {word!r}: {proc.stderr.read()[-2000:]}")
+
+
+@pytest.mark.parametrize("sig", [signal.SIGKILL, signal.SIGINT])
+def test_killed_write_leaves_the_previous_file(tmp_path, sig):
+    target = tmp_path / "out.bin"
+    target.write_bytes(b"the previous, complete file")
+    proc = _child(WRITER, target)
+    _wait_for(proc, "writing")
+    temps = [p for p in tmp_path.iterdir() if p.name != "out.bin"]
+    assert len(temps) == 1   # the half-written temporary, beside the target
+    proc.send_signal(sig)
+    proc.wait(timeout=30)
+    assert proc.returncode != 0
+    assert target.read_bytes() == b"the previous, complete file"
+    left = [p.name for p in tmp_path.iterdir() if p.name != "out.bin"]
+    if sig == signal.SIGINT:   # (a KeyboardInterrupt: the temporary is removed)
+        assert left == []
+    # with no previous file, nothing appears at the target
+    target.unlink()
+    proc = _child(WRITER, target)
+    _wait_for(proc, "writing")
+    proc.send_signal(sig)
+    proc.wait(timeout=30)
+    assert not target.exists()
+
+
+def test_killed_store_write_is_recomputed(tmp_path):
+    env = {"BHLUT_CACHE_DIR": str(tmp_path), "BHLUT_JAX_CACHE": "0"}
+    proc = _child(STORE, "-", "slow", env=env)
+    _wait_for(proc, "computing")
+    proc.send_signal(signal.SIGKILL)
+    proc.wait(timeout=30)
+    assert not list(tmp_path.glob("probe-*.npy"))   # nothing stored that could be trusted
+    done = subprocess.run([sys.executable, "-c", STORE, "-", "fast"], cwd=ROOT, env={
+        **os.environ, **env}, capture_output=True, text=True, timeout=120)
+    assert done.returncode == 0 and "computing" in done.stdout and "45.0" in done.stdout
+    assert np.load(next(tmp_path.glob("probe-*.npy"))).sum() == 45.0
