@@ -138,10 +138,9 @@ def evaluate(table, protocol="paper", n: int = 5_000_000, order: int = 1,
     return out
 
 
-def _psi_errors(table, order, v, p, theta):
-    from .bvp import solve as _solve
-
-    ref = np.asarray(_solve(v, p, theta, order, dtype="float64", steps=TRUTH_STEPS).psi)
+def psi_errors(table, order, v, p, theta):
+    """|psi error| (deg) of the lookup at samples against the float64 solver (TRUTH_STEPS)."""
+    ref = np.asarray(solve(v, p, theta, order, dtype="float64", steps=TRUTH_STEPS).psi)
     got = np.asarray(table.sample(v, p, theta, order)[0], np.float64)
     return np.degrees(np.abs(got - ref))
 
@@ -165,13 +164,13 @@ def ascend(table, order: int, protocol, v, p, theta, *, iters: int = 24) -> dict
         x = np.stack([1.0 + np.exp(z[:, 0]), 1.0 + np.exp(z[:, 1]), z[:, 2]], -1)
         return np.clip(x, lo, hi)
 
-    err = _psi_errors(table, order, *x.T)
+    err = psi_errors(table, order, *x.T)
     z = to_z(x)
     h = np.full(k, 0.05)
     steps = np.concatenate([np.eye(3), -np.eye(3)])          # (6, 3)
     for _ in range(iters):
         cand = to_x((z[:, None, :] + h[:, None, None] * steps[None]).reshape(-1, 3))
-        ce = _psi_errors(table, order, *cand.T).reshape(k, 6)
+        ce = psi_errors(table, order, *cand.T).reshape(k, 6)
         best = np.argmax(ce, axis=1)
         up = ce[np.arange(k), best] > err
         x = np.where(up[:, None], cand.reshape(k, 6, 3)[np.arange(k), best], x)

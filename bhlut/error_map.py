@@ -14,8 +14,7 @@ from __future__ import annotations
 import numpy as np
 
 from .atomic import atomic_write
-from .accuracy import HELD_OUT_SEED, TRUTH_STEPS
-from .bvp import solve
+from .accuracy import HELD_OUT_SEED, psi_errors
 
 P_FULL = (1.001, 1000.0)
 BINS = (48, 36)          # (log p, theta) bins of a panel
@@ -44,10 +43,7 @@ def panel_errors(table, order: int, v: float, p_range: tuple, n: int, seed: int 
     rng = np.random.default_rng([seed, order, int(round(v * 1e6))])
     p = np.exp(rng.uniform(np.log(p_range[0]), np.log(p_range[1]), n))
     theta = rng.uniform(0.0, np.pi, n)
-    vv = np.full(n, float(v))
-    sol = solve(vv, p, theta, order, dtype="float64", steps=TRUTH_STEPS)
-    got = np.asarray(table.sample(vv, p, theta, order)[0], np.float64)
-    return p, theta, np.degrees(np.abs(got - np.asarray(sol.psi)))
+    return p, theta, psi_errors(table, order, np.full(n, float(v)), p, theta)
 
 
 def binned_max(p, theta, err, p_range, bins=BINS) -> np.ndarray:

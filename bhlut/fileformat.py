@@ -213,7 +213,7 @@ def load_table(path) -> Table:
     orders = list(layers)
     sizes = [layers[o].grid.nodes * 4 for o in orders]
     expected = 4 * sum(sizes)
-    if head.get("payload_bytes") != expected or size != offset + expected:
+    if promised != expected:   # (the file holds what the header promises: checked above)
         raise TableFileError(f"{path}: truncated or padded payload ({size - offset} bytes, "
                              f"expected {expected})")
     raw = raw.view("<f4")

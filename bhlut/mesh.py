@@ -106,12 +106,13 @@ def check_params(params: MeshParams) -> MeshParams:
     [0, 1); ValueError naming the first field that is not."""
     for k, x in params._asdict().items():
         x = float(x)
-        ok = np.isfinite(x) and (0.0 <= x <= 1.0 if k.endswith(("_c", "_c2")) else
-                                 0.0 <= x < 1.0 if k.endswith("_w") else x >= 0.0)
-        if not ok:
-            want = ("in [0, 1]" if k.endswith(("_c", "_c2")) else
-                    "in [0, 1) (weights stay below 1)" if k.endswith("_w") else
-                    "finite and >= 0")
+        if k.endswith(("_c", "_c2")):
+            ok, want = 0.0 <= x <= 1.0, "in [0, 1]"
+        elif k.endswith("_w"):
+            ok, want = 0.0 <= x < 1.0, "in [0, 1) (weights stay below 1)"
+        else:
+            ok, want = np.isfinite(x) and x >= 0.0, "finite and >= 0"
+        if not ok:   # (NaN fails every comparison)
             raise ValueError(f"mesh field {k!r} must be {want}, got {x!r}")
     return params
 

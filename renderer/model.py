@@ -60,13 +60,13 @@ def check(name, vertices, faces) -> None:
         i = int(np.argmax(bad))
         raise ValueError(f"model {name!r}: vertex {i} is not finite in float32 "
                          f"({', '.join(repr(float(x)) for x in v[i])})")
-    if f.size and (not np.issubdtype(f.dtype, np.integer) or f.min() < 0 or f.max() >= len(v)):
-        if not np.issubdtype(f.dtype, np.integer):
-            raise ValueError(f"model {name!r}: face indices must be integers")
-        j = int(np.argmax((f < 0).any(1) | (f >= len(v)).any(1)))
-        raise ValueError(f"model {name!r}: face {j} refers to vertex "
-                         f"{int(f[j][(f[j] < 0) | (f[j] >= len(v))][0])}, the model has "
-                         f"{len(v)} vertices")
+    if f.size and not np.issubdtype(f.dtype, np.integer):
+        raise ValueError(f"model {name!r}: face indices must be integers")
+    out = (f < 0) | (f >= len(v))
+    if out.any():
+        j, k = (int(a[0]) for a in np.nonzero(out))
+        raise ValueError(f"model {name!r}: face {j} refers to vertex {int(f[j, k])}, the model "
+                         f"has {len(v)} vertices")
 
 
 def make(name, vertices, faces, colours) -> Model:

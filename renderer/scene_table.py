@@ -247,12 +247,13 @@ def slab_layers(layers, viewer: tuple, nv_set: int | None = None) -> list:
     hi = min(R_MAX, 1.0 + float(np.exp(l_hi + pad)))
     out = []
     for lay in layers:
-        nv, nu, nt = lay.grid
-        v_nodes = np.asarray(lay.nodes(np.arange(nv))[0])[:, 0, 0]
-        inside = int(np.sum((v_nodes >= lo) & (v_nodes <= hi))) + 2
-        want = min(nv, max(SLAB_MIN_NV, 1 << int(np.ceil(np.log2(inside)))))
+        nv = lay.grid.nv
         if nv_set is not None:
             want = min(nv, nv_set)
+        else:
+            v_nodes = np.asarray(lay.nodes(np.arange(nv))[0])[:, 0, 0]
+            inside = int(np.sum((v_nodes >= lo) & (v_nodes <= hi))) + 2
+            want = min(nv, max(SLAB_MIN_NV, 1 << int(np.ceil(np.log2(inside)))))
         out.append(dataclasses.replace(lay, grid=_resplit(lay.grid, want),
                                        params=lay.params._replace(v_k=0.0, v_w=0.0),
                                        viewer=(lo, hi)))

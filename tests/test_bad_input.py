@@ -20,7 +20,7 @@ FUZZ = settings(max_examples=2500, deadline=None, database=None,
                 suppress_health_check=[HealthCheck.too_slow, HealthCheck.function_scoped_fixture])
 
 
-def refused(args, capsys, needle, tmp_path=None):
+def refused(args, capsys, needle):
     rc, _, err = run_main(args, capsys)
     assert rc == 2 and needle in err and "Traceback" not in err, err
     assert err.count("\n") == 1, err   # one line

@@ -161,7 +161,13 @@ def surrogate(z, args):
     `weight` (1 or 0 a sample) leaves out the padding of a fixed-size active set."""
     (base, free, sizes, cell, psi0, v, p, theta, truth, weight, order, choices, steps, scale,
      beta) = args
-    params = from_vector(z, base, free)
+    return _soft_max_error(from_vector(z, base, free), sizes, cell, psi0, v, p, theta, truth,
+                           weight, order, choices, steps, scale, beta)
+
+
+def _soft_max_error(params, sizes, cell, psi0, v, p, theta, truth, weight, order, choices,
+                    steps, scale, beta):
+    """The surrogate's value at `params` (either minimiser's variables mapped to them)."""
     err = jnp.degrees(jnp.abs(interpolated_psi(params, sizes, cell, psi0, v, p, theta, order,
                                                choices, steps) - truth))
     return jax.nn.logsumexp(beta * err / scale, b=weight) / beta
@@ -198,10 +204,8 @@ def box_surrogate(free, order: int, choices: tuple, steps: int, beta: float):
     """The surrogate (as `surrogate`) in the box variables, its static parts bound: a function
     of (y, base, sizes, cell, psi0, v, p, theta, truth, weight, scale) for `jaxopt`."""
     def f(y, base, sizes, cell, psi0, v, p, theta, truth, weight, scale):
-        params = from_box(y, base, free)
-        err = jnp.degrees(jnp.abs(interpolated_psi(params, sizes, cell, psi0, v, p, theta,
-                                                   order, choices, steps) - truth))
-        return jax.nn.logsumexp(beta * err / scale, b=weight) / beta
+        return _soft_max_error(from_box(y, base, free), sizes, cell, psi0, v, p, theta, truth,
+                               weight, order, choices, steps, scale, beta)
     return f
 
 

@@ -17,13 +17,12 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
-from ..mesh import Grid, MeshParams
-from ..meshfile import mesh_doc, start_mesh
 from ..build import build
-from ..mesh import FULL_VIEWER
+from ..mesh import FULL_VIEWER, Grid, MeshParams
+from ..meshfile import mesh_doc, start_mesh
+from . import objective
 
 METHODS = ("bfgs", "lbfgsb")
-from . import objective
 
 @dataclasses.dataclass
 class Result:
