@@ -97,13 +97,37 @@ def solve(v, p, theta, order: int = 1, *, steps: int = 64, dtype="float32",
     dt = jnp.dtype(dtype)
     if dt not in (jnp.float32, jnp.float64):
         raise ValueError(f"dtype must be float32 or float64, got dtype={dtype!r}")
-    v, p, theta = jnp.broadcast_arrays(jnp.asarray(v, dt), jnp.asarray(p, dt),
-                                       jnp.asarray(theta, dt))
+    x = _inputs(v, p, theta, dt)
     kw = dict(order=order, steps=int(steps))
-    traced = any(isinstance(x, jax.core.Tracer) for x in (v, p, theta))
-    if traced or v.size < 4 * _MIN_SECOND_PASS:
-        return _solve(v, p, theta, newton_steps=int(newton_steps), **kw)
-    return _solve_two_pass(v, p, theta, int(newton_steps), kw)
+    if isinstance(x.v, jax.core.Tracer) or x.v.size < 4 * _MIN_SECOND_PASS:
+        return _solve(x, newton_steps=int(newton_steps), **kw)
+    return _solve_two_pass(x, int(newton_steps), kw)
+
+
+class Inputs(NamedTuple):
+    """The solver's inputs, with the three differences on which psi, d and e are
+    ill-conditioned formed before rounding to the working precision.
+
+    Next to the viewer psi turns with (v - p) / |VP| and next to the horizon with v - 1: formed
+    from float32-rounded v and p these lose up to all their digits (v = 10, p = 9.9999,
+    theta = 1e-3 was 8e-4 deg off; v = 1.001, p = 1.0010001, theta = 1e-4 was 1.8 deg off).
+    Formed in float64 and then rounded, each keeps its own relative precision, and psi is well
+    conditioned in it, so the float32 solver answers for the inputs it was given.
+    """
+
+    v: jax.Array
+    p: jax.Array
+    theta: jax.Array
+    vm1: jax.Array  # v - 1
+    pm1: jax.Array  # p - 1
+    vmp: jax.Array  # v - p
+
+
+def _inputs(v, p, theta, dt) -> Inputs:
+    traced = any(isinstance(a, jax.core.Tracer) for a in (v, p, theta))
+    hi = dt if traced else jnp.float64
+    v, p, theta = jnp.broadcast_arrays(*(jnp.asarray(a, hi) for a in (v, p, theta)))
+    return Inputs(*(a.astype(dt) for a in (v, p, theta, v - 1, p - 1, v - p)))
 
 
 # Newton iterations of the first pass over all elements; the few elements that need more
@@ -114,15 +138,16 @@ _FIRST_PASS = {1: 3, 2: 8}
 _MIN_SECOND_PASS = 256
 
 
-def _solve_two_pass(v, p, theta, newton_steps, kw):
-    shape = v.shape
-    v, p, theta = v.ravel(), p.ravel(), theta.ravel()
-    sol = _solve(v, p, theta, newton_steps=_FIRST_PASS[kw["order"]], **kw)
+def _solve_two_pass(x: Inputs, newton_steps, kw):
+    shape = x.v.shape
+    x = Inputs(*(a.ravel() for a in x))
+    sol = _solve(x, newton_steps=_FIRST_PASS[kw["order"]], **kw)
     bad = np.flatnonzero(~np.asarray(sol.converged))
     if bad.size:
         n = max(_MIN_SECOND_PASS, 1 << int(np.ceil(np.log2(bad.size))))  # few distinct shapes
         idx = jnp.asarray(np.concatenate([bad, np.full(n - bad.size, bad[0])]))
-        sub = _solve(v[idx], p[idx], theta[idx], sol.psi[idx], newton_steps=newton_steps, **kw)
+        sub = _solve(Inputs(*(a[idx] for a in x)), sol.psi[idx], newton_steps=newton_steps,
+                     **kw)
         at = jnp.asarray(bad)
         sol = Solution(*(a.at[at].set(b[: bad.size]) for a, b in zip(sol, sub)))
     return Solution(*(a.reshape(shape) for a in sol))
@@ -131,31 +156,48 @@ def _solve_two_pass(v, p, theta, newton_steps, kw):
 def solve_nodes(v, p, theta, order: int, *, steps: int = 64, dtype="float32",
                 r_max: float = P_MAX) -> Solution:
     """As `solve(throw=False)`, for table nodes: vertex radii up to `r_max` are allowed."""
-    dt = jnp.dtype(dtype)
-    v, p, theta = (jnp.asarray(x, dt) for x in (v, p, theta))
-    return _solve_two_pass(v, p, theta, 40, dict(order=order, steps=int(steps),
-                                                 r_max=float(r_max)))
+    return _solve_two_pass(_inputs(v, p, theta, jnp.dtype(dtype)), 40,
+                           dict(order=order, steps=int(steps), r_max=float(r_max)))
 
 
-def shooting_residual(psi, v, p, sweep, steps: int):
+def shooting_residual(psi, v, p, sweep, steps: int, vm1=None, vmp=None):
     """The shooting residual whose root in psi is the ray: (u(sweep) - u_p) / u_p.
 
     The ray leaves the viewer at radius v at incidence angle psi and is integrated over the
     swept angle `sweep` (theta for order 1, 2 pi - theta for order 2); zero when it arrives at
     radius p. Smooth in all four arguments, so the implicit-function theorem gives the solution's
-    derivatives from its partial derivatives (`bhlut.mesh_opt.implicit`).
+    derivatives from its partial derivatives (`bhlut.mesh_opt.implicit`). `vm1` = v - 1 and
+    `vmp` = v - p, if given, are used instead of forming them (see `Inputs`).
     """
+    vm1 = v - 1 if vm1 is None else vm1
+    vmp = v - p if vmp is None else vmp
     u0 = 1 / v
-    k0 = u0 * jnp.sqrt((v - 1) / v)  # u'(0) = k0 cot(psi); (v - 1)/v is exact near the horizon
+    k0 = u0 * jnp.sqrt(vm1 / v)  # u'(0) = k0 cot(psi)
     du, _w = geodesic.shoot(u0, k0 / jnp.tan(psi), sweep, steps)
-    return (du - (v - p) / (v * p)) / (1 / p)  # u_p - u_v formed without cancellation
+    return (du - vmp / (v * p)) / (1 / p)  # u_p - u_v formed without cancellation
+
+
+def _log_ratio(vm1, pm1, vmp):
+    """ln((v - 1) / (p - 1)) = ln(1 + (v - p) / (p - 1)): log1p where the ratio is near 1 (next
+    to the viewer), the plain log of the ratio elsewhere (log1p(-1 + 6e-8) rounds to log(0)
+    in float32: found by `benchmarks/stress.py`, v = 1 + 1.3e-6, p = 119)."""
+    x = vmp / pm1
+    near = jnp.abs(x) < 0.5
+    return jnp.where(near, jnp.log1p(jnp.where(near, x, 0.0)), jnp.log(vm1 / pm1))
 
 
 @partial(jax.jit, static_argnames=("order", "steps", "newton_steps", "r_max"))
-def _solve(v, p, theta, guess=None, *, order, steps, newton_steps, r_max=R_MAX):
+def _solve(x: Inputs, guess=None, *, order, steps, newton_steps, r_max=R_MAX):
+    v, p, theta = x.v, x.p, x.theta
     dt = v.dtype
     pi = jnp.asarray(np.pi, dt)
-    in_domain = (v > 1) & (v <= R_MAX) & (p > 1) & (p <= r_max) & (theta >= 0) & (theta <= pi)
+    # the bracket's upper end: the largest value not above pi (float32's pi rounds up, and
+    # tan(psi) past pi has the wrong sign: gamma of outward rays came out 0 for pi)
+    pi_lo = jnp.asarray(np.pi if np.dtype(dt) == np.float64 else
+                        np.nextafter(np.float32(np.pi), np.float32(0)), dt)
+    # v - 1 > 0 rather than v > 1: v = 1 + 1e-9 rounds to 1 in float32, its difference does not
+    in_domain = ((x.vm1 > 0) & (v <= R_MAX) & (x.pm1 > 0) & (p <= r_max) & (theta >= 0)
+                 & (theta <= pi))
     sweep = theta if order == 1 else 2 * pi - theta
     # Order 1 at theta = 0 is the radial ray (no sweep): solved in closed form below. Such
     # elements get a harmless stand-in problem so that they cannot disturb the batch. So are
@@ -164,15 +206,19 @@ def _solve(v, p, theta, guess=None, *, order, steps, newton_steps, r_max=R_MAX):
     # would overflow (found by tests/test_properties.py: theta = 1.3e-233 did not converge).
     radial = sweep <= jnp.sqrt(jnp.finfo(dt).tiny)
     sweep_s = jnp.where(radial, jnp.asarray(0.5, dt), sweep)
+    stand_in = ~in_domain | radial
     v_s = jnp.where(in_domain, v, 2.0)
-    p_s = jnp.where(in_domain & ~radial, p, v_s)
+    p_s = jnp.where(stand_in, v_s, p)
+    vm1 = jnp.where(in_domain, x.vm1, 1.0)
+    pm1 = jnp.where(stand_in, vm1, x.pm1)
+    vmp = jnp.where(stand_in, 0.0, x.vmp)
     u0 = 1 / v_s
     up = 1 / p_s
-    # 1 - 1/r is formed as (r - 1)/r: r - 1 is exact in floating point near the horizon.
-    k0 = u0 * jnp.sqrt((v_s - 1) / v_s)  # u'(0) = k0 cot(psi)
+    # 1 - 1/r is formed as (r - 1)/r, with r - 1 from `Inputs`.
+    k0 = u0 * jnp.sqrt(vm1 / v_s)  # u'(0) = k0 cot(psi)
 
     def residual(psi, _args):
-        return shooting_residual(psi, v_s, p_s, sweep_s, steps)
+        return shooting_residual(psi, v_s, p_s, sweep_s, steps, vm1, vmp)
 
     tiny = jnp.finfo(dt).tiny
     eps = jnp.finfo(dt).eps
@@ -180,14 +226,15 @@ def _solve(v, p, theta, guess=None, *, order, steps, newton_steps, r_max=R_MAX):
     if order == 1:
         # Start from the flat-space direction.
         if guess is None:
-            guess = jnp.arctan2(p_s * jnp.sin(sweep_s), v_s - p_s * jnp.cos(sweep_s))
+            half = jnp.sin(0.5 * sweep_s)
+            guess = jnp.arctan2(p_s * jnp.sin(sweep_s), vmp + 2 * p_s * half * half)
     else:
         # Secondary rays pass close to the photon sphere: start from its critical angle psi_c
         # (Newton in q again; the bracket [0, pi] takes care of the logarithmic winding).
         if guess is None:
             sin_c = jnp.clip(geodesic.B_CRIT * k0, 0.0, 1.0)
             guess = jnp.where(v_s > 1.5, jnp.arcsin(sin_c), pi - jnp.arcsin(sin_c))
-    lower, upper = zeros, jnp.full_like(v, pi)
+    lower, upper = zeros, jnp.full_like(v, pi_lo)
 
     def to_newton(y, _args):
         return 1 / jnp.tan(y)
@@ -205,31 +252,43 @@ def _solve(v, p, theta, guess=None, *, order, steps, newton_steps, r_max=R_MAX):
                          options=dict(lower=lower, upper=upper), max_steps=newton_steps,
                          throw=False)
     psi = sol.value
-    q = 1 / jnp.tan(psi)
+    # cot(psi) as the last Newton step computed it: next to pi (a viewer by the horizon) the
+    # rounded psi has lost digits that a grazing ray's end amplifies (float32 gamma was 0.8 deg
+    # off); at the stand-in of a radial ray it is the rounded psi's
+    q = jnp.where(jnp.isfinite(sol.stats["z"]), sol.stats["z"], 1 / jnp.tan(psi))
     w0 = k0 * q
     b = 1 / (k0 * jnp.sqrt(1 + q * q))
     du_end, w_end, t_bounded = geodesic.shoot_with_time(u0, w0, b, sweep_s, steps)
-    gamma = jnp.arctan2(up * jnp.sqrt((p_s - 1) / p_s), w_end)
+    # gamma = atan2(A, u'(vertex)), A = u_p sqrt(1 - u_p). Away from a turning point at the
+    # vertex u' is taken from the first integral, u'^2 = 1/b^2 - A^2, with the sign of the
+    # integrated u': the integrated value inherits the exponential sensitivity of grazing rays
+    # to psi's rounding (float32 gamma was 0.8 deg off for secondary rays, b is not sensitive).
+    # Next to a turning point (|u'| < A, gamma within 45 deg of pi / 2) the difference would
+    # cancel and the integrated u' is used.
+    a_p = up * jnp.sqrt(pm1 / p_s)
+    w_first = jnp.sign(w_end) * jnp.sqrt(jnp.maximum(k0 * k0 * (1 + q * q) - a_p * a_p, 0.0))
+    gamma = jnp.arctan2(a_p, jnp.where(jnp.abs(w_end) > a_p, w_first, w_end))
 
-    rs_v = v_s + jnp.log(v_s - 1)
-    rs_p = p_s + jnp.log(p_s - 1)
+    rs_v = v_s + jnp.log(vm1)
+    rs_p = p_s + jnp.log(pm1)
+    rs_vp = vmp + _log_ratio(vm1, pm1, vmp)  # rs_v - rs_p without cancellation
     periapsis = (w0 > 0) & (w_end < 0)
     apoapsis = (w0 < 0) & (w_end > 0)
     c = jnp.minimum(1 / (b * b), 4.0 / 27.0)
     u_tp = geodesic.turning_point(c, periapsis)
     rs_tp = geodesic.tortoise(jnp.clip(u_tp, 1e-6, 1 - 1e-7))
     tv = jnp.where(periapsis | apoapsis, jnp.abs(rs_v - rs_tp) + jnp.abs(rs_tp - rs_p),
-                   jnp.abs(rs_v - rs_p))
+                   jnp.abs(rs_vp))
     d = tv + t_bounded
-    e = geodesic.redshift(v, p)
+    e = jnp.sqrt(pm1 * v_s / (vm1 * p_s))  # geodesic.redshift, from the exact differences
     converged = (in_domain & sol.stats["converged"] & jnp.isfinite(psi) & jnp.isfinite(d)
                  & jnp.isfinite(gamma))
 
     # Closed form for the radial order-1 ray (theta = 0).
-    inward = p < v
-    psi_r = jnp.where(p == v, pi / 2, jnp.where(inward, 0.0, pi))
-    gamma_r = jnp.where(p == v, pi / 2, jnp.where(inward, 0.0, pi))
-    d_r = jnp.abs((v + jnp.log(v - 1)) - (p + jnp.log(p - 1)))
+    inward = x.vmp > 0
+    psi_r = jnp.where(x.vmp == 0, pi / 2, jnp.where(inward, 0.0, pi))
+    gamma_r = psi_r
+    d_r = jnp.abs(x.vmp + _log_ratio(x.vm1, x.pm1, x.vmp))
     psi = jnp.where(radial, psi_r, psi)
     gamma = jnp.where(radial, gamma_r, gamma)
     d = jnp.where(radial, d_r, d)

@@ -27,6 +27,7 @@ class _State(eqx.Module):
     f: jax.Array
     seen_pos: jax.Array  # f > 0 was seen (the lower end is a real bracket end)
     seen_neg: jax.Array
+    z: jax.Array  # the Newton coordinate of y, carried at its own precision
 
 
 def _identity(y, args):
@@ -37,15 +38,23 @@ class SafeguardedNewton(optx.AbstractRootFinder):
     """Bracketed Newton for independent scalar problems with decreasing f.
 
     **Arguments:**
-    - `rtol`, `atol`: an element has converged when a Newton step is below `atol + rtol * |y|`
-      (in y; the result is then that step's end point, accurate to about the square of it)
-      or its bracket is that narrow with a sign change seen at both ends; the solve stops when
-      every element has.
+    - `rtol`, `atol`: an element has converged when a Newton step, measured in the Newton
+      coordinate z, is below `atol + rtol * (1 + |z|)` (the result is then that step's end
+      point, accurate to about the square of it) or below two units in the last place of y, or
+      its bracket is that narrow with a sign change seen at both ends; the solve stops when every element has. The test is made
+      in z, where f is nearly linear, because a step that is small relative to y need not be
+      small relative to the scale on which f bends: for the ray solver next to the horizon psi
+      is within 3e-3 of pi, and a psi step of rtol * pi stopped float32 solves 1e-5 rad short
+      (found by `benchmarks/stress.py`).
     - `to_newton`, `from_newton`: the coordinate in which Newton steps are taken and its
       inverse (element-wise, monotone), called as `to_newton(y, args)`, `from_newton(z, args)`
       with the problem's `args`.
 
     **Options:** `lower`, `upper`: the bracket (arrays like `y`), f(lower) > 0 > f(upper).
+
+    **Stats:** `converged` (per element) and `z`, the Newton coordinate of the result as the
+    last Newton step computed it: where from_newton compresses (psi next to 0 or pi, with
+    z = cot psi), z holds digits that the rounded y has lost.
     """
 
     rtol: float
@@ -59,7 +68,8 @@ class SafeguardedNewton(optx.AbstractRootFinder):
         upper = jnp.broadcast_to(jnp.asarray(options["upper"], y.dtype), y.shape)
         inf = jnp.full_like(y, jnp.inf)
         no = jnp.zeros(y.shape, bool)
-        return _State(lower=lower, upper=upper, done=no, f=inf, seen_pos=no, seen_neg=no)
+        return _State(lower=lower, upper=upper, done=no, f=inf, seen_pos=no, seen_neg=no,
+                      z=self.to_newton(y, args))
 
     def step(self, fn, y, args, options, state, tags):
         # one forward-mode pass gives f, its (diagonal) derivative and the aux output
@@ -76,18 +86,26 @@ class SafeguardedNewton(optx.AbstractRootFinder):
         scale = self.atol + self.rtol * jnp.abs(y)
         ok = (jnp.isfinite(y_newton) & (dfdz != 0) & (y_newton >= lower - scale)
               & (y_newton <= upper + scale))
+        scale_z = self.atol + self.rtol * (1 + jnp.abs(z))
+        width_z = jnp.abs(self.to_newton(upper, args) - self.to_newton(lower, args))
+        ulps = 2 * jnp.finfo(y.dtype).eps * jnp.abs(y)  # steps y can no longer resolve
         y_new = jnp.where(ok, jnp.clip(y_newton, lower, upper), 0.5 * (lower + upper))
         # An element has converged when a Newton step (not a bisection) was small, or the
         # bracket has closed; it is then frozen, since further steps only add rounding noise.
         seen_pos = state.seen_pos | (f > 0)
         seen_neg = state.seen_neg | (f < 0)
-        done = (state.done | (f == 0) | (ok & (jnp.abs(y_newton - y) <= scale))
-                | ((upper - lower <= scale) & seen_pos & seen_neg))
-        y_new = jnp.where(state.done | (f == 0), y, y_new)
-        return y_new, _State(lower, upper, done, f, seen_pos, seen_neg), aux
+        small = (jnp.abs(z_new - z) <= scale_z) | (jnp.abs(y_newton - y) <= ulps)
+        closed = (width_z <= scale_z) | (upper - lower <= ulps)
+        done = (state.done | (f == 0) | (ok & small) | (closed & seen_pos & seen_neg))
+        frozen = state.done | (f == 0)
+        z_next = jnp.where(ok & (y_new == jnp.clip(y_newton, lower, upper)), z_new,
+                           self.to_newton(y_new, args))
+        y_new = jnp.where(frozen, y, y_new)
+        z_next = jnp.where(frozen, state.z, z_next)
+        return y_new, _State(lower, upper, done, f, seen_pos, seen_neg, z_next), aux
 
     def terminate(self, fn, y, args, options, state, tags):
         return jnp.all(state.done), optx.RESULTS.successful
 
     def postprocess(self, fn, y, aux, args, options, state, tags, result):
-        return y, aux, {"converged": state.done}
+        return y, aux, {"converged": state.done, "z": state.z}

@@ -28,12 +28,10 @@ def test_float64_matches_closed_form(ref):
 
 
 def test_default_float32_matches_closed_form(ref):
-    # The default (float32, 64 steps) must stay within the 1e-4 deg everywhere. The
-    # truth is taken at the float32-rounded inputs, the problem the solver is actually given
-    # (near the horizon, rounding v = 1.0005 to float32 alone moves psi by ~1e-3 deg).
-    order, _ = ref
-    V32, P32, T32 = (np.float32(x).astype(float) for x in (V, P, T))
-    psi_ref = reference_psi(V32, P32, T32, order)
+    # The default (float32, 64 steps) must stay within the 1e-4 deg everywhere, of
+    # the float64 inputs given: the solver forms v - 1, p - 1 and v - p before rounding
+    # (`bvp.Inputs`; rounding v = 1.0005 to float32 alone moves psi by ~1e-3 deg).
+    order, psi_ref = ref
     sol = bhlut.solve(V, P, T, order)
     assert sol.psi.dtype == np.float32
     assert bool(np.all(sol.converged))

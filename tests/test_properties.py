@@ -114,3 +114,86 @@ def test_tiny_sweeps_converge():
                   dtype=dtype)
         assert np.asarray(s.converged).all(), (dtype, t)
         np.testing.assert_allclose(np.asarray(s.psi, np.float64), [0.0, np.pi, 0.0], atol=1e-12)
+
+
+# float32 against float64 on the same (float64) inputs, over the hard regions: the issue's
+# 1e-4 deg everywhere. Each strategy draws a batch next to one edge of the domain.
+def _near(lo_exp, hi_exp):
+    return st.floats(lo_exp, hi_exp).map(lambda e: float(10.0 ** e))
+
+
+def _clip(r):
+    return float(np.clip(r, 1.0 + 1e-9, 1000.0))
+
+
+near_viewer = st.tuples(radius(), _near(-7, -2), st.sampled_from([-1.0, 1.0]),
+                        _near(-7, -2)).map(lambda a: (a[0], _clip(a[0] * (1 + a[2] * a[1])),
+                                                      a[3]))
+theta_edge = st.tuples(radius(), radius(), _near(-12, -3), st.booleans()).map(
+    lambda a: (a[0], a[1], np.pi - a[2] if a[3] else a[2]))
+horizon = st.tuples(_near(-6, -1), _near(-6, -1), angle()).map(
+    lambda a: (1.0 + a[0], 1.0 + a[1], a[2]))
+far = st.tuples(_near(-4, 1), radius(), angle(), st.booleans()).map(
+    lambda a: ((1000.0 - a[0], a[1]) if a[3] else (a[1], 1000.0 - a[0])) + (a[2],))
+hard = st.one_of(near_viewer, theta_edge, horizon, far, st.tuples(radius(), radius(), angle()))
+
+
+@settings(max_examples=80, deadline=None, database=None)
+@given(points=st.lists(hard, min_size=N, max_size=N), order=st.sampled_from([1, 2]))
+def test_float32_within_1e4_deg_of_float64(points, order):
+    # 1e-4 deg: the README's float32 promise; measured max over 3.5M stress points 6e-5 deg
+    # (benchmarks/results/stress.md)
+    v, p, t = _arrays(points)
+    s32 = solve(v, p, t, order)
+    s64 = solve(v, p, t, order, dtype="float64")
+    assert np.asarray(s32.converged).all() and np.asarray(s64.converged).all()
+    err = np.degrees(np.abs(np.asarray(s32.psi, np.float64) - np.asarray(s64.psi)))
+    assert err.max() < 1e-4, points[int(np.argmax(err))]
+    for name in ("gamma", "d", "e"):
+        assert np.isfinite(np.asarray(getattr(s32, name))).all(), name
+
+
+def test_float32_regressions():
+    # failing examples found by the stress sweeps, kept: (v, p, theta, order, what went wrong)
+    cases = [
+        (10.0, 9.9999, 1e-3, 1),        # v - p formed after rounding: psi 8e-4 deg off
+        (10.0, 10.0001, 1e-3, 1),
+        (10.0, 9.99999, 1e-5, 1),       # the same, 0.28 deg off
+        (1.001, 1.0010001, 1e-4, 1),    # and v - 1: 1.8 deg off
+        (1000.0, 999.99, 1e-5, 1),      # 0.028 deg off
+        (1.0 + 1.21e-6, 45.59, 0.2706, 2),  # Newton stopped on a psi step of rtol * pi: 5e-4
+        (1.0 + 1.3e-6, 119.2, 1.31, 1),     # d = inf: log1p(-1 + 1e-8) in float32
+        (1.0 + 1.3e-6, 119.2, 1.31, 2),
+        (1.0 + 1e-9, 5.0, 1.0, 1),          # v rounds to 1 in float32: was not converged
+    ]
+    for v, p, t, order in cases:
+        s32, s64 = solve(v, p, t, order), solve(v, p, t, order, dtype="float64")
+        assert bool(s32.converged) and bool(s64.converged), (v, p, t, order)
+        assert np.isfinite(float(s32.d)) and np.isfinite(float(s32.e))
+        err = np.degrees(abs(float(s32.psi) - float(s64.psi)))
+        assert err < 1e-4, (v, p, t, order, err)
+    # outward radial at theta -> 0: float32's pi rounds up, and past pi tan(psi) changed the
+    # ray's direction (gamma came out 0 instead of pi)
+    s = solve(np.full(4, 1.4), np.full(4, 900.0), 7e-12, 1)
+    np.testing.assert_allclose(np.asarray(s.gamma, np.float64), np.pi, atol=1e-6)
+
+
+# Table.sample (the renderer's lookup) over the domain and its edges: finite everywhere, and
+# continuous: a step of 1e-6 in theta or relative in p moves psi by less than 1e-4 rad (a
+# visible crack) beyond what the flat-space slope allows.
+@settings(max_examples=40, deadline=None, database=None)
+@given(points=st.lists(st.tuples(radius(), radius(), angle()), min_size=N, max_size=N),
+       order=st.sampled_from([1, 2]))
+def test_table_sample_is_finite_and_continuous(small_table, points, order):
+    v, p, t = _arrays(points)
+    psi, gamma, d, e = (np.asarray(a, np.float64) for a in small_table.sample(v, p, t, order))
+    for name, a in zip(("psi", "gamma", "d", "e"), (psi, gamma, d, e)):
+        assert np.isfinite(a).all(), (name, points[int(np.argmin(np.isfinite(a)))])
+    h = 1e-6
+    slope = np.maximum(p / np.maximum(np.abs(v - p), 1e-6), 1.0)
+    t2 = np.clip(t + h, 0.0, np.pi)
+    psi_t = np.asarray(small_table.sample(v, p, t2, order)[0], np.float64)
+    assert np.all(np.abs(psi_t - psi) <= 8 * slope * np.abs(t2 - t) + 1e-4)
+    p2 = np.clip(p * (1 + h), 1.0 + 1e-6, 1000.0)
+    psi_p = np.asarray(small_table.sample(v, p2, t, order)[0], np.float64)
+    assert np.all(np.abs(psi_p - psi) <= 8 * slope * np.abs(p2 - p) / p + 1e-4)
