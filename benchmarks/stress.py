@@ -81,6 +81,11 @@ def _binet_rk4(u, w, h, steps):
     """Independent float64 RK4 of u'' = -u + 3/2 u^2; returns the end and the path's min/max u."""
     lo, hi = u.copy(), u.copy()
     f = lambda x: -x + 1.5 * x * x  # noqa: E731
+    with np.errstate(over="ignore", invalid="ignore"):   # captured rays run off; dropped
+        return _binet_rk4_loop(u, w, h, steps, lo, hi, f)
+
+
+def _binet_rk4_loop(u, w, h, steps, lo, hi, f):
     for _ in range(steps):
         k1u, k1w = w, f(u)
         k2u, k2w = w + 0.5 * h * k1w, f(u + 0.5 * h * k1u)
