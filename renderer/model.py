@@ -44,6 +44,37 @@ def vertex_normals(vertices, faces) -> np.ndarray:
     return (n / np.where(ln > 0, ln, 1.0)).astype(np.float32)
 
 
+def outward(model: "Model") -> tuple:
+    """(normals, closed): whether the model is closed (vertices welded by position, zero-area
+    triangles left out: every directed edge once, and the reverse edge once, so each connected
+    part is a closed, consistently wound surface), and its normals turned outward part by part
+    (by the sign of each part's volume; the normals follow the winding). An open model keeps
+    its normals and is drawn two-sided."""
+    from scipy.sparse import coo_matrix
+    from scipy.sparse.csgraph import connected_components
+
+    normals = model.normals
+    if not len(model.faces):
+        return normals, False
+    uniq, inv = np.unique(model.vertices, axis=0, return_inverse=True)
+    inv = inv.ravel()
+    f = inv[np.asarray(model.faces, np.int64)]
+    f = f[(f[:, 0] != f[:, 1]) & (f[:, 1] != f[:, 2]) & (f[:, 2] != f[:, 0])]
+    n = len(uniq)
+    e = np.concatenate([f[:, [0, 1]], f[:, [1, 2]], f[:, [2, 0]]])
+    key = np.sort(e[:, 0] * n + e[:, 1])
+    if not len(f) or np.any(key[1:] == key[:-1]) or not np.all(
+            np.isin(e[:, 1] * n + e[:, 0], key, assume_unique=True)):
+        return normals, False
+    graph = coo_matrix((np.ones(len(e)), (e[:, 0], e[:, 1])), shape=(n, n))
+    _, label = connected_components(graph, directed=False)
+    p = uniq.astype(np.float64)[f]
+    vol = np.einsum("ij,ij->i", p[:, 0], np.cross(p[:, 1], p[:, 2]))
+    part_vol = np.bincount(label[f[:, 0]], vol, minlength=label.max() + 1)
+    sign = np.where(part_vol < 0, -1.0, 1.0)[label[inv]]
+    return (normals * sign[:, None]).astype(np.float32), True
+
+
 def check(name, vertices, faces) -> None:
     """ValueError naming the model and the first bad entry unless the vertices are finite
     (n, 3) numbers (in float32 too) and the faces (m, 3) indices of them."""

@@ -51,7 +51,7 @@ def revolve(name, r, z, n_around: int, colour) -> Model:
     last = 1 + (n - 1) * n_around
     fan1 = np.stack([np.full(n_around, top), last + j, last + (j + 1) % n_around], -1)
     body = grid_faces(n, n_around, wrap=True) + 1
-    return make(name, verts, np.concatenate([fan0, body[:, [0, 2, 1]], fan1]), colour)
+    return make(name, verts, np.concatenate([fan0, body, fan1]), colour)
 
 
 def sphere(radius: float = 1.0, n_around: int = 48, n_rings: int = 24,

@@ -33,9 +33,11 @@ from bhlut.geodesic import shadow_psi
 
 from . import colour
 from .camera import Camera
+from .model import outward
 from .gl import create_context, header, set_uniform, shader_source
 from .lookup_gpu import set_mesh_uniforms, upload_table
 
+COMPACT_BLOCK = 256  # triangles a workgroup of the list compaction (scene_classify.glsl)
 MAX_DEPTH = 6        # edges of at most 2^6 = 64 parts (GL's guaranteed tessellation limit)
 D_MAX = 1.0e5        # depth range of d mapped to the depth buffer (log scale)
 # Bytes between the statistics blocks of two draws: a multiple of the SSBO offset alignment
@@ -74,7 +76,7 @@ def _programs(ctx, gs_tessellator: bool = False) -> dict:
         f"pass{k}": ctx.compute_shader(
         header(f"BHLUT_PASS {k}") + _lib()
         + shader_source("bhlut_edge.glsl") + shader_source("scene_classify.glsl"))
-        for k in (1, 2, 3)}
+        for k in (1, 2, 3, 4, 5, 6)}
 
 
 def shadow_cos(camera: Camera) -> float:
@@ -121,12 +123,14 @@ class GpuModel:
     outputs (plain and tessellation lists, edge levels, vertex images, edge depths) and the
     vertex arrays drawing them."""
 
-    PER_ORDER = ("plain", "tess", "levels", "vimg", "edge_depth")
+    PER_ORDER = ("plain", "tess", "levels", "vimg", "edge_depth", "marks", "blocks",
+                 "levels_all")
 
     def __init__(self, renderer, model):
         ctx = renderer.ctx
         temps = colour.temperature(model.colours)
-        data = np.concatenate([model.vertices, model.normals, model.colours, temps[:, None]],
+        normals, self.closed = outward(model)
+        data = np.concatenate([model.vertices, normals, model.colours, temps[:, None]],
                               axis=1).astype(np.float32)
         n = len(model.faces)
         self.triangles = int(n)
@@ -137,8 +141,10 @@ class GpuModel:
         self.ibo = ctx.buffer(np.ascontiguousarray(model.faces, np.uint32).tobytes())
         self.edge_buf = ctx.buffer(np.ascontiguousarray(edges, np.uint32).tobytes())
         self.tri_edges = ctx.buffer(np.ascontiguousarray(tri_edges, np.uint32).tobytes())
+        self.blocks_n = (n + COMPACT_BLOCK - 1) // COMPACT_BLOCK
         sizes = {"plain": 12 * n, "tess": 12 * n, "levels": 16 * n, "vimg": 48 * self.vertices,
-                 "edge_depth": 4 * self.edges}
+                 "edge_depth": 4 * self.edges, "marks": 4 * n, "blocks": 8 * self.blocks_n,
+                 "levels_all": 16 * n}
         for name in self.PER_ORDER:
             setattr(self, name, {o: ctx.buffer(reserve=max(sizes[name], 16))
                                  for o in renderer.orders})
@@ -153,7 +159,8 @@ class GpuModel:
     def bindings(self, order: int) -> list:
         """Storage buffers in the binding order of scene_classify.glsl (from binding 1)."""
         return [self.vbo, self.ibo, self.plain[order], self.tess[order], self.levels[order],
-                self.vimg[order], self.edge_buf, self.tri_edges, self.edge_depth[order]]
+                self.vimg[order], self.edge_buf, self.tri_edges, self.edge_depth[order],
+                self.marks[order], self.blocks[order], self.levels_all[order]]
 
     def release(self):
         for vao in self.vaos.values():
@@ -236,7 +243,8 @@ class Renderer:
                 "bhlut_normal_matrix": _mat3(np.linalg.inv(m[:3, :3]).T),
                 "bhlut_velocity": tuple(float(x) for x in it.velocity),
                 "bhlut_spin": tuple(float(x) for x in it.spin),
-                "bhlut_use_tint": 0.0 if it.tint is None else 1.0}
+                "bhlut_use_tint": 0.0 if it.tint is None else 1.0,
+                "bhlut_closed": 1.0 if it.model.closed else 0.0}
         if it.tint is not None:
             t = float(colour.temperature(np.asarray(it.tint, np.float64)))
             vals["bhlut_tint"] = (*(float(c) for c in it.tint), t)
@@ -296,11 +304,14 @@ class Renderer:
             self.stats_buf.bind_to_storage_buffer(0, offset=s * stride, size=stride)
             for j, b in enumerate(model.bindings(o)):
                 b.bind_to_storage_buffer(j + 1)
-            for k, count in ((1, model.vertices), (2, model.edges), (3, model.triangles)):
+            nb = model.blocks_n
+            for k, count, groups in ((1, model.vertices, None), (2, model.edges, None),
+                                     (3, model.triangles, None), (4, model.triangles, nb),
+                                     (5, nb, 1), (6, model.triangles, nb)):
                 prog = progs[f"pass{k}"]
                 set_object(prog, i)
                 put(prog, "bhlut_count", count)
-                prog.run(group_x=(count + 63) // 64)
+                prog.run(group_x=(count + 63) // 64 if groups is None else groups)
                 ctx.memory_barrier()
         per_slot = stride // COMMAND_BYTES
         counts = None if self.indirect else \

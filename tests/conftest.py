@@ -49,3 +49,19 @@ def render_table(render_cache):
     from renderer import scene_table
 
     return store.table(scene_table.default_layers(), quiet=True, folder=render_cache)
+
+
+@pytest.fixture(scope="session")
+def renderers(gl_ctx, render_table):
+    """Renderers of the default table on the session context, one per configuration."""
+    from renderer.pipeline import Renderer
+
+    made = {}
+
+    def get(size, orders=(1, 2), **kw):
+        key = (tuple(size), tuple(orders), tuple(sorted(kw.items())))
+        if key not in made:
+            made[key] = Renderer(render_table, size, orders=orders, ctx=gl_ctx, **kw)
+        return made[key]
+
+    return get

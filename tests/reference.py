@@ -143,3 +143,74 @@ def reference_psi(v, p, theta, order=1, iters=56):
     radial = sweep <= 0
     psi = np.where(radial, np.where(p < v, 0.0, np.where(p > v, np.pi, np.pi / 2)), psi)
     return psi
+
+
+def sphere_on_axis_image(v, p, radius, size, focal_px, ambient, step=2e-4, orders=2):
+    """Per-pixel reference image (grey levels 0-255, float) of a white sphere of `radius`
+    centred at radius p exactly behind the hole, seen by a static viewer at radius v looking
+    at the hole (pinhole camera of `focal_px`, pixel centres at +0.5), lit by a point light at
+    the viewer with the renderer's rule (ambient + (1 - ambient) max(n . l, 0), l the
+    straight line from the surface to the light). By symmetry the image depends on psi alone:
+    backward rays over a grid of psi are integrated by their own RK4 on the Binet equation
+    (step `step` rad of swept angle) until they first come within `radius` of the centre
+    (refined by bisection on the step); the swept angle at the hit gives the image order.
+
+    **Returns:** (image, order): order 0 where the ray misses (or falls in), 1, 2, or 3 for
+    rays that hit after sweeping more than 2 pi (an image the renderer does not draw)."""
+    w, h = size
+    xs, ys = np.meshgrid(np.arange(w) + 0.5 - w / 2, np.arange(h) + 0.5 - h / 2)
+    psi_px = np.arctan(np.hypot(xs, ys) / focal_px)
+    grid = np.linspace(psi_px.min(), psi_px.max(), 6000)
+    with np.errstate(over="ignore", invalid="ignore"):   # captured rays run off (dropped)
+        shade, order = _trace_sphere(v, p, radius, grid, ambient, step, orders)
+    k = np.clip(np.searchsorted(grid, psi_px), 1, len(grid) - 1)
+    near = np.where(psi_px - grid[k - 1] < grid[k] - psi_px, k - 1, k)
+    # pixels whose psi lies between grid rays of different outcome take the nearer one
+    return shade[near], order[near]
+
+
+def _trace_sphere(v, p, radius, psi, ambient, step, orders):
+    f = np.sqrt(1.0 - 1.0 / v)
+    b = v * np.sin(psi) / f
+    u = np.full(psi.shape, 1.0 / v)
+    w = np.sqrt(np.maximum(1.0 / b ** 2 - u ** 2 + u ** 3, 0.0)) * np.where(psi < np.pi / 2,
+                                                                             1.0, -1.0)
+    rhs = lambda uu: -uu + 1.5 * uu * uu  # noqa: E731
+    centre = np.array([0.0, p])
+    alive = np.ones(psi.shape, bool)
+    hit_phi = np.full(psi.shape, np.nan)
+    hit_pos = np.full(psi.shape + (2,), np.nan)
+    prev = np.stack([np.zeros_like(psi), np.full(psi.shape, -v)], -1)
+    n = int(np.ceil((orders + 1) * np.pi / step))
+    for i in range(1, n + 1):
+        k1u, k1w = w, rhs(u)
+        k2u, k2w = w + 0.5 * step * k1w, rhs(u + 0.5 * step * k1u)
+        k3u, k3w = w + 0.5 * step * k2w, rhs(u + 0.5 * step * k2u)
+        k4u, k4w = w + step * k3w, rhs(u + step * k3u)
+        u = u + step / 6 * (k1u + 2 * k2u + 2 * k3u + k4u)
+        w = w + step / 6 * (k1w + 2 * k2w + 2 * k3w + k4w)
+        alive &= (u > 0) & (u < 1)
+        phi = i * step
+        r = 1.0 / np.where(alive, u, 1.0)
+        pos = np.stack([r * np.sin(phi), -r * np.cos(phi)], -1)
+        inside = alive & np.isnan(hit_phi) & (np.linalg.norm(pos - centre, axis=-1) < radius)
+        if inside.any():
+            a, c = prev[inside], pos[inside]
+            lo, hi = np.zeros(len(a)), np.ones(len(a))
+            for _ in range(40):   # the step is short: the ray is straight on it
+                m = 0.5 * (lo + hi)
+                q = a + m[:, None] * (c - a)
+                ins = np.linalg.norm(q - centre, axis=-1) < radius
+                hi, lo = np.where(ins, m, hi), np.where(ins, lo, m)
+            hit_pos[inside] = a + hi[:, None] * (c - a)
+            hit_phi[inside] = phi
+        prev = pos
+    hit = ~np.isnan(hit_phi)
+    nrm = (hit_pos - centre) / radius
+    light = np.array([0.0, -v])
+    ldir = light - hit_pos
+    ldir /= np.linalg.norm(ldir, axis=-1, keepdims=True)
+    lam = np.maximum(np.einsum("ij,ij->i", nrm, ldir), 0.0)
+    shade = np.where(hit, 255.0 * np.clip(ambient + (1 - ambient) * lam, 0, 1), 0.0)
+    order = np.where(hit, np.minimum(np.floor(hit_phi / np.pi) + 1, 3), 0).astype(int)
+    return shade, order

@@ -24,19 +24,6 @@ ROOT = Path(__file__).resolve().parents[1]
 BHLUT = [sys.executable, "-m", "bhlut"]
 
 
-@pytest.fixture(scope="session")
-def renderers(gl_ctx, render_table):
-    made = {}
-
-    def get(size, orders=(1, 2), **kw):
-        key = (tuple(size), tuple(orders), tuple(sorted(kw.items())))
-        if key not in made:
-            made[key] = Renderer(render_table, size, orders=orders, ctx=gl_ctx, **kw)
-        return made[key]
-
-    return get
-
-
 def place(position, scale=1.0, rotation=np.eye(3)):
     m = np.eye(4)
     m[:3, :3] = np.asarray(rotation) * scale

@@ -9,6 +9,16 @@ uniform float bhlut_ambient;       // share of light that does not depend on the
 uniform float bhlut_colour_shift;  // 1: shift colours by the frequency ratio, 0: off
 uniform sampler2D bhlut_blackbody; // luminance-normalised linear RGB over log(T), one row
 uniform vec2 bhlut_bb_log_range;   // (log T_min, log T_max) of bhlut_blackbody
+uniform float bhlut_closed;        // 1: a closed model with outward normals (its back faces,
+                                   // judged per fragment, are not drawn); 0: two-sided
+
+// Facing of a vertex: the normal against the direction in which the light to the viewer leaves
+// it along the bent ray (not the straight line to the viewer). Interpolated over a triangle,
+// its sign is the fragment's side; a closed model's back side is discarded (scene_frag.glsl),
+// so its front and back never tie in depth where they meet, at the lensed limb.
+float bhlut_facing(vec3 n, vec3 emit) {
+    return bhlut_closed > 0.5 ? dot(normalize(n), emit) : 1.0;
+}
 
 vec3 bhlut_bb(float T) {
     float s = (log(T) - bhlut_bb_log_range.x) / (bhlut_bb_log_range.y - bhlut_bb_log_range.x);
@@ -19,7 +29,7 @@ vec3 bhlut_bb(float T) {
 // the vertex is drawn, 0 inside the horizon (the fragment stage discards what touches it).
 vec4 bhlut_shade(vec3 P, vec3 n, vec4 colour, vec3 emit, float shift, bool ok) {
     n = normalize(n);
-    if (dot(n, emit) < 0.0) n = -n;  // the side the light to the viewer leaves from
+    if (dot(n, emit) < 0.0) n = -n;  // the side the light to the viewer leaves from (two-sided)
     vec3 l = normalize(bhlut_light - P);
     float lambert = max(dot(n, l), 0.0);
     vec3 c = colour.rgb * (bhlut_ambient + (1.0 - bhlut_ambient) * lambert);

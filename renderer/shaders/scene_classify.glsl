@@ -4,12 +4,24 @@
 //    read by the plain list's vertex stage);
 // 2. every edge (each shared edge once, so neighbours agree and the mesh stays closed): the
 //    paper's edge rule (bhlut_edge.glsl) gives its depth;
-// 3. every triangle: triangles whose edges all stay straight on screen go to the plain list
-//    (drawn by the vertex stage alone), the others to the tessellation list with their edge
-//    levels; triangles failing at the largest depth are dropped, those wholly off screen (with
-//    straight edges) or inside the horizon culled.
+// 3. every triangle: triangles whose edges all stay straight on screen are marked for the
+//    plain list (drawn by the vertex stage alone), the others for the tessellation list with
+//    their edge levels; triangles failing at the largest depth are dropped, those wholly off
+//    screen (with straight edges) or inside the horizon culled;
+// 4.-6. the lists are compacted in triangle order (4: marks counted per block of 256
+//    triangles, 5: the blocks' offsets and the draw counts, 6: each block's triangles written
+//    at their offsets). Appending with an atomic counter instead left the order to the
+//    threads' race, and where two fragments tie in depth the draw order picks the winner: the
+//    same scene rendered differently at thousands of pixels from run to run.
 // Include after bhlut_edge.glsl.
+#if BHLUT_PASS == 5
+layout(local_size_x = 1) in;
+#elif BHLUT_PASS >= 4
+layout(local_size_x = 256) in;
+#else
 layout(local_size_x = 64) in;
+#endif
+const uint BHLUT_NONE = 0u, BHLUT_PLAIN_LIST = 1u, BHLUT_TESS_LIST = 2u;
 
 layout(std430, binding = 0) buffer BhlutStats {
     uint n_triangles;   // triangles submitted
@@ -39,6 +51,9 @@ layout(std430, binding = 6) buffer BhlutVimg { vec4 bhlut_vimg[]; };  // clip, (
 layout(std430, binding = 7) readonly buffer BhlutEdges { uint bhlut_edges[]; };  // 2 an edge
 layout(std430, binding = 8) readonly buffer BhlutTriEdges { uint bhlut_tri_edges[]; };
 layout(std430, binding = 9) buffer BhlutEdgeDepth { int bhlut_edge_depths[]; };
+layout(std430, binding = 10) buffer BhlutClass { uint bhlut_class[]; };   // a triangle's list
+layout(std430, binding = 11) buffer BhlutBlocks { uint bhlut_blocks[]; }; // 2 a block of 256
+layout(std430, binding = 12) buffer BhlutLevelsAll { vec4 bhlut_levels_all[]; };
 
 uniform mat4 bhlut_model;
 uniform uint bhlut_count;     // vertices, edges or triangles of the pass
@@ -90,8 +105,69 @@ bool bhlut_outside(vec4 a, vec4 b, vec4 c) {
         || (a.w <= 0.0 && b.w <= 0.0 && c.w <= 0.0);
 }
 
+#if BHLUT_PASS == 4 || BHLUT_PASS == 6
+shared uint bhlut_mark[256];
+shared uint bhlut_at[256];
+#endif
+
 void main() {
     uint t = gl_GlobalInvocationID.x;
+#if BHLUT_PASS == 4
+    // marks of this block counted by one thread (a fixed order: nothing left to the race)
+    bhlut_mark[gl_LocalInvocationID.x] = t < bhlut_count ? bhlut_class[t] : BHLUT_NONE;
+    barrier();
+    if (gl_LocalInvocationID.x == 0u) {
+        uint np = 0u, nt = 0u;
+        for (uint k = 0u; k < 256u; ++k) {
+            np += bhlut_mark[k] == BHLUT_PLAIN_LIST ? 1u : 0u;
+            nt += bhlut_mark[k] == BHLUT_TESS_LIST ? 1u : 0u;
+        }
+        bhlut_blocks[2u * gl_WorkGroupID.x] = np;
+        bhlut_blocks[2u * gl_WorkGroupID.x + 1u] = nt;
+    }
+    return;
+#elif BHLUT_PASS == 5
+    // exclusive offsets of the blocks (bhlut_count of them), and the draw counts
+    uint np = 0u, nt = 0u;
+    for (uint b = 0u; b < bhlut_count; ++b) {
+        uint cp = bhlut_blocks[2u * b], ct = bhlut_blocks[2u * b + 1u];
+        bhlut_blocks[2u * b] = np;
+        bhlut_blocks[2u * b + 1u] = nt;
+        np += cp;
+        nt += ct;
+    }
+    plain_cmd[0] = 3u * np;
+    tess_cmd[0] = 3u * nt;
+    return;
+#elif BHLUT_PASS == 6
+    uint mark = t < bhlut_count ? bhlut_class[t] : BHLUT_NONE;
+    bhlut_mark[gl_LocalInvocationID.x] = mark;
+    barrier();
+    if (gl_LocalInvocationID.x == 0u) {   // each triangle's slot, in the block's order
+        uint np = bhlut_blocks[2u * gl_WorkGroupID.x], nt = bhlut_blocks[2u * gl_WorkGroupID.x + 1u];
+        for (uint k = 0u; k < 256u; ++k) {
+            uint m = bhlut_mark[k];
+            bhlut_at[k] = m == BHLUT_PLAIN_LIST ? np : nt;
+            np += m == BHLUT_PLAIN_LIST ? 1u : 0u;
+            nt += m == BHLUT_TESS_LIST ? 1u : 0u;
+        }
+    }
+    barrier();
+    if (mark == BHLUT_NONE) return;
+    uint s = bhlut_at[gl_LocalInvocationID.x];
+    uint i0 = bhlut_faces[3u * t], i1 = bhlut_faces[3u * t + 1u], i2 = bhlut_faces[3u * t + 2u];
+    if (mark == BHLUT_PLAIN_LIST) {
+        bhlut_plain[3u * s] = i0;
+        bhlut_plain[3u * s + 1u] = i1;
+        bhlut_plain[3u * s + 2u] = i2;
+    } else {
+        bhlut_tess[3u * s] = i0;
+        bhlut_tess[3u * s + 1u] = i1;
+        bhlut_tess[3u * s + 2u] = i2;
+        bhlut_levels[s] = bhlut_levels_all[t];
+    }
+    return;
+#endif
     if (t >= bhlut_count) return;
 #if BHLUT_PASS == 1
     vec3 P = bhlut_vertex(t);
@@ -103,10 +179,11 @@ void main() {
     uint a = bhlut_edges[2u * t], b = bhlut_edges[2u * t + 1u];
     bhlut_edge_depths[t] = bhlut_edge_depth(bhlut_vertex(a), bhlut_vertex(b), bhlut_stored(a),
                                             bhlut_stored(b));
-#else
+#elif BHLUT_PASS == 3
     uint i0 = bhlut_faces[3u * t], i1 = bhlut_faces[3u * t + 1u], i2 = bhlut_faces[3u * t + 2u];
     BhlutImage a = bhlut_stored(i0), b = bhlut_stored(i1), c = bhlut_stored(i2);
     atomicAdd(n_triangles, 1u);
+    bhlut_class[t] = BHLUT_NONE;
     if (!(a.ok || b.ok || c.ok)) { atomicAdd(n_culled, 1u); return; }
     // edge e is opposite corner e (GL's outer tessellation level order)
     int k0 = bhlut_edge_depths[bhlut_tri_edges[3u * t]];
@@ -125,17 +202,11 @@ void main() {
             atomicAdd(n_culled, 1u);
             return;
         }
-        uint s = atomicAdd(plain_cmd[0], 3u) / 3u;
-        bhlut_plain[3u * s] = i0;
-        bhlut_plain[3u * s + 1u] = i1;
-        bhlut_plain[3u * s + 2u] = i2;
+        bhlut_class[t] = BHLUT_PLAIN_LIST;
         return;
     }
-    uint s = atomicAdd(tess_cmd[0], 3u) / 3u;
+    bhlut_class[t] = BHLUT_TESS_LIST;
     atomicAdd(depth_sum, uint(kmax));
-    bhlut_tess[3u * s] = i0;
-    bhlut_tess[3u * s + 1u] = i1;
-    bhlut_tess[3u * s + 2u] = i2;
     // Near the axis the map bends faster inside a triangle than along its edges: only there
     // does the geometry stage check the generated triangles (inner level stored negative).
     float size = max(length(A - B), max(length(B - C), length(C - A)));
@@ -146,6 +217,6 @@ void main() {
         if (bhlut_order == 2) near = min(near, bhlut_ray_distance(Q[q], axis));
     }
     float inner = float(1 << kmax) * (near < BHLUT_NEAR_AXIS * size ? -1.0 : 1.0);
-    bhlut_levels[s] = vec4(float(1 << k0), float(1 << k1), float(1 << k2), inner);
+    bhlut_levels_all[t] = vec4(float(1 << k0), float(1 << k1), float(1 << k2), inner);
 #endif
 }

@@ -9,7 +9,9 @@ layout(triangle_strip, max_vertices = 3) out;
 in vec3 ts_world[];
 in vec4 ts_colour[];          // alpha 0: not drawn (inside the horizon)
 in float ts_check[];          // 1: the patch lies near the axis (scene_tese.glsl)
+in float ts_facing[];
 out vec4 te_colour;
+out float te_facing;
 
 layout(std430, binding = 0) buffer BhlutStats { uint bhlut_stats[]; };  // see scene_classify
 const int BHLUT_STAT_SUB_DRAWN = 6, BHLUT_STAT_SUB_DROPPED = 7;
@@ -36,6 +38,7 @@ void main() {
     atomicAdd(bhlut_stats[BHLUT_STAT_SUB_DRAWN], 1u);
     for (int i = 0; i < 3; ++i) {
         te_colour = ts_colour[i];
+        te_facing = ts_facing[i];
         gl_Position = gl_in[i].gl_Position;
         EmitVertex();
     }

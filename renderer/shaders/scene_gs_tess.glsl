@@ -11,6 +11,7 @@ in vec3 vs_world[];
 in vec3 vs_normal[];
 in vec4 vs_colour[];
 out vec4 te_colour;
+out float te_facing;
 
 layout(std430, binding = 5) readonly buffer BhlutLevels { vec4 bhlut_levels[]; };
 const int BHLUT_GS_DEPTH = 3;
@@ -22,6 +23,7 @@ void bhlut_emit(float n, int i, int j) {
     vec3 nrm = w.x * vs_normal[0] + w.y * vs_normal[1] + w.z * vs_normal[2];
     vec4 c = w.x * vs_colour[0] + w.y * vs_colour[1] + w.z * vs_colour[2];
     te_colour = bhlut_shade(P, nrm, c, img.emit, bhlut_shift(P, img), img.ok);
+    te_facing = bhlut_facing(nrm, img.emit);
     gl_Position = img.ok ? img.clip : vec4(0.0, 0.0, 0.0, 1.0);
     EmitVertex();
 }

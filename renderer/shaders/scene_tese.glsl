@@ -9,6 +9,7 @@ in vec3 tc_dir[];
 in vec4 tc_emit[];
 out vec3 ts_world;            // for the geometry stage's rule
 out vec4 ts_colour;           // shaded (bhlut_shade.glsl); alpha 0: not drawn
+out float ts_facing;
 out float ts_check;           // 1: the patch lies near the axis (negative inner level)
 
 layout(std430, binding = 5) readonly buffer BhlutLevels { vec4 bhlut_levels[]; };
@@ -34,5 +35,6 @@ void main() {
     vec3 n = w.x * tc_normal[0] + w.y * tc_normal[1] + w.z * tc_normal[2];
     vec4 c = w.x * tc_colour[0] + w.y * tc_colour[1] + w.z * tc_colour[2];
     ts_colour = bhlut_shade(P, n, c, img.emit, bhlut_shift(P, img), img.ok);
+    ts_facing = bhlut_facing(n, img.emit);
     gl_Position = img.ok ? img.clip : vec4(0.0, 0.0, 0.0, 1.0);
 }

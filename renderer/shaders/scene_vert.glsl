@@ -15,6 +15,7 @@ uniform float bhlut_use_tint;   // 1: bhlut_tint, 0: the model's vertex colours
 #ifdef BHLUT_PLAIN
 layout(std430, binding = 6) readonly buffer BhlutVimg { vec4 bhlut_vimg[]; };
 out vec4 te_colour;             // shaded (bhlut_shade.glsl); alpha 0: not drawn
+out float te_facing;
 #else
 out vec3 vs_world;
 out vec3 vs_normal;
@@ -33,6 +34,7 @@ void main() {
     vec4 dir = bhlut_vimg[i + 1u];
     vec4 em = bhlut_vimg[i + 2u];
     te_colour = bhlut_shade(P, n, c, em.xyz, em.w, dir.w > 0.5);
+    te_facing = bhlut_facing(n, em.xyz);
     gl_Position = dir.w > 0.5 ? bhlut_vimg[i] : vec4(0.0, 0.0, 0.0, 1.0);
 #else
     BhlutImage img = bhlut_image(P);
