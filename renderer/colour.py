@@ -57,10 +57,15 @@ def table() -> tuple:
 def temperature(rgb) -> np.ndarray:
     """Colour temperature (K) of RGB colours (..., 3): the blackbody of nearest chromaticity."""
     rgb = np.clip(np.asarray(rgb, np.float64), 0.0, None)
+    shape = rgb.shape[:-1]
+    # per distinct colour, in chunks: the distances are (colours, N_T), not (vertices, N_T)
+    # (a model of 500,000 vertices needed 4 GB and 15 s)
+    uniq, inv = np.unique(rgb.reshape(-1, 3), axis=0, return_inverse=True)
     bb, _ = table()
     bb = np.clip(bb.astype(np.float64), 0.0, None)
     bbc = bb / bb.sum(-1, keepdims=True)
-    c = rgb / np.maximum(rgb.sum(-1, keepdims=True), 1e-12)
-    d = ((c[..., None, :] - bbc) ** 2).sum(-1)
+    c = uniq / np.maximum(uniq.sum(-1, keepdims=True), 1e-12)
+    nearest = np.concatenate([((c[i:i + 4096, None, :] - bbc) ** 2).sum(-1).argmin(-1)
+                              for i in range(0, len(c), 4096)] or [np.zeros(0, int)])
     logs = np.linspace(np.log(T_MIN), np.log(T_MAX), N_T)
-    return np.exp(logs[np.argmin(d, axis=-1)])
+    return np.exp(logs[nearest[inv.ravel()]]).reshape(shape)
