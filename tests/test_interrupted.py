@@ -92,3 +92,35 @@ def test_killed_store_write_is_recomputed(tmp_path):
         **os.environ, **env}, capture_output=True, text=True, timeout=120)
     assert done.returncode == 0 and "computing" in done.stdout and "45.0" in done.stdout
     assert np.load(next(tmp_path.glob("probe-*.npy"))).sum() == 45.0
+
+
+def test_export_killed_at_any_moment_leaves_the_previous_file_or_a_whole_one(tmp_path):
+    """`bhlut export` itself, killed by SIGKILL at four moments spread over a run (after the
+    table is in the store, so the run is mostly starting, loading and writing the 512 KB file): each time
+    the target holds either the previous file or the whole new one (it loads, checksum
+    included), never a part. (The moments are spread, not aimed: that a write killed half way
+    leaves the previous file is shown above, with the write held open.)"""
+    from bhlut.fileformat import load_table
+
+    env = {"BHLUT_CACHE_DIR": str(tmp_path / "cache"), "BHLUT_JAX_CACHE": "0"}
+    target = tmp_path / "t.bhlut"
+    cmd = [sys.executable, "-m", "bhlut", "export", "--memory", "256KB", "--errors", "0",
+           "--quiet", "--out", str(target)]
+    run = dict(cwd=ROOT, env={**os.environ, **env}, capture_output=True, timeout=600)
+    assert subprocess.run(cmd, **run).returncode == 0          # builds into the store
+    whole = target.read_bytes()
+    t0 = time.time()
+    assert subprocess.run(cmd, **run).returncode == 0          # from the store
+    span = time.time() - t0
+    previous = b"the previous, complete file"
+    for k in range(1, 5):
+        target.write_bytes(previous)
+        proc = subprocess.Popen(cmd, cwd=ROOT, env={**os.environ, **env},
+                                stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        time.sleep(span * k / 5)
+        proc.kill()
+        proc.wait(timeout=60)
+        got = target.read_bytes()
+        assert got == previous or got == whole, (k, len(got))
+        if got == whole:
+            assert sorted(load_table(target).orders) == [1, 2]
