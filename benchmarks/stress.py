@@ -24,9 +24,14 @@ import time
 
 import numpy as np
 
-from common import write
+import sys
+from pathlib import Path
 
-import bhlut
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from common import write  # noqa: E402
+from reference import binet_rk4_step  # noqa: E402
+
+import bhlut  # noqa: E402
 from bhlut.constants import B_CRIT, R_MAX
 
 LO = 1.0 + 1e-9
@@ -80,20 +85,10 @@ def region_far(rng, n):
 def _binet_rk4(u, w, h, steps):
     """Independent float64 RK4 of u'' = -u + 3/2 u^2; returns the end and the path's min/max u."""
     lo, hi = u.copy(), u.copy()
-    f = lambda x: -x + 1.5 * x * x  # noqa: E731
     with np.errstate(over="ignore", invalid="ignore"):   # captured rays run off; dropped
-        return _binet_rk4_loop(u, w, h, steps, lo, hi, f)
-
-
-def _binet_rk4_loop(u, w, h, steps, lo, hi, f):
-    for _ in range(steps):
-        k1u, k1w = w, f(u)
-        k2u, k2w = w + 0.5 * h * k1w, f(u + 0.5 * h * k1u)
-        k3u, k3w = w + 0.5 * h * k2w, f(u + 0.5 * h * k2u)
-        k4u, k4w = w + h * k3w, f(u + h * k3u)
-        u = u + h / 6 * (k1u + 2 * k2u + 2 * k3u + k4u)
-        w = w + h / 6 * (k1w + 2 * k2w + 2 * k3w + k4w)
-        lo, hi = np.minimum(lo, u), np.maximum(hi, u)
+        for _ in range(steps):
+            u, w = binet_rk4_step(u, w, h)
+            lo, hi = np.minimum(lo, u), np.maximum(hi, u)
     return u, lo, hi
 
 

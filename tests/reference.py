@@ -169,13 +169,26 @@ def sphere_on_axis_image(v, p, radius, size, focal_px, ambient, step=2e-4, order
     return shade[near], order[near]
 
 
+def binet_rk4_step(u, w, h):
+    """One classical RK4 step of the Binet equation u'' = -u + 3/2 u^2 (u = 1/r, a = 1), in
+    numpy: the tests' and benchmarks' own integrator, sharing nothing with bhlut's."""
+    def f(x):
+        return -x + 1.5 * x * x
+
+    k1u, k1w = w, f(u)
+    k2u, k2w = w + 0.5 * h * k1w, f(u + 0.5 * h * k1u)
+    k3u, k3w = w + 0.5 * h * k2w, f(u + 0.5 * h * k2u)
+    k4u, k4w = w + h * k3w, f(u + h * k3u)
+    return (u + h / 6 * (k1u + 2 * k2u + 2 * k3u + k4u),
+            w + h / 6 * (k1w + 2 * k2w + 2 * k3w + k4w))
+
+
 def _trace_sphere(v, p, radius, psi, ambient, step, orders):
     f = np.sqrt(1.0 - 1.0 / v)
     b = v * np.sin(psi) / f
     u = np.full(psi.shape, 1.0 / v)
     w = np.sqrt(np.maximum(1.0 / b ** 2 - u ** 2 + u ** 3, 0.0)) * np.where(psi < np.pi / 2,
                                                                              1.0, -1.0)
-    rhs = lambda uu: -uu + 1.5 * uu * uu  # noqa: E731
     centre = np.array([0.0, p])
     alive = np.ones(psi.shape, bool)
     hit_phi = np.full(psi.shape, np.nan)
@@ -183,12 +196,7 @@ def _trace_sphere(v, p, radius, psi, ambient, step, orders):
     prev = np.stack([np.zeros_like(psi), np.full(psi.shape, -v)], -1)
     n = int(np.ceil((orders + 1) * np.pi / step))
     for i in range(1, n + 1):
-        k1u, k1w = w, rhs(u)
-        k2u, k2w = w + 0.5 * step * k1w, rhs(u + 0.5 * step * k1u)
-        k3u, k3w = w + 0.5 * step * k2w, rhs(u + 0.5 * step * k2u)
-        k4u, k4w = w + step * k3w, rhs(u + step * k3u)
-        u = u + step / 6 * (k1u + 2 * k2u + 2 * k3u + k4u)
-        w = w + step / 6 * (k1w + 2 * k2w + 2 * k3w + k4w)
+        u, w = binet_rk4_step(u, w, step)
         alive &= (u > 0) & (u < 1)
         phi = i * step
         r = 1.0 / np.where(alive, u, 1.0)
