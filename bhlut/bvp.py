@@ -280,7 +280,7 @@ def _solve(x: Inputs, guess=None, *, order, steps, newton_steps, r_max=R_MAX):
     tv = jnp.where(periapsis | apoapsis, jnp.abs(rs_v - rs_tp) + jnp.abs(rs_tp - rs_p),
                    jnp.abs(rs_vp))
     d = tv + t_bounded
-    e = jnp.sqrt(pm1 * v_s / (vm1 * p_s))  # geodesic.redshift, from the exact differences
+    e = geodesic.redshift(v, p, x.vm1, x.pm1)   # of the real radii (not the stand-ins)
     converged = (in_domain & sol.stats["converged"] & jnp.isfinite(psi) & jnp.isfinite(d)
                  & jnp.isfinite(gamma))
 

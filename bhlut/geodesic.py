@@ -83,15 +83,18 @@ def shoot_with_time(u0, w0, b, sweep, n: int):
     return rk4(_rhs_uwt, (z, w0, z), sweep / n, n, (u0, b))
 
 
-def redshift(v, p):
+def redshift(v, p, vm1=None, pm1=None):
     """e = nu_observed / nu_emitted = sqrt((1 - 1/p) / (1 - 1/v)), static emitter and viewer.
 
-    Formed as (p - 1) v / ((v - 1) p), exact near the horizon. It depends on the radii alone,
+    Formed as (p - 1) v / ((v - 1) p), exact near the horizon (`vm1` = v - 1 and `pm1` = p - 1,
+    if given, are used instead of forming them: `bvp.Inputs`). It depends on the radii alone,
     so the table lookup evaluates it in closed form (as the shader's bhlut_redshift does)
     instead of interpolating the stored channel, which near the horizon varies too fast for
     any mesh.
     """
-    return jnp.sqrt((p - 1.0) * v / ((v - 1.0) * p))
+    vm1 = v - 1.0 if vm1 is None else vm1
+    pm1 = p - 1.0 if pm1 is None else pm1
+    return jnp.sqrt(pm1 * v / (vm1 * p))
 
 
 def tortoise(u):

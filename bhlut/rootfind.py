@@ -41,11 +41,11 @@ class SafeguardedNewton(optx.AbstractRootFinder):
     - `rtol`, `atol`: an element has converged when a Newton step, measured in the Newton
       coordinate z, is below `atol + rtol * (1 + |z|)` (the result is then that step's end
       point, accurate to about the square of it) or below two units in the last place of y, or
-      its bracket is that narrow with a sign change seen at both ends; the solve stops when every element has. The test is made
-      in z, where f is nearly linear, because a step that is small relative to y need not be
-      small relative to the scale on which f bends: for the ray solver next to the horizon psi
-      is within 3e-3 of pi, and a psi step of rtol * pi stopped float32 solves 1e-5 rad short
-      (found by `benchmarks/stress.py`).
+      its bracket is that narrow with a sign change seen at both ends; the solve stops when
+      every element has. The test is made in z, where f is nearly linear, because a step that
+      is small relative to y need not be small relative to the scale on which f bends: for the
+      ray solver next to the horizon psi is within 3e-3 of pi, and a psi step of rtol * pi
+      stopped float32 solves 1e-5 rad short (found by `benchmarks/stress.py`).
     - `to_newton`, `from_newton`: the coordinate in which Newton steps are taken and its
       inverse (element-wise, monotone), called as `to_newton(y, args)`, `from_newton(z, args)`
       with the problem's `args`.
@@ -98,8 +98,8 @@ class SafeguardedNewton(optx.AbstractRootFinder):
         closed = (width_z <= scale_z) | (upper - lower <= ulps)
         done = (state.done | (f == 0) | (ok & small) | (closed & seen_pos & seen_neg))
         frozen = state.done | (f == 0)
-        z_next = jnp.where(ok & (y_new == jnp.clip(y_newton, lower, upper)), z_new,
-                           self.to_newton(y_new, args))
+        # z_new is y_new's coordinate only where the Newton step was taken unclipped
+        z_next = jnp.where(ok & (y_new == y_newton), z_new, self.to_newton(y_new, args))
         y_new = jnp.where(frozen, y, y_new)
         z_next = jnp.where(frozen, state.z, z_next)
         return y_new, _State(lower, upper, done, f, seen_pos, seen_neg, z_next), aux

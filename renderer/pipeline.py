@@ -6,7 +6,8 @@ Per object and ray order:
    which every part's projected midpoint is within one pixel of the midpoint of its projected
    ends; a triangle whose edge fails at the largest depth is not drawn (the Einstein-ring
    case); triangles wholly off screen or inside the horizon are culled. It writes a plain list
-   (all edges straight) and a tessellation list with edge levels;
+   (all edges straight) and a tessellation list with edge levels, compacted in triangle order
+   (so that a frame is the same every time);
 2. the plain list is drawn (an indirect draw whose count the classifier wrote: no read-back
    before drawing) by a vertex stage that looks each vertex up in the table
    (`bhlut_project.glsl` on `bhlut_lookup.glsl`) and projects it by the static viewer's pinhole
@@ -74,7 +75,7 @@ def _programs(ctx, gs_tessellator: bool = False) -> dict:
                             geometry_shader=lib + shade + shader_source("scene_gs_tess.glsl"),
                             fragment_shader=frag)} if gs_tessellator else {}) | {
         f"pass{k}": ctx.compute_shader(
-        header(f"BHLUT_PASS {k}") + _lib()
+        header(f"BHLUT_PASS {k}", f"BHLUT_BLOCK {COMPACT_BLOCK}") + _lib()
         + shader_source("bhlut_edge.glsl") + shader_source("scene_classify.glsl"))
         for k in (1, 2, 3, 4, 5, 6)}
 

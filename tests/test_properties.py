@@ -172,6 +172,12 @@ def test_float32_regressions():
         assert np.isfinite(float(s32.d)) and np.isfinite(float(s32.e))
         err = np.degrees(abs(float(s32.psi) - float(s64.psi)))
         assert err < 1e-4, (v, p, t, order, err)
+    # the radial ray's frequency ratio is the closed form's (the stand-in problem that radial
+    # elements are given had leaked into e = 1)
+    v, p = np.array([10.0, 10.0, 2.0]), np.array([5.0, 20.0, 1.5])
+    for dtype in ("float32", "float64"):
+        e = np.asarray(solve(v, p, 0.0, 1, dtype=dtype).e, np.float64)
+        np.testing.assert_allclose(e, np.sqrt((p - 1) * v / ((v - 1) * p)), rtol=1e-6)
     # outward radial at theta -> 0: float32's pi rounds up, and past pi tan(psi) changed the
     # ray's direction (gamma came out 0 instead of pi)
     s = solve(np.full(4, 1.4), np.full(4, 900.0), 7e-12, 1)

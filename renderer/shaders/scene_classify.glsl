@@ -8,7 +8,7 @@
 //    plain list (drawn by the vertex stage alone), the others for the tessellation list with
 //    their edge levels; triangles failing at the largest depth are dropped, those wholly off
 //    screen (with straight edges) or inside the horizon culled;
-// 4.-6. the lists are compacted in triangle order (4: marks counted per block of 256
+// 4.-6. the lists are compacted in triangle order (4: marks counted per block of BHLUT_BLOCK
 //    triangles, 5: the blocks' offsets and the draw counts, 6: each block's triangles written
 //    at their offsets). Appending with an atomic counter instead left the order to the
 //    threads' race, and where two fragments tie in depth the draw order picks the winner: the
@@ -17,7 +17,7 @@
 #if BHLUT_PASS == 5
 layout(local_size_x = 1) in;
 #elif BHLUT_PASS >= 4
-layout(local_size_x = 256) in;
+layout(local_size_x = BHLUT_BLOCK) in;
 #else
 layout(local_size_x = 64) in;
 #endif
@@ -36,9 +36,8 @@ layout(std430, binding = 0) buffer BhlutStats {
     // DrawElementsIndirectCommand {count, instanceCount, firstIndex, baseVertex, baseInstance}
     // of the plain and the tessellation list (byte offsets 40 and 60, multiples of the 20-byte
     // command; the host writes instanceCount = 1): the draws read their counts from here, so
-    // the frame never waits for a read-back (renderer/pipeline.py). Their counts are the lists'
-    // append counters (3 indices a triangle): one atomic a triangle, as before the indirect
-    // draws (a second counter on the same address measured ~9% slower on llvmpipe)
+    // the frame never waits for a read-back (renderer/pipeline.py). Their counts (3 indices a
+    // triangle) are written by pass 5 from the compacted lists' sizes
     uint plain_cmd[5];
     uint tess_cmd[5];
 };
@@ -52,7 +51,7 @@ layout(std430, binding = 7) readonly buffer BhlutEdges { uint bhlut_edges[]; }; 
 layout(std430, binding = 8) readonly buffer BhlutTriEdges { uint bhlut_tri_edges[]; };
 layout(std430, binding = 9) buffer BhlutEdgeDepth { int bhlut_edge_depths[]; };
 layout(std430, binding = 10) buffer BhlutClass { uint bhlut_class[]; };   // a triangle's list
-layout(std430, binding = 11) buffer BhlutBlocks { uint bhlut_blocks[]; }; // 2 a block of 256
+layout(std430, binding = 11) buffer BhlutBlocks { uint bhlut_blocks[]; }; // 2 a block
 layout(std430, binding = 12) buffer BhlutLevelsAll { vec4 bhlut_levels_all[]; };
 
 uniform mat4 bhlut_model;
@@ -106,8 +105,8 @@ bool bhlut_outside(vec4 a, vec4 b, vec4 c) {
 }
 
 #if BHLUT_PASS == 4 || BHLUT_PASS == 6
-shared uint bhlut_mark[256];
-shared uint bhlut_at[256];
+shared uint bhlut_mark[BHLUT_BLOCK];
+shared uint bhlut_at[BHLUT_BLOCK];
 #endif
 
 void main() {
@@ -118,7 +117,7 @@ void main() {
     barrier();
     if (gl_LocalInvocationID.x == 0u) {
         uint np = 0u, nt = 0u;
-        for (uint k = 0u; k < 256u; ++k) {
+        for (uint k = 0u; k < uint(BHLUT_BLOCK); ++k) {
             np += bhlut_mark[k] == BHLUT_PLAIN_LIST ? 1u : 0u;
             nt += bhlut_mark[k] == BHLUT_TESS_LIST ? 1u : 0u;
         }
@@ -145,7 +144,7 @@ void main() {
     barrier();
     if (gl_LocalInvocationID.x == 0u) {   // each triangle's slot, in the block's order
         uint np = bhlut_blocks[2u * gl_WorkGroupID.x], nt = bhlut_blocks[2u * gl_WorkGroupID.x + 1u];
-        for (uint k = 0u; k < 256u; ++k) {
+        for (uint k = 0u; k < uint(BHLUT_BLOCK); ++k) {
             uint m = bhlut_mark[k];
             bhlut_at[k] = m == BHLUT_PLAIN_LIST ? np : nt;
             np += m == BHLUT_PLAIN_LIST ? 1u : 0u;
