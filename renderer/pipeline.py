@@ -45,8 +45,8 @@ D_MAX = 1.0e5        # depth range of d mapped to the depth buffer (log scale)
 # (256) and of the 20-byte indirect draw command (moderngl addresses commands by index).
 STATS_STRIDE = 1280
 STATS = ("triangles", "tessellated", "depth_sum", "dropped", "culled", "plain", "sub_drawn",
-         "sub_dropped")
-CMD_PLAIN, CMD_TESS = 10, 15   # uint offsets of the two draw commands in a block
+         "sub_dropped", "polar")
+CMD_PLAIN, CMD_TESS, CMD_POLAR = 10, 15, 20   # uint offsets of the draw commands in a block
 COMMAND_BYTES = 20
 put = set_uniform
 
@@ -62,6 +62,7 @@ def _programs(ctx, gs_tessellator: bool = False) -> dict:
     shade = shader_source("bhlut_shade.glsl")
     frag = head + shader_source("scene_frag.glsl")
     plain = header("BHLUT_PLAIN 1") + _lib()
+    polar = lib + shader_source("bhlut_edge.glsl") + shader_source("bhlut_polar.glsl")
     return {
         "plain": ctx.program(vertex_shader=plain + shade + shader_source("scene_vert.glsl"),
                              fragment_shader=frag),
@@ -71,12 +72,18 @@ def _programs(ctx, gs_tessellator: bool = False) -> dict:
                             geometry_shader=lib + shader_source("bhlut_edge.glsl")
                             + shader_source("scene_geom.glsl"),
                             fragment_shader=frag),
+        "polar": ctx.program(vertex_shader=lib + shader_source("scene_vert.glsl"),
+                             tess_control_shader=polar + shader_source("scene_polar_tesc.glsl"),
+                             tess_evaluation_shader=polar + shade
+                             + shader_source("scene_polar_tese.glsl"),
+                             fragment_shader=frag),
     } | ({"gs": ctx.program(vertex_shader=lib + shader_source("scene_vert.glsl"),
                             geometry_shader=lib + shade + shader_source("scene_gs_tess.glsl"),
                             fragment_shader=frag)} if gs_tessellator else {}) | {
         f"pass{k}": ctx.compute_shader(
         header(f"BHLUT_PASS {k}", f"BHLUT_BLOCK {COMPACT_BLOCK}") + _lib()
-        + shader_source("bhlut_edge.glsl") + shader_source("scene_classify.glsl"))
+        + shader_source("bhlut_edge.glsl") + shader_source("bhlut_polar.glsl")
+        + shader_source("scene_classify.glsl"))
         for k in (1, 2, 3, 4, 5, 6)}
 
 
@@ -126,7 +133,7 @@ class GpuModel:
     vertex arrays drawing them."""
 
     PER_ORDER = ("plain", "tess", "levels", "vimg", "edge_depth", "marks", "blocks",
-                 "levels_all")
+                 "levels_all", "polar", "polar_levels")
 
     def __init__(self, renderer, model):
         ctx = renderer.ctx
@@ -145,8 +152,8 @@ class GpuModel:
         self.tri_edges = ctx.buffer(np.ascontiguousarray(tri_edges, np.uint32).tobytes())
         self.blocks_n = (n + COMPACT_BLOCK - 1) // COMPACT_BLOCK
         sizes = {"plain": 12 * n, "tess": 12 * n, "levels": 16 * n, "vimg": 48 * self.vertices,
-                 "edge_depth": 4 * self.edges, "marks": 4 * n, "blocks": 8 * self.blocks_n,
-                 "levels_all": 16 * n}
+                 "edge_depth": 4 * self.edges, "marks": 4 * n, "blocks": 12 * self.blocks_n,
+                 "levels_all": 16 * n, "polar": 36 * n, "polar_levels": 16 * n}
         for name in self.PER_ORDER:
             setattr(self, name, {o: ctx.buffer(reserve=max(sizes[name], 16))
                                  for o in renderer.orders})
@@ -155,6 +162,7 @@ class GpuModel:
         for o, progs in renderer.programs.items():
             self.vaos[o, "plain"] = ctx.vertex_array(progs["plain"], [fmt], self.plain[o])
             self.vaos[o, "tess"] = ctx.vertex_array(progs["tess"], [fmt], self.tess[o])
+            self.vaos[o, "polar"] = ctx.vertex_array(progs["polar"], [fmt], self.polar[o])
             if "gs" in progs:
                 self.vaos[o, "gs"] = ctx.vertex_array(progs["gs"], [fmt], self.tess[o])
 
@@ -162,7 +170,8 @@ class GpuModel:
         """Storage buffers in the binding order of scene_classify.glsl (from binding 1)."""
         return [self.vbo, self.ibo, self.plain[order], self.tess[order], self.levels[order],
                 self.vimg[order], self.edge_buf, self.tri_edges, self.edge_depth[order],
-                self.marks[order], self.blocks[order], self.levels_all[order]]
+                self.marks[order], self.blocks[order], self.levels_all[order], self.polar[order],
+                self.polar_levels[order]]
 
     def release(self):
         for vao in self.vaos.values():
@@ -179,13 +188,17 @@ class Renderer:
 
     def __init__(self, table, size, *, orders=None, ctx=None, max_depth: int = MAX_DEPTH,
                  tol_px: float = 1.0, cull: bool = True, all_tess: bool = False,
-                 sub_check: bool = True, gs_tessellator: bool = False, indirect: bool = True):
+                 sub_check: bool = True, gs_tessellator: bool = False, indirect: bool = True,
+                 polar: bool = False):
         """`all_tess` sends every triangle through the tessellation stages and `sub_check=False`
         skips the rule on generated triangles: both only to measure the alternatives
         (benchmarks/render_fps.py), as is `gs_tessellator` (the tessellation list cut by a
         geometry shader, at most depth 3, instead of the tessellation stages) and
         `indirect=False` (the counts read back after the compute passes and the draws sized on
-        the host: the frame waits for the GPU once; the way before indirect draws)."""
+        the host: the frame waits for the GPU once; the way before indirect draws).
+        `polar=True` (experimental) draws triangles the axis pierces, which the paper's rule
+        drops, as polar patches round the axis (bhlut_polar.glsl): it closes a sphere's ring
+        (pierced at its pole) but draws chords for triangles pierced away from their corners."""
         self.ctx = ctx or create_context()
         self.size = (int(size[0]), int(size[1]))
         self.orders = tuple(orders or table.orders)
@@ -212,6 +225,7 @@ class Renderer:
                 put(prog, "bhlut_cull", 1.0 if cull else 0.0)
                 put(prog, "bhlut_all_tess", 1.0 if all_tess else 0.0)
                 put(prog, "bhlut_sub_check", 1.0 if sub_check else 0.0)
+                put(prog, "bhlut_polar_on", 1.0 if polar else 0.0)
                 put(prog, "bhlut_depth_log", float(np.log1p(D_MAX)))
                 put(prog, "bhlut_bb_log_range", rng)
                 put(prog, "bhlut_table", 0)
@@ -324,8 +338,10 @@ class Renderer:
             self.textures[o].use(0)
             self.stats_buf.bind_to_storage_buffer(0, offset=s * stride, size=stride)
             model.levels[o].bind_to_storage_buffer(5)
+            model.polar_levels[o].bind_to_storage_buffer(14)
             model.vimg[o].bind_to_storage_buffer(6)
-            for (kind, mode), cmd in (("plain", moderngl.TRIANGLES), CMD_PLAIN), (tess, CMD_TESS):
+            for (kind, mode), cmd in ((("plain", moderngl.TRIANGLES), CMD_PLAIN), (tess, CMD_TESS),
+                                      (("polar", moderngl.PATCHES), CMD_POLAR)):
                 set_object(progs[kind], i)
                 if counts is None:
                     model.vaos[o, kind].render_indirect(
@@ -351,6 +367,7 @@ class Renderer:
             # the list sizes are the draw commands' index counts (scene_classify.glsl)
             counts[:, STATS.index("plain")] = counts[:, CMD_PLAIN] // 3
             counts[:, STATS.index("tessellated")] = counts[:, CMD_TESS] // 3
+            counts[:, STATS.index("polar")] = counts[:, CMD_POLAR] // 9
             sums = counts[:, :len(STATS)].sum(0)
             totals = dict(zip(STATS, (int(c) for c in sums)))
         return Frame(img, totals, seconds)
@@ -359,7 +376,7 @@ class Renderer:
         """Zeroed statistics blocks with instanceCount = 1 in both draw commands (kept)."""
         if self._blank[0] != n_slots:
             block = np.zeros((n_slots, STATS_STRIDE // 4), np.uint32)
-            block[:, CMD_PLAIN + 1] = block[:, CMD_TESS + 1] = 1
+            block[:, CMD_PLAIN + 1] = block[:, CMD_TESS + 1] = block[:, CMD_POLAR + 1] = 1
             self._blank = (n_slots, block.tobytes())
         return self._blank[1]
 

@@ -52,7 +52,9 @@ def image(table, order: int, viewer, points, beta=(0.0, 0.0, 0.0)):
     ph = P / np.maximum(p, 1e-20)[..., None]
     theta = np.arctan2(np.linalg.norm(np.cross(vh, ph), axis=-1), (ph * vh).sum(-1))
     side = _unit_or(ph - (ph * vh).sum(-1, keepdims=True) * vh, _perp(np.broadcast_to(vh, P.shape)))
-    tang = _unit_or(vh - (vh * ph).sum(-1, keepdims=True) * ph, _perp(ph))
+    # on the axis the limit from the side's direction (behind the hole +side, in front -side)
+    behind = (ph * vh).sum(-1, keepdims=True) < 0
+    tang = _unit_or(vh - (vh * ph).sum(-1, keepdims=True) * ph, np.where(behind, side, -side))
     s = 1.0 if order == 1 else -1.0
     ok = p > P_MIN
     pl = np.clip(p, P_MIN, P_MAX)

@@ -286,7 +286,8 @@ def test_edge_rule_matches_host_twin(gl, renderers, render_table):
     assert np.mean(gpu == host) > 0.99
     assert np.all((gpu >= np.minimum(host_lo, host_hi)) & (gpu <= np.maximum(host_lo, host_hi)))
     s = frame.stats
-    assert s["triangles"] == s["plain"] + s["tessellated"] + s["dropped"] + s["culled"]
+    assert s["triangles"] == (s["plain"] + s["tessellated"] + s["polar"] + s["dropped"]
+                              + s["culled"])
     assert s["tessellated"] > 0 and s["depth_sum"] >= s["tessellated"]
 
 

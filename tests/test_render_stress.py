@@ -62,24 +62,29 @@ def test_einstein_ring_against_a_per_pixel_reference(gl, renderers, ring_referen
     Where the renderer draws a ring pixel it is within 10 % of the reference at 99.5 % of the
     ring's interior pixels (measured 100.0 %; 91 % before closed models' back sides were
     discarded: through gaps in the front the back side, shaded from the other side, showed as
-    speckles). Coverage is not yet the issue's: 10 % of the ring's pixels are left dark next to
-    the Einstein radius and at the outer limb (triangles next to the axis fail the edge rule
-    at the largest depth and are dropped); the check below holds the measured 88 % (400x300)
-    against getting worse. The ring's position: every drawn pixel within 1 px of the
-    reference's ring (measured: the order-2 ring lies 0.6 px inside)."""
+    speckles). Coverage (the reference's ring pixels drawn): 99.85 % at 400x300 since the
+    geometry stage cuts generated triangles that bend by 1-16 px once more instead of dropping
+    them (88 % before; the issue's 800x600: 97.4 %, was 89.6 %), 100 % with the experimental
+    polar patches for pierced triangles (off by default: on a model with triangles pierced away
+    from their corners they drew chords, test_render.py's no-chords test). The ring's
+    position: every drawn pixel within 1 px of the reference's ring."""
     ref, order = ring_reference
-    r = renderers(RING_SIZE)
-    cam, items = ring_scene(r)
-    img = r.render(cam, items, background=(0, 0, 0), ambient=0.6,
-                   colour_shift=False).image.astype(float).mean(-1)
     ring = (order >= 1) & (order <= 2)
     interior = binary_erosion(ring, iterations=1)
-    drawn = interior & (img > 10)
-    off = np.abs(img - ref) > 0.1 * np.maximum(ref, 1.0)
-    assert off[drawn].mean() <= 0.005, off[drawn].mean()
-    assert drawn.sum() / interior.sum() >= 0.85, drawn.sum() / interior.sum()
     near_ring = binary_erosion(~ring, iterations=1)   # over 1 px from the reference's ring
-    assert ((img > 10) & near_ring).sum() == 0
+    for polar in (False, True):
+        r = renderers(RING_SIZE, polar=polar)
+        cam, items = ring_scene(r)
+        frame = r.render(cam, items, background=(0, 0, 0), ambient=0.6, colour_shift=False,
+                         stats=True)
+        img = frame.image.astype(float).mean(-1)
+        drawn = interior & (img > 10)
+        off = np.abs(img - ref) > 0.1 * np.maximum(ref, 1.0)
+        assert off[drawn].mean() <= 0.005, off[drawn].mean()
+        # the issue's 0.5 % of ring pixels off, dark ones counted
+        assert drawn.sum() / interior.sum() >= 0.995, (polar, drawn.sum() / interior.sum())
+        assert ((img > 10) & near_ring).sum() == 0
+        assert (frame.stats["polar"] > 0) == polar
 
 
 def test_closed_models_get_outward_normals_and_open_ones_stay_two_sided():

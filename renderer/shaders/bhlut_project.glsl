@@ -53,7 +53,11 @@ vec2 bhlut_weak_field(vec3 V, vec3 P, float v, float p, float theta) {
     return vec2(psi, d);
 }
 
-BhlutImage bhlut_image(vec3 P) {
+// The image of P. A non-zero `hint` (a world vector not along the axis) gives the side of the
+// axis P lies on, in place of P's own (which rounding spoils next to the axis, and which is not
+// defined on it: there the hint picks the limit of points approaching from that side). The
+// polar patches (bhlut_polar.glsl) know it exactly: the direction of their ray from the axis.
+BhlutImage bhlut_image_toward(vec3 P, vec3 hint) {
     BhlutImage img;
     vec3 V = bhlut_viewer;
     float v = length(V);
@@ -63,10 +67,12 @@ BhlutImage bhlut_image(vec3 P) {
     float theta = atan(length(cross(vh, ph)), dot(vh, ph));
     vec3 side = ph - dot(ph, vh) * vh;      // in the plane OVP, perpendicular to the axis
     float sl = length(side);
-    side = sl > 1e-7 ? side / sl : bhlut_any_perp(vh);
+    vec3 h = hint - dot(hint, vh) * vh;
+    side = dot(h, h) > 1e-24 ? normalize(h) : (sl > 1e-7 ? side / sl : bhlut_any_perp(vh));
     vec3 tang = vh - dot(vh, ph) * ph;      // at the vertex: towards the viewer's side
     float tl = length(tang);
-    tang = tl > 1e-7 ? tang / tl : bhlut_any_perp(ph);
+    // on the axis: the limit from the side's direction (behind the hole +side, in front -side)
+    tang = tl > 1e-7 ? tang / tl : (dot(ph, vh) < 0.0 ? side : -side);
     float s = bhlut_order == 1 ? 1.0 : -1.0;
     img.ok = p > BHLUT_P_MIN;
     float pl = clamp(p, BHLUT_P_MIN, BHLUT_P_MAX);
@@ -90,6 +96,10 @@ BhlutImage bhlut_image(vec3 P) {
     float z = 2.0 * log(1.0 + max(img.d, 0.0)) / bhlut_depth_log - 1.0;
     img.clip = vec4(c.x * bhlut_focal.x, c.y * bhlut_focal.y, min(z, 1.0) * c.z, c.z);
     return img;
+}
+
+BhlutImage bhlut_image(vec3 P) {
+    return bhlut_image_toward(P, vec3(0.0));
 }
 
 // Pixel position of a clip-space point in front of the camera.

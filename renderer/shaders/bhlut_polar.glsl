@@ -1,0 +1,127 @@
+// bhlut polar patches: a primary-image triangle next to the axis behind the hole drawn in polar
+// coordinates round the point X where the axis meets its plane. Round the axis the lens map turns azimuth into azimuth and distance from the axis into
+// distance from the Einstein ring, so a grid uniform in azimuth round X maps to nearly
+// straight-edged cells on screen, where the paper's barycentric cuts bend without end (a
+// pierced triangle's edges stay arcs of the ring at any depth). A pierced triangle is cut
+// into the three sectors X, V[k], V[k + 1] (the point X's image, from each azimuth, is the
+// ring); one with a corner on the axis is one fan from that corner. (Triangles next to the
+// axis but not pierced keep the paper's path: fans from a corner off the axis drew chords
+// inside the ring, tests/test_render.py.) A piece's quad domain: u from ray 0
+// to ray 1, v from the centre to the far edge. On the piece's boundary the points are those
+// the neighbours use (uniform along each triangle edge, at the edge's level from the edge
+// rule), so no cracks open between them; inside, u runs uniformly in azimuth, blended into
+// the edge's parameter towards the far edge. Used by the classifier (which triangles) and by
+// the polar tessellation stages (scene_polar_tesc.glsl, scene_polar_tese.glsl). Include after
+// bhlut_edge.glsl.
+
+// X on the line through the hole along the axis; false where the plane (nearly) contains the
+// axis, or X lies in front of the hole, or the order is 2 (its patches round the axis drew
+// its thin ring up to 4 px inside the reference's, tests/test_render_stress.py: they are
+// dropped as the paper does).
+bool bhlut_axis_point(vec3 A, vec3 B, vec3 C, out vec3 X) {
+    vec3 vh = normalize(bhlut_viewer);
+    vec3 n = cross(B - A, C - A);
+    float den = dot(n, vh);
+    X = vec3(0.0);
+    if (!(abs(den) > 1e-3 * length(n))) return false;
+    X = dot(n, A) / den * vh;
+    return bhlut_order == 1 && dot(X, vh) < 0.0;
+}
+
+// How the axis meets the triangle: 1 inside (or on its boundary, within rounding), 2 at a
+// corner only within rounding of X (as round a sphere's pole), 0 not (or not on the singular
+// half: no polar patches). `c` is the corner nearest X.
+int bhlut_pierce(vec3 A, vec3 B, vec3 C, out vec3 X, out int c) {
+    c = 0;
+    if (!bhlut_axis_point(A, B, C, X)) return 0;
+    vec3 n = cross(B - A, C - A);
+    vec3 w = vec3(dot(cross(C - B, X - B), n), dot(cross(A - C, X - C), n),
+                  dot(cross(B - A, X - A), n)) / dot(n, n);
+    if (min(w.x, min(w.y, w.z)) >= -1e-5) return 1;
+    vec3 V[3] = vec3[3](A, B, C);
+    c = length(B - X) < length(A - X) ? 1 : 0;
+    c = length(C - X) < length(V[c] - X) ? 2 : c;
+    float size = max(length(A - B), max(length(B - C), length(C - A)));
+    return length(V[c] - X) < 1e-3 * size ? 2 : 0;
+}
+
+uniform float bhlut_polar_on;  // 1: polar patches drawn (0: those triangles dropped, the paper's way)
+
+// Does the triangle get polar patches (the axis meets it, and they are on)?
+bool bhlut_polar_fits(vec3 A, vec3 B, vec3 C) {
+    vec3 X;
+    int c;
+    return bhlut_polar_on > 0.5 && bhlut_pierce(A, B, C, X, c) > 0;
+}
+
+float bhlut_angle(vec3 a, vec3 b) {
+    return atan(length(cross(a, b)), dot(a, b));
+}
+
+struct BhlutPiece {
+    vec3 O;        // the centre: X (a sector) or a corner (a fan)
+    vec3 f0, f1;   // the far edge's ends, on ray 0 and ray 1
+    bool axis;     // O is X, on the axis (the image of O depends on the side it is seen from)
+    ivec3 edges;   // triangle edges (opposite corner e) along ray 0, ray 1 and the far edge;
+                   // -1: inside the triangle (a sector's ray)
+    bool ok;       // false: no such piece
+};
+
+// Piece k (0, 1, 2) of triangle ABC.
+BhlutPiece bhlut_piece(vec3 A, vec3 B, vec3 C, int k) {
+    BhlutPiece q;
+    q.ok = false;
+    vec3 X;
+    int c;
+    int how = bhlut_pierce(A, B, C, X, c);
+    vec3 V[3] = vec3[3](A, B, C);
+    float size = max(length(A - B), max(length(B - C), length(C - A)));
+    if (how == 1) {
+        q.O = X;
+        q.axis = true;
+        q.f0 = V[k];
+        q.f1 = V[(k + 1) % 3];
+        q.edges = ivec3(-1, -1, (k + 2) % 3);
+        // a corner at X leaves its two sectors empty
+        q.ok = min(length(q.f0 - X), length(q.f1 - X)) > 1e-4 * size
+            && bhlut_angle(q.f0 - X, q.f1 - X) > 0.0;
+        return q;
+    }
+    if (k != 0 || how == 0) return q;
+    q.O = V[c];   // a corner on the axis: one fan from it, its image the ring
+    q.axis = true;
+    q.f0 = V[(c + 1) % 3];
+    q.f1 = V[(c + 2) % 3];
+    q.edges = ivec3((c + 2) % 3, (c + 1) % 3, c);
+    q.ok = true;
+    return q;
+}
+
+// The piece's point at (u, v), and the direction from the centre (the `hint` of
+// bhlut_image_toward). `shared_edge`: the far edge passed the rule, and its points are those
+// the neighbour across it uses (uniform along it); otherwise uniform in azimuth throughout.
+vec3 bhlut_piece_point(BhlutPiece q, float u, float v, bool shared_edge, out vec3 hint) {
+    float alpha = bhlut_angle(q.f0 - q.O, q.f1 - q.O);
+    float a = length(q.f0 - q.O), b = length(q.f1 - q.O);
+    float sa = alpha > 1e-6 ? sin(u * alpha) : u;
+    float sb = alpha > 1e-6 ? sin((1.0 - u) * alpha) : 1.0 - u;
+    float az = a * sa / max(a * sa + b * sb, 1e-30);   // uniform in azimuth (sine rule)
+    vec3 f = mix(q.f0, q.f1, !shared_edge ? az : (v == 1.0 ? u : mix(az, u, v)));
+    hint = q.axis ? f - q.O : vec3(0.0);
+    return v == 0.0 ? q.O : (v == 1.0 ? f : mix(q.O, f, v));
+}
+
+BhlutPoint bhlut_piece_image(BhlutPiece q, float u, float v, bool shared_edge) {
+    vec3 hint;
+    vec3 P = bhlut_piece_point(q, u, v, shared_edge, hint);
+    return bhlut_point(bhlut_image_toward(P, hint));
+}
+
+// Cuts of a piece's curve through a, m (its middle) and b so that each part bends by less than
+// the rule's tolerance: a part of 1/N of an arc bends by about 1/N^2 of the whole (twice as
+// many, for safety), at most 2^bhlut_max_depth.
+float bhlut_polar_level(BhlutPoint a, BhlutPoint m, BhlutPoint b) {
+    float dev = bhlut_deviation(a, m, b);
+    float n = 2.0 * ceil(sqrt(max(dev, 0.0) / bhlut_tol_px));
+    return clamp(n, 1.0, float(1 << bhlut_max_depth));
+}

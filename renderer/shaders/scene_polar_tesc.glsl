@@ -1,0 +1,60 @@
+// Tessellation control of the polar list: each triangle next to the axis comes three times
+// (patch k = gl_PrimitiveID % 3 is its piece k, bhlut_polar.glsl). The quad domain's u runs in
+// azimuth from ray 0 to ray 1, v from the centre to the far edge. Along a triangle edge the
+// level is the edge's (from the edge rule, as the neighbour across it cuts it); a sector's ray
+// inside the triangle and its arc of the ring at the centre get theirs from their bend
+// (bhlut_polar_level), found from the curve alone, so the two sectors sharing a ray cut it
+// alike; a piece that does not exist gets level 0 (discarded).
+layout(vertices = 3) out;
+
+in vec3 vs_world[];
+in vec3 vs_normal[];
+in vec4 vs_colour[];
+in vec4 vs_clip[];
+in vec3 vs_dir[];
+in vec4 vs_emit[];
+out vec3 tc_world[];
+out vec3 tc_normal[];
+out vec4 tc_colour[];
+
+layout(std430, binding = 14) readonly buffer BhlutPolarLevels { vec4 bhlut_polar_levels[]; };
+
+float bhlut_edge_level(int e) {
+    vec4 l = bhlut_polar_levels[gl_PrimitiveID / 3];
+    return e == 0 ? l.x : (e == 1 ? l.y : l.z);   // negative: failed the rule
+}
+
+float bhlut_ray_level(BhlutPiece q, int edge, float u, bool shared_edge) {
+    return edge >= 0 ? abs(bhlut_edge_level(edge))
+        : bhlut_polar_level(bhlut_piece_image(q, u, 0.0, shared_edge),
+                            bhlut_piece_image(q, u, 0.5, shared_edge),
+                            bhlut_piece_image(q, u, 1.0, shared_edge));
+}
+
+void main() {
+    int id = gl_InvocationID;
+    tc_world[gl_InvocationID] = vs_world[id];
+    tc_normal[gl_InvocationID] = vs_normal[id];
+    tc_colour[gl_InvocationID] = vs_colour[id];
+    if (id != 0) return;
+    BhlutPiece q = bhlut_piece(vs_world[0], vs_world[1], vs_world[2], gl_PrimitiveID % 3);
+    if (!q.ok) {
+        for (int e = 0; e < 4; ++e) gl_TessLevelOuter[e] = 0.0;
+        gl_TessLevelInner[0] = gl_TessLevelInner[1] = 0.0;
+        return;
+    }
+    float far_ = bhlut_edge_level(q.edges.z);
+    bool shared_edge = far_ > 0.0;
+    far_ = abs(far_);
+    float ray0 = bhlut_ray_level(q, q.edges.x, 0.0, shared_edge);
+    float ray1 = bhlut_ray_level(q, q.edges.y, 1.0, shared_edge);
+    float near_ = q.axis ? bhlut_polar_level(bhlut_piece_image(q, 0.0, 0.0, shared_edge),
+                                             bhlut_piece_image(q, 0.5, 0.0, shared_edge),
+                                             bhlut_piece_image(q, 1.0, 0.0, shared_edge)) : 1.0;
+    gl_TessLevelOuter[0] = ray0;    // u = 0
+    gl_TessLevelOuter[1] = near_;   // v = 0
+    gl_TessLevelOuter[2] = ray1;    // u = 1
+    gl_TessLevelOuter[3] = far_;    // v = 1
+    gl_TessLevelInner[0] = max(near_, far_);
+    gl_TessLevelInner[1] = max(ray0, ray1);
+}
