@@ -5,15 +5,20 @@ Per object and ray order:
    `bhlut_edge.glsl`) to every triangle: an edge is cut in 2^k parts, k the least depth at
    which every part's projected midpoint is within one pixel of the midpoint of its projected
    ends; a triangle whose edge fails at the largest depth is not drawn (the Einstein-ring
-   case); triangles wholly off screen or inside the horizon are culled. It writes a plain list
-   (all edges straight) and a tessellation list with edge levels, compacted in triangle order
+   case, unless the axis pierces it: the polar list); triangles wholly off screen or inside
+   the horizon are culled. It writes a plain list (all edges straight), a tessellation list
+   with edge levels and the polar list, compacted in triangle order
    (so that a frame is the same every time);
 2. the plain list is drawn (an indirect draw whose count the classifier wrote: no read-back
    before drawing) by a vertex stage that looks each vertex up in the table
    (`bhlut_project.glsl` on `bhlut_lookup.glsl`) and projects it by the static viewer's pinhole
    camera (`scene_vert.glsl` with BHLUT_PLAIN);
 3. the tessellation list goes through the tessellation stages (`scene_tesc.glsl` with the
-   levels, `scene_tese.glsl` looking up every generated vertex).
+   levels, `scene_tese.glsl` looking up every generated vertex; near the axis the geometry
+   stage `scene_geom.glsl` cuts generated edges that still bend, or drops them);
+4. the polar list (primary-image triangles the axis pierces, which the paper's rule drops)
+   goes through quad-domain tessellation in polar coordinates round the axis
+   (`bhlut_polar.glsl`, `scene_polar_tesc.glsl`, `scene_polar_tese.glsl`).
 Shading (Lambert and the colour-temperature shift, `bhlut_shade.glsl`) is per vertex; the
 fragment stage (`scene_frag.glsl`) interpolates.
 The depth test on d sorts the images of both orders. A background pass draws the hole's
@@ -189,16 +194,15 @@ class Renderer:
     def __init__(self, table, size, *, orders=None, ctx=None, max_depth: int = MAX_DEPTH,
                  tol_px: float = 1.0, cull: bool = True, all_tess: bool = False,
                  sub_check: bool = True, gs_tessellator: bool = False, indirect: bool = True,
-                 polar: bool = False):
+                 polar: bool = True):
         """`all_tess` sends every triangle through the tessellation stages and `sub_check=False`
         skips the rule on generated triangles: both only to measure the alternatives
         (benchmarks/render_fps.py), as is `gs_tessellator` (the tessellation list cut by a
         geometry shader, at most depth 3, instead of the tessellation stages) and
         `indirect=False` (the counts read back after the compute passes and the draws sized on
         the host: the frame waits for the GPU once; the way before indirect draws).
-        `polar=True` (experimental) draws triangles the axis pierces, which the paper's rule
-        drops, as polar patches round the axis (bhlut_polar.glsl): it closes a sphere's ring
-        (pierced at its pole) but draws chords for triangles pierced away from their corners."""
+        `polar=False` drops the primary-image triangles the axis pierces, as the paper does,
+        instead of drawing them as polar patches round the axis (bhlut_polar.glsl)."""
         self.ctx = ctx or create_context()
         self.size = (int(size[0]), int(size[1]))
         self.orders = tuple(orders or table.orders)

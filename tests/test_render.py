@@ -139,7 +139,8 @@ def test_einstein_ring_matches_traced_rays_and_solver(gl_ctx, render_table, rend
     assert abs(mid - einstein) <= 1.0, (mid, einstein)
     assert abs(np.nanmedian(lo) - f * math.tan(psi_in)) <= 1.5
     assert abs(np.nanmedian(hi) - f * math.tan(psi_out)) <= 1.5
-    assert frame.stats["dropped"] >= 1   # the triangles round the axis (the paper's depth rule)
+    # the triangles the axis pierces (the paper's rule drops them) are drawn as polar patches
+    assert frame.stats["polar"] >= 1, frame.stats
 
 
 # ---------------------------------------------------------------- flat-space limit

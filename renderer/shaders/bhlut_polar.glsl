@@ -5,8 +5,8 @@
 // pierced triangle's edges stay arcs of the ring at any depth). A pierced triangle is cut
 // into the three sectors X, V[k], V[k + 1] (the point X's image, from each azimuth, is the
 // ring); one with a corner on the axis is one fan from that corner. (Triangles next to the
-// axis but not pierced keep the paper's path: fans from a corner off the axis drew chords
-// inside the ring, tests/test_render.py.) A piece's quad domain: u from ray 0
+// axis but not pierced keep the tessellation path: tried as fans from a corner off the axis,
+// they drew chords inside the ring.) A piece's quad domain: u from ray 0
 // to ray 1, v from the centre to the far edge. On the piece's boundary the points are those
 // the neighbours use (uniform along each triangle edge, at the edge's level from the edge
 // rule), so no cracks open between them; inside, u runs uniformly in azimuth, blended into
@@ -97,23 +97,45 @@ BhlutPiece bhlut_piece(vec3 A, vec3 B, vec3 C, int k) {
     return q;
 }
 
+// The fraction along e0 e1 of the point at azimuth fraction w round the axis through O (a
+// projection along the axis keeps ratios along the segment, so the sine rule of the projected
+// triangle gives it).
+float bhlut_sine_split(vec3 O, vec3 e0, vec3 e1, float w) {
+    vec3 vh = normalize(bhlut_viewer);
+    vec3 pa = e0 - O, pb = e1 - O;
+    pa -= dot(pa, vh) * vh;
+    pb -= dot(pb, vh) * vh;
+    float alpha = bhlut_angle(pa, pb);
+    float a = length(pa), b = length(pb);
+    float sa = alpha > 1e-6 ? sin(w * alpha) : w;
+    float sb = alpha > 1e-6 ? sin((1.0 - w) * alpha) : 1.0 - w;
+    return a * sa / max(a * sa + b * sb, 1e-30);
+}
+
+// The fraction along the far edge of the piece's column u. `far_level` > 0: the far edge passed
+// the rule with that many parts, the points the neighbour across it uses (uniform along it),
+// and the columns at u = j / far_level hit them; in between (and where the edge failed,
+// far_level < 0, all through) the columns are uniform in azimuth round the axis. Every row of
+// the piece uses the same columns, so its cells span the same azimuths from the centre out.
+float bhlut_column(BhlutPiece q, float u, float far_level) {
+    if (far_level <= 0.0) return bhlut_sine_split(q.O, q.f0, q.f1, u);
+    float j = min(floor(u * far_level), far_level - 1.0);
+    float l0 = j / far_level, l1 = (j + 1.0) / far_level;
+    float w = u * far_level - j;
+    return mix(l0, l1, bhlut_sine_split(q.O, mix(q.f0, q.f1, l0), mix(q.f0, q.f1, l1), w));
+}
+
 // The piece's point at (u, v), and the direction from the centre (the `hint` of
-// bhlut_image_toward). `shared_edge`: the far edge passed the rule, and its points are those
-// the neighbour across it uses (uniform along it); otherwise uniform in azimuth throughout.
-vec3 bhlut_piece_point(BhlutPiece q, float u, float v, bool shared_edge, out vec3 hint) {
-    float alpha = bhlut_angle(q.f0 - q.O, q.f1 - q.O);
-    float a = length(q.f0 - q.O), b = length(q.f1 - q.O);
-    float sa = alpha > 1e-6 ? sin(u * alpha) : u;
-    float sb = alpha > 1e-6 ? sin((1.0 - u) * alpha) : 1.0 - u;
-    float az = a * sa / max(a * sa + b * sb, 1e-30);   // uniform in azimuth (sine rule)
-    vec3 f = mix(q.f0, q.f1, !shared_edge ? az : (v == 1.0 ? u : mix(az, u, v)));
+// bhlut_image_toward).
+vec3 bhlut_piece_point(BhlutPiece q, float u, float v, float far_level, out vec3 hint) {
+    vec3 f = mix(q.f0, q.f1, bhlut_column(q, u, far_level));
     hint = q.axis ? f - q.O : vec3(0.0);
     return v == 0.0 ? q.O : (v == 1.0 ? f : mix(q.O, f, v));
 }
 
-BhlutPoint bhlut_piece_image(BhlutPiece q, float u, float v, bool shared_edge) {
+BhlutPoint bhlut_piece_image(BhlutPiece q, float u, float v, float far_level) {
     vec3 hint;
-    vec3 P = bhlut_piece_point(q, u, v, shared_edge, hint);
+    vec3 P = bhlut_piece_point(q, u, v, far_level, hint);
     return bhlut_point(bhlut_image_toward(P, hint));
 }
 

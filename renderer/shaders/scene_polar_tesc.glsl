@@ -24,11 +24,19 @@ float bhlut_edge_level(int e) {
     return e == 0 ? l.x : (e == 1 ? l.y : l.z);   // negative: failed the rule
 }
 
-float bhlut_ray_level(BhlutPiece q, int edge, float u, bool shared_edge) {
+float bhlut_ray_level(BhlutPiece q, int edge, float u, float far_level) {
     return edge >= 0 ? abs(bhlut_edge_level(edge))
-        : bhlut_polar_level(bhlut_piece_image(q, u, 0.0, shared_edge),
-                            bhlut_piece_image(q, u, 0.5, shared_edge),
-                            bhlut_piece_image(q, u, 1.0, shared_edge));
+        : bhlut_polar_level(bhlut_piece_image(q, u, 0.0, far_level),
+                            bhlut_piece_image(q, u, 0.5, far_level),
+                            bhlut_piece_image(q, u, 1.0, far_level));
+}
+
+// Azimuth round the axis between two points, seen from the centre O.
+float bhlut_azimuth(vec3 O, vec3 a, vec3 b) {
+    vec3 vh = normalize(bhlut_viewer);
+    a -= O;
+    b -= O;
+    return bhlut_angle(a - dot(a, vh) * vh, b - dot(b, vh) * vh);
 }
 
 void main() {
@@ -43,18 +51,31 @@ void main() {
         gl_TessLevelInner[0] = gl_TessLevelInner[1] = 0.0;
         return;
     }
-    float far_ = bhlut_edge_level(q.edges.z);
-    bool shared_edge = far_ > 0.0;
-    far_ = abs(far_);
-    float ray0 = bhlut_ray_level(q, q.edges.x, 0.0, shared_edge);
-    float ray1 = bhlut_ray_level(q, q.edges.y, 1.0, shared_edge);
-    float near_ = q.axis ? bhlut_polar_level(bhlut_piece_image(q, 0.0, 0.0, shared_edge),
-                                             bhlut_piece_image(q, 0.5, 0.0, shared_edge),
-                                             bhlut_piece_image(q, 1.0, 0.0, shared_edge)) : 1.0;
+    float far_level = bhlut_edge_level(q.edges.z);   // negative: failed the rule
+    float far_ = abs(far_level);
+    float top = float(1 << bhlut_max_depth);
+    // columns: as many as the arc of the ring at the centre needs, uniform in azimuth
+    // (bhlut_polar_level); where the far edge's points are shared, a power of two per part of
+    // it (so that the columns hit its points), enough for its widest part
+    float ring = q.axis ? bhlut_polar_level(bhlut_piece_image(q, 0.0, 0.0, -1.0),
+                                            bhlut_piece_image(q, 0.5, 0.0, -1.0),
+                                            bhlut_piece_image(q, 1.0, 0.0, -1.0)) : 1.0;
+    float cols = max(ring, far_);
+    if (far_level > 0.0) {
+        float total = max(bhlut_azimuth(q.O, q.f0, q.f1), 1e-9), widest = 0.0;
+        for (int j = 0; j < int(far_); ++j)
+            widest = max(widest, bhlut_azimuth(q.O, mix(q.f0, q.f1, float(j) / far_),
+                                               mix(q.f0, q.f1, float(j + 1) / far_)));
+        float per = 1.0;
+        while (per * far_ < top && per < widest * ring / total) per *= 2.0;
+        cols = per * far_;
+    }
+    float ray0 = bhlut_ray_level(q, q.edges.x, 0.0, far_level);
+    float ray1 = bhlut_ray_level(q, q.edges.y, 1.0, far_level);
     gl_TessLevelOuter[0] = ray0;    // u = 0
-    gl_TessLevelOuter[1] = near_;   // v = 0
+    gl_TessLevelOuter[1] = cols;    // v = 0 (the centre)
     gl_TessLevelOuter[2] = ray1;    // u = 1
     gl_TessLevelOuter[3] = far_;    // v = 1
-    gl_TessLevelInner[0] = max(near_, far_);
+    gl_TessLevelInner[0] = cols;
     gl_TessLevelInner[1] = max(ray0, ray1);
 }

@@ -18,7 +18,7 @@ void main() {
     vec4 l = bhlut_polar_levels[gl_PrimitiveID / 3];
     float far_ = q.edges.z == 0 ? l.x : (q.edges.z == 1 ? l.y : l.z);
     vec3 hint;
-    vec3 P = bhlut_piece_point(q, gl_TessCoord.x, gl_TessCoord.y, far_ > 0.0, hint);
+    vec3 P = bhlut_piece_point(q, gl_TessCoord.x, gl_TessCoord.y, far_, hint);
     BhlutImage img = bhlut_image_toward(P, hint);
     // barycentric coordinates of P (in the plane; clamped against rounding)
     vec3 n = cross(B - A, C - A);
