@@ -141,6 +141,6 @@ def glsl_defines() -> str:
     lines = [f"#define BHLUT_{kind.__name__.upper()}_{m.name} {m.code}"
              for kind in (Mapping, Base, Interpolation) for m in kind]
     for name in ("R_MAX", "V_LO", "R_BH", "P_MAX", "P_MIN", "B_WEAK", "PHOTON_SPHERE",
-                 "B_CRIT"):
+                 "B_CRIT", "SKY_NV", "SKY_NX", "SKY_DPSI_LO"):
         lines.append(f"#define BHLUT_{name} {float(getattr(constants, name))!r}")
     return "\n".join(lines) + "\n"

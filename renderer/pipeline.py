@@ -37,7 +37,9 @@ import numpy as np
 
 from bhlut.geodesic import shadow_psi
 
-from . import colour
+from bhlut.sky import edge_split
+
+from . import colour, sky as sky_mod
 from .camera import Camera
 from .model import outward
 from .gl import create_context, header, set_uniform, shader_source
@@ -194,7 +196,7 @@ class Renderer:
     def __init__(self, table, size, *, orders=None, ctx=None, max_depth: int = MAX_DEPTH,
                  tol_px: float = 1.0, cull: bool = True, all_tess: bool = False,
                  sub_check: bool = True, gs_tessellator: bool = False, indirect: bool = True,
-                 polar: bool = True):
+                 polar: bool = True, cache=None):
         """`all_tess` sends every triangle through the tessellation stages and `sub_check=False`
         skips the rule on generated triangles: both only to measure the alternatives
         (benchmarks/render_fps.py), as is `gs_tessellator` (the tessellation list cut by a
@@ -202,7 +204,8 @@ class Renderer:
         `indirect=False` (the counts read back after the compute passes and the draws sized on
         the host: the frame waits for the GPU once; the way before indirect draws).
         `polar=False` drops the primary-image triangles the axis pierces, as the paper does,
-        instead of drawing them as polar patches round the axis (bhlut_polar.glsl)."""
+        instead of drawing them as polar patches round the axis (bhlut_polar.glsl). `cache`:
+        the store's folder for the sky table (default: the user's cache)."""
         self.ctx = ctx or create_context()
         self.size = (int(size[0]), int(size[1]))
         self.orders = tuple(orders or table.orders)
@@ -237,13 +240,39 @@ class Renderer:
         head = header()
         self.background = ctx.program(
             vertex_shader=head + shader_source("background_vert.glsl"),
-            fragment_shader=head + shader_source("bhlut_aberration.glsl")
-            + shader_source("background_frag.glsl"))
+            fragment_shader=header(*sky_mod.defines()) + shader_source("bhlut_aberration.glsl")
+            + shader_source("bhlut_sky.glsl") + shader_source("background_frag.glsl"))
+        put(self.background, "bhlut_sky_table", 2)
+        put(self.background, "bhlut_sky_image", 3)
+        self.cache = cache
+        self._sky_table = None
+        self._sky_image = (None, None)
         self.bg_vao = ctx.vertex_array(self.background, [])
         self.stats_buf = ctx.buffer(reserve=STATS_STRIDE)
         self._blank = (0, b"")
         self.fbo = ctx.framebuffer(color_attachments=[ctx.renderbuffer(self.size, 4)],
                                    depth_attachment=ctx.depth_renderbuffer(self.size))
+
+    def _sky_textures(self, sky):
+        """The sky table's texture (built or read from the store on first use) and the sky
+        image's (uploaded once per image), bound to units 2 and 3."""
+        if self._sky_table is None:
+            data = np.ascontiguousarray(sky_mod.table(self.cache), np.float32)
+            tex = self.ctx.texture((data.shape[1], data.shape[0]), 1, data.tobytes(), dtype="f4")
+            tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+            self._sky_table = tex
+        self._sky_table.use(2)
+        if sky.image is not None:
+            if self._sky_image[0] is not sky.image:
+                if self._sky_image[1] is not None:
+                    self._sky_image[1].release()
+                img = np.ascontiguousarray(sky.image[::-1], np.uint8)   # row 0 at the bottom
+                tex = self.ctx.texture((img.shape[1], img.shape[0]), 3, img.tobytes())
+                tex.build_mipmaps()
+                tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
+                tex.repeat_y = False
+                self._sky_image = (sky.image, tex)
+            self._sky_image[1].use(3)
 
     def upload(self, model) -> GpuModel:
         return GpuModel(self, model)
@@ -272,11 +301,12 @@ class Renderer:
 
     def render(self, camera: Camera, items, *, background=(0.02, 0.02, 0.05),
                light=None, ambient: float = 0.25, colour_shift: bool = True,
-               read: bool = True, stats: bool = False) -> Frame:
+               read: bool = True, stats: bool = False, sky=None) -> Frame:
         """Draw one frame; returns the image (None with read=False: the frame stays in
         `self.fbo`), the wall time to the finished frame and, with stats=True, the
         tessellation statistics (read once, after the frame). The classifier's counts drive
-        indirect draws, so nothing is read back between the compute passes and the draws."""
+        indirect draws, so nothing is read back between the compute passes and the draws.
+        `sky`: a `renderer.sky.Sky` behind the scene (default: the flat `background`)."""
         if tuple(camera.size) != self.size:
             raise ValueError(f"camera size {camera.size} differs from the renderer's {self.size}")
         ctx = self.ctx
@@ -288,6 +318,13 @@ class Renderer:
         self._camera_uniforms(self.background, camera)
         put(self.background, "bhlut_background", tuple(float(c) for c in background))
         put(self.background, "bhlut_cos_shadow", shadow_cos(camera))
+        sky = sky or sky_mod.Sky()
+        put(self.background, "bhlut_sky_kind", sky_mod.KINDS.index(sky.kind))
+        if sky.kind != "none":
+            self._sky_textures(sky)
+            hi, lo = edge_split(float(np.linalg.norm(np.asarray(camera.position, np.float64))))
+            put(self.background, "bhlut_sky_edge", (float(hi), float(lo)))
+            put(self.background, "bhlut_sky_lensing", 1.0 if sky.lensing else 0.0)
         self.bg_vao.render(moderngl.TRIANGLES, vertices=3)
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.depth_func = "<"

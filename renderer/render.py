@@ -46,7 +46,7 @@ class SceneRenderer:
             draw.append(DrawItem(gpu_model, m, tuple(vel), tuple(spin), obj.colour))
         cam = sc.camera_at(t) if camera is None else camera
         return self.renderer.render(cam, draw, background=sc.background,
-                                    light=sc.light,
+                                    light=sc.light, sky=sc.sky,
                                     ambient=sc.ambient, colour_shift=sc.colour_shift, **kw)
 
     def times(self, n: int) -> np.ndarray:

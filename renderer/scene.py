@@ -23,6 +23,11 @@ Schwarzschild radius). Example (TOML; every field has a default):
                                         # distance (a viewer slice, finer and exact in v);
                                         # false: the 3D table (default: the cached 4 MB one)
 
+    [sky]                               # the backdrop, seen through the lens (renderer/sky.py)
+    kind = "grid"                       # none (the background colour), grid, stars or image
+    image = "milkyway.png"              # an equirectangular PNG or JPEG (sets kind "image")
+    lensing = true                      # false: the sky as in flat space (the shadow stays)
+
     [[objects]]
     model = "apollo"                    # apollo, shuttle, sphere, or a model file
     position = [0, 0, 8]                # ignored on an orbit
@@ -52,7 +57,7 @@ import numpy as np
 from bhlut.constants import R_MAX
 from bhlut.parsing import parse_memory, parse_orders
 
-from . import observer
+from . import observer, sky as sky_mod
 from .camera import Camera
 from .models import BUILTIN, FILE_TYPES
 
@@ -133,6 +138,7 @@ class Scene:
     motion: observer.Motion | None = None   # the observer's (None: static at camera.position)
     clock: str = "coordinate"                # frame times in "coordinate" or "proper" time
     look: tuple = ("camera", None)           # how the view direction follows the motion
+    sky: sky_mod.Sky = field(default_factory=sky_mod.Sky)
 
     @property
     def moving(self) -> bool:
@@ -367,7 +373,7 @@ def _object(d, i, viewer) -> SceneObject:
 
 def from_dict(doc: dict, source: str = "", base: Path | None = None) -> Scene:
     _known(doc, ("observer", "table", "objects", "background", "light", "ambient", "orders",
-                 "colour_shift", "duration"), "scene")
+                 "colour_shift", "duration", "sky"), "scene")
     cam, motion, clock, look = _camera(doc.get("observer", {}))
     observer_pos = np.asarray(cam.position)
     objs = doc.get("objects", [])
@@ -407,7 +413,27 @@ def from_dict(doc: dict, source: str = "", base: Path | None = None) -> Scene:
                  None if light is None else tuple(_vec(doc, "light", "scene")),
                  _num(doc, "ambient", "scene", 0.25, 0.0, 1.0, lo_open=False), orders, shift,
                  None if duration is None else _num(doc, "duration", "scene", 1.0, 0.0), source,
-                 motion=motion, clock=clock, look=look)
+                 motion=motion, clock=clock, look=look, sky=_sky(doc.get("sky", {}), base))
+
+
+def _sky(d, base) -> sky_mod.Sky:
+    _known(d, ("kind", "image", "lensing"), "sky")
+    image = d.get("image")
+    kind = d.get("kind", "image" if image is not None else "none")
+    if not isinstance(kind, str) or kind not in sky_mod.KINDS:
+        raise ValueError(f"sky.kind must be one of {', '.join(sky_mod.KINDS)}, got {kind!r}")
+    if (kind == "image") != (image is not None):
+        raise ValueError("sky: an image goes with kind \"image\" (give sky.image = \"file.png\")")
+    lensing = d.get("lensing", True)
+    if not isinstance(lensing, bool):
+        raise ValueError(f"sky.lensing must be true or false, got {lensing!r}")
+    arr = None
+    if image is not None:
+        if not isinstance(image, str) or not image:
+            raise ValueError(f"sky.image must be a file path, got {image!r}")
+        p = Path(image)
+        arr = sky_mod.load_image(p if p.is_absolute() or base is None else base / p)
+    return sky_mod.Sky(kind, arr, lensing)
 
 
 def default_for_model(model: str) -> Scene:

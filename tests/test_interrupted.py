@@ -100,7 +100,7 @@ def test_export_killed_at_any_moment_leaves_the_previous_file_or_a_whole_one(tmp
     the target holds either the previous file or the whole new one (it loads, checksum
     included), never a part. (The moments are spread, not aimed: that a write killed half way
     leaves the previous file is shown above, with the write held open.)"""
-    from bhlut.fileformat import load_table
+    from bhlut.fileformat import load_table, read_header
 
     env = {"BHLUT_CACHE_DIR": str(tmp_path / "cache"), "BHLUT_JAX_CACHE": "0"}
     target = tmp_path / "t.bhlut"
@@ -121,6 +121,11 @@ def test_export_killed_at_any_moment_leaves_the_previous_file_or_a_whole_one(tmp
         proc.kill()
         proc.wait(timeout=60)
         got = target.read_bytes()
-        assert got == previous or got == whole, (k, len(got))
-        if got == whole:
+        # the previous file, or a whole new one: it loads (its checksum covers the header and
+        # the payload) and its payload is the first run's (the header's "created" time differs
+        # when a kill comes after the write, as it may on a loaded machine)
+        if got != previous:
+            assert len(got) == len(whole), (k, len(got))
             assert sorted(load_table(target).orders) == [1, 2]
+            payload = read_header(target)[0]["payload_bytes"]
+            assert payload > 0 and got[-payload:] == whole[-payload:], k
