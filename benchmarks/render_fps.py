@@ -65,10 +65,11 @@ def main(argv=None) -> int:
 
     ctx = create_context()
     rows, variants = [], []
-    names = ["apollo"] if args.quick else ["apollo", "shuttle"]
+    names = ["apollo"] if args.quick else ["apollo", "shuttle", "demo"]
     for name in names:
-        for orders in ((1, 2), (1,)):
-            sc = scene_mod.load(name)
+        for orders in ((1, 2), (1,)) if name != "demo" else ((1, 2),):
+            # "demo": make demo's scene, the model round an accretion disc before a star sky
+            sc = scene_mod.demo_scene() if name == "demo" else scene_mod.load(name)
             sc.orders = orders
             t0 = time.perf_counter()
             sr = SceneRenderer(sc, ctx=ctx, quiet=True)
@@ -121,7 +122,7 @@ def markdown(p) -> str:
         "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in p["rows"]:
-        pap = p["paper"][r["model"]]
+        pap = p["paper"].get(r["model"], {"fps": "-"})
         lines.append(
             f"| {r['model']} | {','.join(map(str, r['orders']))} | {r['vertices']} | "
             f"{r['triangles']} | {r['fps']:.1f} | {pap['fps'] if len(r['orders']) == 2 else '-'} "
@@ -129,7 +130,9 @@ def markdown(p) -> str:
             f"{100 * r['tessellated_share']:.2f}% | {r['mean_depth']:.2f} | "
             f"{100 * r['dropped_share']:.3f}% | {r['ms_max']:.0f} |")
     lines += ["", "Paper's models: Apollo 4,594 vertices / 9,100 polygons, shuttle 28,318 / "
-              "27,096 (ours are procedural with about the same counts).", "",
+              "27,096 (ours are procedural with about the same counts). demo: `make demo`'s "
+              "scene, the Apollo-like model orbiting a Novikov-Thorne disc (beaming g^4) before "
+              "the lensed star sky (issue 16's target: 20 fps).", "",
               "## Pipeline choice (Apollo, both orders)", "",
               "| pipeline | fps | ms mean | ms max | generated triangles a frame |",
               "|---|---|---|---|---|"]

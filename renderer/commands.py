@@ -250,7 +250,7 @@ def demo_render(out_dir: Path, quiet: bool = False) -> None:
 
     from . import scene as scene_mod, scene_table
 
-    sc = scene_mod.load("apollo")
+    sc = scene_mod.demo_scene()
     v = float(np.linalg.norm(sc.camera.position))
     table = scene_table.for_scene(sc, quiet=quiet)
     print(f"\nrender table: the shipped 4 MB meshes solved at the viewer's distance v = {v:.4g} "
@@ -264,8 +264,9 @@ def demo_render(out_dir: Path, quiet: bool = False) -> None:
     t0 = sc.period() * 0.01
     png = render_scene(sc, out_dir / "demo.png", 1, t0=t0, quiet=True)
     mp4 = render_scene(sc, out_dir / "demo.mp4", 48, fps=24, quiet=quiet)
-    print(f"\nrendered the Apollo-like model ({png['triangles']} triangles) orbiting the hole "
-          f"at r = 8, viewer at r = {v:.4g}, 800x600, both ray orders:")
+    print(f"\nrendered the Apollo-like model orbiting the hole at r = 8 round an accretion disc "
+          f"(r = 3 to 6.5, beaming g^4) before a lensed star field ({png['triangles']} "
+          f"triangles), viewer at r = {v:.4g}, 800x600, both ray orders:")
     print(f"  {png['out']}: one frame, {png['ms_per_frame']:.0f} ms")
     print(f"  {mp4['out']}: {mp4['frames']} frames over one orbit, {mp4['fps']:.1f} fps "
           f"({mp4['source_triangles_per_s'] / 1e6:.2f} M source triangles/s), tessellated "

@@ -16,6 +16,8 @@ class Model:
     normals: np.ndarray    # (n, 3) float32, unit
     colours: np.ndarray    # (n, 3) float32, linear RGB in [0, 1]
     faces: np.ndarray      # (m, 3) uint32
+    temperatures: np.ndarray | None = None   # (n,) K: colour temperatures, where known exactly
+                                             # (else those of the colours; renderer.colour)
 
     @property
     def radius(self) -> float:

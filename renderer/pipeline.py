@@ -114,6 +114,9 @@ class DrawItem:
     velocity: tuple = (0.0, 0.0, 0.0)      # coordinate velocity dx/dt (c = 1)
     spin: tuple = (0.0, 0.0, 0.0)          # angular velocity about the hole (rigid orbit)
     tint: tuple | None = None              # (r, g, b): overrides the model's colours
+    kepler: tuple = (0.0, 0.0, 0.0)        # unit normal of a disc whose every point moves on
+                                           # its circular geodesic (zero: no such motion)
+    emissive: bool = False                 # self-luminous (the light and normals unused)
 
 
 @dataclass
@@ -144,7 +147,8 @@ class GpuModel:
 
     def __init__(self, renderer, model):
         ctx = renderer.ctx
-        temps = colour.temperature(model.colours)
+        temps = (colour.temperature(model.colours) if model.temperatures is None
+                 else np.asarray(model.temperatures, np.float64))
         normals, self.closed = outward(model)
         data = np.concatenate([model.vertices, normals, model.colours, temps[:, None]],
                               axis=1).astype(np.float32)
@@ -293,7 +297,9 @@ class Renderer:
                 "bhlut_velocity": tuple(float(x) for x in it.velocity),
                 "bhlut_spin": tuple(float(x) for x in it.spin),
                 "bhlut_use_tint": 0.0 if it.tint is None else 1.0,
-                "bhlut_closed": 1.0 if it.model.closed else 0.0}
+                "bhlut_closed": 1.0 if it.model.closed else 0.0,
+                "bhlut_kepler": tuple(float(x) for x in it.kepler),
+                "bhlut_emissive": 1.0 if it.emissive else 0.0}
         if it.tint is not None:
             t = float(colour.temperature(np.asarray(it.tint, np.float64)))
             vals["bhlut_tint"] = (*(float(c) for c in it.tint), t)
@@ -301,12 +307,19 @@ class Renderer:
 
     def render(self, camera: Camera, items, *, background=(0.02, 0.02, 0.05),
                light=None, ambient: float = 0.25, colour_shift: bool = True,
-               read: bool = True, stats: bool = False, sky=None) -> Frame:
+               read: bool = True, stats: bool = False, sky=None, beaming: int = 0,
+               lensing: bool = True) -> Frame:
         """Draw one frame; returns the image (None with read=False: the frame stays in
         `self.fbo`), the wall time to the finished frame and, with stats=True, the
         tessellation statistics (read once, after the frame). The classifier's counts drive
         indirect draws, so nothing is read back between the compute passes and the draws.
-        `sky`: a `renderer.sky.Sky` behind the scene (default: the flat `background`)."""
+        `sky`: a `renderer.sky.Sky` behind the scene (default: the flat `background`).
+        `beaming` 3 or 4: a self-luminous object's intensity times g^3 or g^4 (0: off).
+        `lensing=False`: flat space, to show what lensing does: straight rays (a pinhole
+        perspective of the primary image only), the hole a black sphere of radius 1, the sky
+        unbent."""
+        if beaming not in (0, 3, 4):
+            raise ValueError(f"beaming must be 0 (off), 3 or 4, got {beaming!r}")
         if tuple(camera.size) != self.size:
             raise ValueError(f"camera size {camera.size} differs from the renderer's {self.size}")
         ctx = self.ctx
@@ -317,15 +330,17 @@ class Renderer:
         ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         self._camera_uniforms(self.background, camera)
         put(self.background, "bhlut_background", tuple(float(c) for c in background))
-        put(self.background, "bhlut_cos_shadow", shadow_cos(camera))
+        v_cam = float(np.linalg.norm(np.asarray(camera.position, np.float64)))
+        put(self.background, "bhlut_cos_shadow",
+            shadow_cos(camera) if lensing else float(np.sqrt(1.0 - 1.0 / v_cam ** 2)))
+        put(self.background, "bhlut_lensing", 1.0 if lensing else 0.0)
         sky = sky or sky_mod.Sky()
         put(self.background, "bhlut_sky_kind", sky_mod.KINDS.index(sky.kind))
         if sky.kind != "none":
             self._sky_textures(sky)
             hi, lo = edge_split(float(np.linalg.norm(np.asarray(camera.position, np.float64))))
             put(self.background, "bhlut_sky_edge", (float(hi), float(lo)))
-            put(self.background, "bhlut_sky_lensing", 1.0 if sky.lensing else 0.0)
-        self.bg_vao.render(moderngl.TRIANGLES, vertices=3)
+            put(self.background, "bhlut_sky_lensing", 1.0 if sky.lensing and lensing else 0.0)
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.depth_func = "<"
         ctx.patch_vertices = 3
@@ -334,7 +349,8 @@ class Renderer:
         # All classification first (both orders, every object), then all drawing: the
         # rasteriser's threads then work on one order's triangles while the next is prepared,
         # and no compute pass waits for pending rasterisation.
-        slots = [(o, i) for o in self.orders for i in range(len(items))]
+        orders = self.orders if lensing else tuple(o for o in self.orders if o == 1)
+        slots = [(o, i) for o in orders for i in range(len(items))]
         stride = STATS_STRIDE
         n_slots = max(len(slots), 1)
         if self.stats_buf.size < stride * n_slots:
@@ -343,7 +359,9 @@ class Renderer:
         self.stats_buf.write(self._blank_stats(n_slots))
         frame_uniforms = {"bhlut_light": tuple(float(x) for x in light),
                           "bhlut_ambient": float(ambient),
-                          "bhlut_colour_shift": 1.0 if colour_shift else 0.0}
+                          "bhlut_colour_shift": 1.0 if colour_shift else 0.0,
+                          "bhlut_beaming": float(beaming),
+                          "bhlut_lensing": 1.0 if lensing else 0.0}
         for o in self.orders:
             for prog in self.programs[o].values():
                 self._camera_uniforms(prog, camera)
@@ -390,6 +408,13 @@ class Renderer:
                         first=s * per_slot + 4 * cmd // COMMAND_BYTES)
                 elif counts[s, cmd]:
                     model.vaos[o, kind].render(mode, vertices=int(counts[s, cmd]))
+        # the background last, at the far plane behind everything drawn: the depth test keeps
+        # the sky's per-pixel work (lookup, star search) to the pixels the objects leave open
+        ctx.depth_func = "<="
+        ctx.depth_mask = False
+        self.bg_vao.render(moderngl.TRIANGLES, vertices=3)
+        ctx.depth_mask = True
+        ctx.depth_func = "<"
         if read:
             raw = self.fbo.read(components=3, alignment=1)
             img = np.frombuffer(raw, np.uint8).reshape(self.size[1], self.size[0], 3)[::-1]

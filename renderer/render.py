@@ -7,7 +7,7 @@ from pathlib import Path
 
 import numpy as np
 
-from . import models, scene_table
+from . import disc as disc_mod, models, scene_table
 from .pipeline import DrawItem, Renderer
 
 
@@ -16,8 +16,11 @@ class SceneRenderer:
         self.scene = scene
         loaded = {}
         for obj in scene.objects:   # models first: a bad file fails before any table work
-            key = (obj.model, obj.fit)
+            key = (obj.model, obj.fit, obj.disc)
             if key not in loaded:
+                if obj.disc is not None:
+                    loaded[key] = disc_mod.model(obj.disc)
+                    continue
                 m = models.load(obj.model)
                 loaded[key] = m.centred(obj.fit) if obj.fit is not None else m
         # only the orders whose images can reach the screen are built and drawn
@@ -27,7 +30,8 @@ class SceneRenderer:
         self.renderer = Renderer(self.table, scene.camera.size, orders=self.orders, ctx=ctx,
                                  **renderer_kw)
         self._models = {key: self.renderer.upload(m) for key, m in loaded.items()}
-        self.items = [(obj, self._models[(obj.model, obj.fit)]) for obj in scene.objects]
+        self.items = [(obj, self._models[(obj.model, obj.fit, obj.disc)])
+                      for obj in scene.objects]
 
     @property
     def triangles(self) -> int:
@@ -43,10 +47,12 @@ class SceneRenderer:
         draw = []
         for obj, gpu_model in self.items:
             m, vel, spin = obj.placement(t)
-            draw.append(DrawItem(gpu_model, m, tuple(vel), tuple(spin), obj.colour))
+            draw.append(DrawItem(gpu_model, m, tuple(vel), tuple(spin), obj.colour,
+                                 kepler=obj.kepler, emissive=obj.disc is not None))
         cam = sc.camera_at(t) if camera is None else camera
         return self.renderer.render(cam, draw, background=sc.background,
-                                    light=sc.light, sky=sc.sky,
+                                    light=sc.light, sky=sc.sky, beaming=sc.beaming,
+                                    lensing=sc.lensing,
                                     ambient=sc.ambient, colour_shift=sc.colour_shift, **kw)
 
     def times(self, n: int) -> np.ndarray:

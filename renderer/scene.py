@@ -8,6 +8,8 @@ Schwarzschild radius). Example (TOML; every field has a default):
     ambient = 0.25
     orders = [1, 2]                     # ray orders drawn
     colour_shift = true                 # red/blue shift of colours (gravitational and Doppler)
+    beaming = 0                         # 3 or 4: self-luminous intensity times g^3 or g^4
+    lensing = true                      # false: flat space (straight rays, no secondary image)
 
     [observer]
     position = [0, 2, -25]              # static viewer, 1 < |position| <= 1000
@@ -57,7 +59,7 @@ import numpy as np
 from bhlut.constants import R_MAX
 from bhlut.parsing import parse_memory, parse_orders
 
-from . import observer, sky as sky_mod
+from . import disc as disc_mod, observer, sky as sky_mod
 from .camera import Camera
 from .models import BUILTIN, FILE_TYPES
 
@@ -101,6 +103,15 @@ class SceneObject:
     velocity: np.ndarray
     orbit: Orbit | None
     fit: float | None = None   # centre the model and scale it to this bounding radius first
+    disc: disc_mod.DiscSpec | None = None   # model "disc": its parameters (renderer/disc.py)
+
+    @property
+    def kepler(self) -> tuple:
+        """A disc's unit normal in world axes (its material on circular geodesics), else 0."""
+        if self.disc is None:
+            return (0.0, 0.0, 0.0)
+        n = self.rotation @ np.array([0.0, 0.0, 1.0])
+        return tuple(float(x) for x in n / np.linalg.norm(n))
 
     def placement(self, t: float) -> tuple:
         """(4x4 model matrix, velocity, spin) at coordinate time t."""
@@ -139,6 +150,8 @@ class Scene:
     clock: str = "coordinate"                # frame times in "coordinate" or "proper" time
     look: tuple = ("camera", None)           # how the view direction follows the motion
     sky: sky_mod.Sky = field(default_factory=sky_mod.Sky)
+    beaming: int = 0                         # a self-luminous object's intensity times g^k
+    lensing: bool = True                     # false: flat space (primary image only)
 
     @property
     def moving(self) -> bool:
@@ -352,10 +365,14 @@ def _orbit(d, where, viewer) -> Orbit:
 def _object(d, i, viewer) -> SceneObject:
     w = f"objects[{i}]"
     _known(d, ("model", "position", "orientation", "scale", "colour", "color", "velocity",
-               "orbit"), w)
+               "orbit", "disc"), w)
     model = d.get("model", "apollo")
     if not isinstance(model, str):
         raise ValueError(f"{w}.model must be a name or a file path, got {model!r}")
+    if model == "disc":
+        return _disc_object(d, w)
+    if "disc" in d:
+        raise ValueError(f"{w}.disc goes with model = \"disc\"")
     if "color" in d:
         d = dict(d, colour=d["color"])
     ang = np.radians(_vec(d, "orientation", w, [0.0, 0.0, 0.0]))
@@ -371,9 +388,43 @@ def _object(d, i, viewer) -> SceneObject:
                        _num(d, "scale", w, 1.0, 0.0), _colour(d, "colour", w, None), vel, orbit)
 
 
+def _disc_object(d, w) -> SceneObject:
+    """A disc: centred on the hole, its material orbiting by itself (no position, velocity,
+    orbit or scale), in the plane the orientation turns the xy-plane to (default [-90, 0, 0]:
+    the xz-plane, normal +y)."""
+    for k in ("position", "velocity", "orbit", "scale"):
+        if k in d:
+            raise ValueError(f"{w}: a disc is centred on the hole and its material orbits by "
+                             f"itself; drop {k!r} (set its size with disc.inner, disc.outer)")
+    spec = d.get("disc", {})
+    _known(spec, ("inner", "outer", "thickness", "resolution", "temperature", "profile"),
+           f"{w}.disc")
+    kw = {}
+    for k in ("inner", "outer", "thickness", "temperature"):
+        if k in spec:
+            kw[k] = _num(spec, k, f"{w}.disc", 0.0)
+    if "resolution" in spec:
+        res = spec["resolution"]
+        if (not isinstance(res, list) or len(res) != 2
+                or not all(isinstance(x, int) and not isinstance(x, bool) for x in res)):
+            raise ValueError(f"{w}.disc.resolution must be [rings, segments], got {res!r}")
+        kw["resolution"] = tuple(res)
+    if "profile" in spec:
+        kw["profile"] = spec["profile"]
+    try:
+        disc = disc_mod.DiscSpec(**kw)
+    except ValueError as exc:
+        raise ValueError(f"{w}.{exc}") from None
+    ang = np.radians(_vec(d, "orientation", w, [-90.0, 0.0, 0.0]))
+    rot = (_axis_angle([0, 0, 1], ang[2]) @ _axis_angle([0, 1, 0], ang[1])
+           @ _axis_angle([1, 0, 0], ang[0]))
+    return SceneObject("disc", np.zeros(3), rot, 1.0, _colour(d, "colour", w, None),
+                       np.zeros(3), None, disc=disc)
+
+
 def from_dict(doc: dict, source: str = "", base: Path | None = None) -> Scene:
     _known(doc, ("observer", "table", "objects", "background", "light", "ambient", "orders",
-                 "colour_shift", "duration", "sky"), "scene")
+                 "colour_shift", "duration", "sky", "beaming", "lensing"), "scene")
     cam, motion, clock, look = _camera(doc.get("observer", {}))
     observer_pos = np.asarray(cam.position)
     objs = doc.get("objects", [])
@@ -413,7 +464,22 @@ def from_dict(doc: dict, source: str = "", base: Path | None = None) -> Scene:
                  None if light is None else tuple(_vec(doc, "light", "scene")),
                  _num(doc, "ambient", "scene", 0.25, 0.0, 1.0, lo_open=False), orders, shift,
                  None if duration is None else _num(doc, "duration", "scene", 1.0, 0.0), source,
-                 motion=motion, clock=clock, look=look, sky=_sky(doc.get("sky", {}), base))
+                 motion=motion, clock=clock, look=look, sky=_sky(doc.get("sky", {}), base),
+                 beaming=_beaming(doc.get("beaming", 0)), lensing=_flag(doc, "lensing"))
+
+
+def _flag(doc, key, default=True) -> bool:
+    x = doc.get(key, default)
+    if not isinstance(x, bool):
+        raise ValueError(f"scene: {key} must be true or false, got {x!r}")
+    return x
+
+
+def _beaming(b) -> int:
+    if isinstance(b, bool) or b not in (0, 3, 4):
+        raise ValueError(f"scene: beaming must be 0 (off), 3 (I_nu ~ g^3) or 4 (bolometric, "
+                         f"g^4), got {b!r}")
+    return int(b)
 
 
 def _sky(d, base) -> sky_mod.Sky:
@@ -436,9 +502,23 @@ def _sky(d, base) -> sky_mod.Sky:
     return sky_mod.Sky(kind, arr, lensing)
 
 
+def demo_scene() -> Scene:
+    """The demo: the Apollo-like model on the demo orbit (r = 8, scale 2) round a
+    Novikov-Thorne disc in the orbit's plane (r = 3 to 6.5, 9,000 K at its hottest), beaming
+    g^4, in front of a lensed star field; the default observer."""
+    return from_dict({"objects": [{"model": "apollo", "scale": 2.0, "orbit": DEMO_ORBIT},
+                                  {"model": "disc", "disc": {"inner": 3.0, "outer": 6.5,
+                                                             "resolution": [12, 96],
+                                                             "temperature": 9000.0}}],
+                      "sky": {"kind": "stars"}, "beaming": 4}, source="demo scene")
+
+
 def default_for_model(model: str) -> Scene:
     """The demo scene round one model on the demo orbit: a built-in model at scale 2, a model
     file centred and scaled to a bounding radius of 1.5."""
+    if model == "disc":
+        return from_dict({"objects": [{"model": "disc"}], "beaming": 4},
+                         source="default scene round a disc")
     builtin = model in BUILTIN
     scene = from_dict({"objects": [{"model": model, "scale": 2.0 if builtin else 1.0,
                                     "orbit": DEMO_ORBIT}]}, source=f"default scene round {model}")
@@ -453,7 +533,7 @@ def load(path) -> Scene:
     key = str(path)
     p = Path(key)
     ext = p.suffix.lower()
-    if key in BUILTIN or ext in FILE_TYPES:
+    if key in BUILTIN or key == "disc" or ext in FILE_TYPES:
         if ext in FILE_TYPES and not p.is_file():
             raise ValueError(f"model file {key!r} does not exist")
         return default_for_model(key)

@@ -127,6 +127,8 @@ def _secondary_reaches(cams, vertex: tuple) -> bool:
 
 def _bounding_radius(obj, models) -> float:
     """Radius about the model's origin (as placed: a fitted model is centred first)."""
+    if obj.disc is not None:
+        return float(obj.disc.outer)
     return float(obj.fit) if obj.fit is not None else models.bounding_radius(obj.model)
 
 

@@ -228,7 +228,9 @@ def test_glsl_projection_matches_host_twin(gl, renderers, render_table):
                          np.full((n, 3), 0.5, np.float32),
                          np.arange(n - n % 3, dtype=np.uint32).reshape(-1, 3))
     for order in (1, 2):
-        r = renderers(size, orders=(order,))
+        # only compute pass 1's vertex images are compared: the random triangles (spanning the
+        # hole) are dropped at depth 0 instead of drawn (drawn, they took 90 s)
+        r = renderers(size, orders=(order,), max_depth=0, polar=False)
         mesh = r.upload(model)
         r.render(cam, [DrawItem(mesh, np.eye(4))])
         vimg = np.frombuffer(mesh.vimg[order].read(), np.float32).reshape(-1, 12)

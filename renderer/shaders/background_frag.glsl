@@ -15,6 +15,7 @@ uniform float bhlut_cos_shadow;    // cos psi_c (the flat colour's shadow, no ta
 uniform vec2 bhlut_sky_edge;       // pi - psi_c as (hi, lo) float32 parts
 uniform int bhlut_sky_kind;
 uniform float bhlut_sky_lensing;   // 1: lensed, 0: flat space (the shadow stays)
+uniform float bhlut_lensing;       // 0: flat space throughout (the hole a black sphere)
 uniform sampler2D bhlut_sky_image;
 
 const float BHLUT_PI = 3.14159265358979;
@@ -93,12 +94,15 @@ vec3 bhlut_image(vec3 n, vec3 dx, vec3 dy) {
 void main() {
     vec3 d = bhlut_aberrate(normalize(bhlut_cam * vec3(bg_ndc / bhlut_focal, 1.0)),
                             -bhlut_observer_beta).xyz;
-    if (bhlut_sky_kind == BHLUT_SKY_NONE) {
-        bool shadow = dot(d, -normalize(bhlut_viewer)) > bhlut_cos_shadow;
-        frag = vec4(shadow ? vec3(0.0) : bhlut_background, 1.0);
-        return;
+    bool shadow = dot(d, -normalize(bhlut_viewer)) > bhlut_cos_shadow;
+    if (bhlut_sky_kind == BHLUT_SKY_NONE || bhlut_lensing < 0.5) {
+        if (shadow || bhlut_sky_kind == BHLUT_SKY_NONE) {
+            frag = vec4(shadow ? vec3(0.0) : bhlut_background, 1.0);
+            return;
+        }
     }
-    vec4 n = bhlut_sky_direction(bhlut_viewer, d, bhlut_sky_edge, true);
+    vec4 n = bhlut_lensing < 0.5 ? vec4(d, 1.0)
+        : bhlut_sky_direction(bhlut_viewer, d, bhlut_sky_edge, true);
     if (n.w < 0.5) {          // captured: the shadow
         frag = vec4(0.0, 0.0, 0.0, 1.0);
         return;

@@ -14,6 +14,8 @@ uniform vec2 bhlut_focal;       // (1 / tan(fov_x / 2), 1 / tan(fov_y / 2))
 uniform vec2 bhlut_viewport;    // image size in pixels
 uniform int bhlut_order;        // 1: primary image, 2: secondary image
 uniform float bhlut_depth_log;  // log(1 + d_max): depth d in [0, d_max] maps to [-1, 1]
+uniform float bhlut_lensing;    // 0: flat space (straight rays: a pinhole perspective, d the
+                                // distance, no gravitational shift), to show what lensing does
 
 // BHLUT_P_MAX (the table nodes' range; beyond it: weak field), BHLUT_P_MIN (vertices closer to
 // the horizon are not drawn) and BHLUT_B_WEAK (weak field only where the straight ray misses by
@@ -74,10 +76,14 @@ BhlutImage bhlut_image_toward(vec3 P, vec3 hint) {
     // on the axis: the limit from the side's direction (behind the hole +side, in front -side)
     tang = tl > 1e-7 ? tang / tl : (dot(ph, vh) < 0.0 ? side : -side);
     float s = bhlut_order == 1 ? 1.0 : -1.0;
-    img.ok = p > BHLUT_P_MIN;
+    img.ok = p > (bhlut_lensing < 0.5 ? 1.0 : BHLUT_P_MIN);
     float pl = clamp(p, BHLUT_P_MIN, BHLUT_P_MAX);
     vec4 r;
-    if (bhlut_order == 1 && p > BHLUT_P_MAX
+    if (bhlut_lensing < 0.5) {
+        vec3 chord = V - P;
+        float L = max(length(chord), 1e-30);
+        r = vec4(bhlut_flat_psi(v, p, theta), acos(clamp(dot(chord / L, ph), -1.0, 1.0)), L, 1.0);
+    } else if (bhlut_order == 1 && p > BHLUT_P_MAX
             && length(cross(P, normalize(V - P))) > BHLUT_B_WEAK) {
         vec2 w = bhlut_weak_field(V, P, v, p, theta);
         vec3 chord = normalize(V - P);
@@ -109,6 +115,8 @@ vec2 bhlut_pixel(vec4 clip) {
 
 uniform vec3 bhlut_velocity;  // coordinate velocity dx/dt of the object (c = 1)
 uniform vec3 bhlut_spin;      // angular velocity about the hole of a rigidly orbiting object
+uniform vec3 bhlut_kepler;    // a disc's unit normal: each point on its circular geodesic,
+                              // Omega = sqrt(1 / (2 r^3)) (renderer/disc.py); zero: none
 
 // Frequency ratio nu_observed / nu_emitted of the light from P: the gravitational e of the
 // static frames times the Doppler factor of the emitter's velocity, taken in the static frame
@@ -118,6 +126,7 @@ float bhlut_shift(vec3 P, BhlutImage img) {
     float p = max(length(P), BHLUT_P_MIN);
     vec3 ph = P / p;
     vec3 u = bhlut_velocity + cross(bhlut_spin, P);
+    if (bhlut_kepler != vec3(0.0)) u += sqrt(0.5 / (p * p * p)) * cross(bhlut_kepler, P);
     float ur = dot(u, ph);
     float g = 1.0 - 1.0 / p;
     vec3 beta = ur / g * ph + (u - ur * ph) / sqrt(g);

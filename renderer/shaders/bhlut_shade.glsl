@@ -11,6 +11,11 @@ uniform sampler2D bhlut_blackbody; // luminance-normalised linear RGB over log(T
 uniform vec2 bhlut_bb_log_range;   // (log T_min, log T_max) of bhlut_blackbody
 uniform float bhlut_closed;        // 1: a closed model with outward normals (its back faces,
                                    // judged per fragment, are not drawn); 0: two-sided
+uniform float bhlut_emissive;      // 1: self-luminous (its colour as it is, no light)
+uniform float bhlut_beaming;       // 3 or 4: a self-luminous colour's intensity times g^k
+// a self-luminous colour (luminance 1) is drawn at this share of white before beaming, so that
+// beaming's brightening (g^4 up to ~5 on a disc's approaching side) stays visible
+const float BHLUT_EMISSIVE_EXPOSURE = 0.3;
 
 // Facing of a vertex: the normal against the direction in which the light to the viewer leaves
 // it along the bent ray (not the straight line to the viewer). Interpolated over a triangle,
@@ -32,10 +37,12 @@ vec4 bhlut_shade(vec3 P, vec3 n, vec4 colour, vec3 emit, float shift, bool ok) {
     if (dot(n, emit) < 0.0) n = -n;  // the side the light to the viewer leaves from (two-sided)
     vec3 l = normalize(bhlut_light - P);
     float lambert = max(dot(n, l), 0.0);
-    vec3 c = colour.rgb * (bhlut_ambient + (1.0 - bhlut_ambient) * lambert);
+    vec3 c = colour.rgb * (bhlut_emissive > 0.5 ? BHLUT_EMISSIVE_EXPOSURE
+                           : bhlut_ambient + (1.0 - bhlut_ambient) * lambert);
     if (bhlut_colour_shift > 0.5) {
         float T = colour.a;
         c *= bhlut_bb(T * shift) / max(bhlut_bb(T), vec3(1e-3));
     }
+    if (bhlut_emissive > 0.5 && bhlut_beaming > 0.5) c *= pow(max(shift, 0.0), bhlut_beaming);
     return vec4(clamp(c, 0.0, 1.0), ok ? 1.0 : 0.0);
 }

@@ -57,10 +57,9 @@ void main() {
         // only where all three are in front of the camera (the clipper handles the rest)
         if (!(pa.clip.w > 1e-4 && pb.clip.w > 1e-4 && m.clip.w > 1e-4)) continue;
         float dev = m.dir == vec3(0.0) ? 1e30 : bhlut_deviation(pa, m, pb);
-        // (order 2: not cut; cut, its thin ring spread up to 4 px inside the reference's)
         int n = 1;
-        while (n <= (bhlut_order == 1 ? 4 : 1) && dev >= float(n * n) * bhlut_tol_px) n *= 2;
-        parts[i] = n <= (bhlut_order == 1 ? 4 : 1) ? n : 0;
+        while (n <= 4 && dev >= float(n * n) * bhlut_tol_px) n *= 2;
+        parts[i] = n <= 4 ? n : 0;
         if (parts[i] == 0) {
             atomicAdd(bhlut_stats[BHLUT_STAT_SUB_DROPPED], 1u);
             return;
