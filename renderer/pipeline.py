@@ -63,12 +63,13 @@ def _lib() -> str:
             + shader_source("bhlut_project.glsl"))
 
 
-def _programs(ctx, gs_tessellator: bool = False) -> dict:
-    head = header()
+def _programs(ctx, gs_tessellator: bool = False, light_time: bool = False) -> dict:
+    extra = ("BHLUT_LIGHT_TIME 1",) if light_time else ()
+    head = header(*extra)
     lib = head + _lib()
     shade = shader_source("bhlut_shade.glsl")
     frag = head + shader_source("scene_frag.glsl")
-    plain = header("BHLUT_PLAIN 1") + _lib()
+    plain = header("BHLUT_PLAIN 1", *extra) + _lib()
     polar = lib + shader_source("bhlut_edge.glsl") + shader_source("bhlut_polar.glsl")
     return {
         "plain": ctx.program(vertex_shader=plain + shade + shader_source("scene_vert.glsl"),
@@ -88,7 +89,7 @@ def _programs(ctx, gs_tessellator: bool = False) -> dict:
                             geometry_shader=lib + shade + shader_source("scene_gs_tess.glsl"),
                             fragment_shader=frag)} if gs_tessellator else {}) | {
         f"pass{k}": ctx.compute_shader(
-        header(f"BHLUT_PASS {k}", f"BHLUT_BLOCK {COMPACT_BLOCK}") + _lib()
+        header(f"BHLUT_PASS {k}", f"BHLUT_BLOCK {COMPACT_BLOCK}", *extra) + _lib()
         + shader_source("bhlut_edge.glsl") + shader_source("bhlut_polar.glsl")
         + shader_source("scene_classify.glsl"))
         for k in (1, 2, 3, 4, 5, 6)}
@@ -200,7 +201,7 @@ class Renderer:
     def __init__(self, table, size, *, orders=None, ctx=None, max_depth: int = MAX_DEPTH,
                  tol_px: float = 1.0, cull: bool = True, all_tess: bool = False,
                  sub_check: bool = True, gs_tessellator: bool = False, indirect: bool = True,
-                 polar: bool = True, cache=None):
+                 polar: bool = True, cache=None, light_time: bool = False):
         """`all_tess` sends every triangle through the tessellation stages and `sub_check=False`
         skips the rule on generated triangles: both only to measure the alternatives
         (benchmarks/render_fps.py), as is `gs_tessellator` (the tessellation list cut by a
@@ -209,7 +210,9 @@ class Renderer:
         the host: the frame waits for the GPU once; the way before indirect draws).
         `polar=False` drops the primary-image triangles the axis pierces, as the paper does,
         instead of drawing them as polar patches round the axis (bhlut_polar.glsl). `cache`:
-        the store's folder for the sky table (default: the user's cache)."""
+        the store's folder for the sky table (default: the user's cache). `light_time=True`:
+        each point of a moving object drawn where it was when its light left it (t_e = t - d,
+        solved per point; the shading keeps the frame's normals), compiled in only then."""
         self.ctx = ctx or create_context()
         self.size = (int(size[0]), int(size[1]))
         self.orders = tuple(orders or table.orders)
@@ -222,7 +225,7 @@ class Renderer:
         ctx = self.ctx
         self.gs_tessellator = bool(gs_tessellator)
         self.indirect = bool(indirect)
-        self.programs = {o: _programs(ctx, self.gs_tessellator) for o in self.orders}
+        self.programs = {o: _programs(ctx, self.gs_tessellator, light_time) for o in self.orders}
         self.textures = {o: upload_table(ctx, table, o, linear=False) for o in self.orders}
         rgb, rng = colour.table()
         self.blackbody = ctx.texture((len(rgb), 1), 3, rgb.tobytes(), dtype="f4")

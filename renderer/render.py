@@ -28,7 +28,7 @@ class SceneRenderer:
         self.orders = self.domain.orders if table is None else tuple(scene.orders)
         self.table = table or scene_table.for_scene(scene, quiet, self.domain)
         self.renderer = Renderer(self.table, scene.camera.size, orders=self.orders, ctx=ctx,
-                                 **renderer_kw)
+                                 light_time=scene.light_time, **renderer_kw)
         self._models = {key: self.renderer.upload(m) for key, m in loaded.items()}
         self.items = [(obj, self._models[(obj.model, obj.fit, obj.disc)])
                       for obj in scene.objects]

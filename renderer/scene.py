@@ -10,6 +10,7 @@ Schwarzschild radius). Example (TOML; every field has a default):
     colour_shift = true                 # red/blue shift of colours (gravitational and Doppler)
     beaming = 0                         # 3 or 4: self-luminous intensity times g^3 or g^4
     lensing = true                      # false: flat space (straight rays, no secondary image)
+    light_time = false                  # true: moving objects drawn where their light left them
 
     [observer]
     position = [0, 2, -25]              # static viewer, 1 < |position| <= 1000
@@ -152,6 +153,7 @@ class Scene:
     sky: sky_mod.Sky = field(default_factory=sky_mod.Sky)
     beaming: int = 0                         # a self-luminous object's intensity times g^k
     lensing: bool = True                     # false: flat space (primary image only)
+    light_time: bool = False                 # true: moving objects where their light left them
 
     @property
     def moving(self) -> bool:
@@ -424,7 +426,7 @@ def _disc_object(d, w) -> SceneObject:
 
 def from_dict(doc: dict, source: str = "", base: Path | None = None) -> Scene:
     _known(doc, ("observer", "table", "objects", "background", "light", "ambient", "orders",
-                 "colour_shift", "duration", "sky", "beaming", "lensing"), "scene")
+                 "colour_shift", "duration", "sky", "beaming", "lensing", "light_time"), "scene")
     cam, motion, clock, look = _camera(doc.get("observer", {}))
     observer_pos = np.asarray(cam.position)
     objs = doc.get("objects", [])
@@ -465,7 +467,8 @@ def from_dict(doc: dict, source: str = "", base: Path | None = None) -> Scene:
                  _num(doc, "ambient", "scene", 0.25, 0.0, 1.0, lo_open=False), orders, shift,
                  None if duration is None else _num(doc, "duration", "scene", 1.0, 0.0), source,
                  motion=motion, clock=clock, look=look, sky=_sky(doc.get("sky", {}), base),
-                 beaming=_beaming(doc.get("beaming", 0)), lensing=_flag(doc, "lensing"))
+                 beaming=_beaming(doc.get("beaming", 0)), lensing=_flag(doc, "lensing"),
+                 light_time=_flag(doc, "light_time", False))
 
 
 def _flag(doc, key, default=True) -> bool:

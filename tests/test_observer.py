@@ -284,7 +284,7 @@ def test_optimize_and_export_for_a_scene(tmp_path, capsys, monkeypatch):
     scene = Path(__file__).resolve().parents[1] / "examples" / "fall.toml"
     mesh_json = tmp_path / "m.json"
     rc, _, err = run_main(["optimize", "--scene", scene, "--memory", "64KB", "--order", "1",
-                           "--samples", "5000", "--iterations", "2", "--out", mesh_json], capsys)
+                           "--samples", "2000", "--iterations", "2", "--out", mesh_json], capsys)
     assert rc == 0, err[-2000:]
     doc = json.loads(mesh_json.read_text())
     dom = scene_table.domain(scene_mod.load(scene))

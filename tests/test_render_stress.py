@@ -63,10 +63,10 @@ def test_einstein_ring_against_a_per_pixel_reference(gl, renderers, ring_referen
     ring's interior pixels (measured 100.0 %; 91 % before closed models' back sides were
     discarded: through gaps in the front the back side, shaded from the other side, showed as
     speckles). Coverage (the reference's ring pixels drawn): 99.85 % at 400x300 since the
-    geometry stage cuts generated triangles that bend by 1-16 px once more instead of dropping
-    them (88 % before; the issue's 800x600: 97.4 %, was 89.6 %), 100 % with the triangles the
-    axis pierces drawn as polar patches (the default; 800x600: 98.3 %). The ring's position:
-    every drawn pixel within 1 px of the reference's ring."""
+    geometry stage cuts generated edges that bend by 1-4 px in two instead of dropping them
+    (88 % before), 100 % with the triangles the axis pierces drawn as polar patches (the
+    default; the issue's 800x600: 97.3 %, was 89.6 %). The ring's position: every drawn pixel
+    within 1 px of the reference's ring."""
     ref, order = ring_reference
     ring = (order >= 1) & (order <= 2)
     interior = binary_erosion(ring, iterations=1)

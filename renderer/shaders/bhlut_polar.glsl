@@ -1,23 +1,22 @@
-// bhlut polar patches: a primary-image triangle next to the axis behind the hole drawn in polar
-// coordinates round the point X where the axis meets its plane. Round the axis the lens map turns azimuth into azimuth and distance from the axis into
-// distance from the Einstein ring, so a grid uniform in azimuth round X maps to nearly
-// straight-edged cells on screen, where the paper's barycentric cuts bend without end (a
-// pierced triangle's edges stay arcs of the ring at any depth). A pierced triangle is cut
-// into the three sectors X, V[k], V[k + 1] (the point X's image, from each azimuth, is the
-// ring); one with a corner on the axis is one fan from that corner. (Triangles next to the
-// axis but not pierced keep the tessellation path: tried as fans from a corner off the axis,
-// they drew chords inside the ring.) A piece's quad domain: u from ray 0
-// to ray 1, v from the centre to the far edge. On the piece's boundary the points are those
-// the neighbours use (uniform along each triangle edge, at the edge's level from the edge
-// rule), so no cracks open between them; inside, u runs uniformly in azimuth, blended into
-// the edge's parameter towards the far edge. Used by the classifier (which triangles) and by
-// the polar tessellation stages (scene_polar_tesc.glsl, scene_polar_tese.glsl). Include after
-// bhlut_edge.glsl.
+// bhlut polar patches: a primary-image triangle that the axis pierces behind the hole, drawn in
+// polar coordinates round the point X where the axis meets its plane. Round the axis the lens
+// map turns azimuth into azimuth and distance from the axis into distance from the Einstein
+// ring, so rays from X at azimuths uniform round the axis map to nearly radial lines on
+// screen, where the paper's barycentric cuts bend without end (a pierced triangle's edges stay
+// arcs of the ring at any depth). A pierced triangle is cut into the three sectors X, V[k],
+// V[k + 1] (the point X's image, from each azimuth, is the ring); one with a corner on the
+// axis is one fan from that corner. (Triangles next to the axis but not pierced keep the
+// tessellation path: tried as fans from a corner off the axis, they drew chords inside the
+// ring.) A piece's quad domain: u from ray 0 to ray 1, v from the centre to the far edge; its
+// columns (bhlut_column) hit the far edge at the points the neighbour across it uses (uniform
+// along it, at the edge rule's level), so no cracks open, and every row uses the same columns.
+// Used by the classifier (which triangles) and by the polar tessellation stages
+// (scene_polar_tesc.glsl, scene_polar_tese.glsl). Include after bhlut_edge.glsl.
 
 // X on the line through the hole along the axis; false where the plane (nearly) contains the
-// axis, or X lies in front of the hole, or the order is 2 (its patches round the axis drew
-// its thin ring up to 4 px inside the reference's, tests/test_render_stress.py: they are
-// dropped as the paper does).
+// axis, or X lies in front of the hole, or the order is 2 (tried, its patches drew the
+// sphere's thin secondary ring up to 4 px inside the reference's, tests/test_render_stress.py:
+// they are dropped as the paper does).
 bool bhlut_axis_point(vec3 A, vec3 B, vec3 C, out vec3 X) {
     vec3 vh = normalize(bhlut_viewer);
     vec3 n = cross(B - A, C - A);

@@ -30,6 +30,13 @@ struct BhlutImage {
     bool ok;       // false: inside the horizon (not drawn)
 };
 
+uniform vec3 bhlut_velocity;  // coordinate velocity dx/dt of the object (c = 1)
+uniform vec3 bhlut_spin;      // angular velocity about the hole of a rigidly orbiting object
+uniform vec3 bhlut_kepler;    // a disc's unit normal: each point on its circular geodesic,
+                              // Omega = sqrt(1 / (2 r^3)) (renderer/disc.py); zero: none
+// BHLUT_LIGHT_TIME defined (renderer.pipeline, Renderer(light_time=True)): each point of a
+// moving object drawn where it was when its light left it
+
 // A unit vector perpendicular to n (any one; used only on the axis, where the plane OVP is
 // not defined and every choice gives the same point).
 vec3 bhlut_any_perp(vec3 n) {
@@ -59,7 +66,7 @@ vec2 bhlut_weak_field(vec3 V, vec3 P, float v, float p, float theta) {
 // axis P lies on, in place of P's own (which rounding spoils next to the axis, and which is not
 // defined on it: there the hint picks the limit of points approaching from that side). The
 // polar patches (bhlut_polar.glsl) know it exactly: the direction of their ray from the axis.
-BhlutImage bhlut_image_toward(vec3 P, vec3 hint) {
+BhlutImage bhlut_image_static(vec3 P, vec3 hint) {
     BhlutImage img;
     vec3 V = bhlut_viewer;
     float v = length(V);
@@ -104,6 +111,54 @@ BhlutImage bhlut_image_toward(vec3 P, vec3 hint) {
     return img;
 }
 
+// Where the object's point P (at the frame's time) was tau earlier: straight motion, rigid
+// rotation about the hole (an orbit), or a disc's circular geodesics (Rodrigues' rotation).
+vec3 bhlut_earlier(vec3 P, float tau) {
+    vec3 Q = P - bhlut_velocity * tau;
+    vec3 w = bhlut_spin;
+    if (bhlut_kepler != vec3(0.0))
+        w += sqrt(0.5 / pow(max(length(P), BHLUT_P_MIN), 3.0)) * bhlut_kepler;
+    float om = length(w);
+    if (om > 0.0) {
+        vec3 k = w / om;
+        float a = -om * tau;
+        Q = Q * cos(a) + cross(k, Q) * sin(a) + k * dot(k, Q) * (1.0 - cos(a));
+    }
+    return Q;
+}
+
+// The image of P; with light-travel time on, of the point where P was when the light that
+// reaches the viewer now left it: the emission time t - tau solves tau = d(P(t - tau)), by the
+// secant method from tau = 0 and tau = d(P) (three more steps; the map's slope is below the
+// object's speed, so it converges for any |v| < 1).
+BhlutImage bhlut_image_toward(vec3 P, vec3 hint) {
+#ifndef BHLUT_LIGHT_TIME
+    return bhlut_image_static(P, hint);
+#endif
+    bool moving = bhlut_velocity != vec3(0.0) || bhlut_spin != vec3(0.0)
+        || bhlut_kepler != vec3(0.0);
+#ifdef BHLUT_LIGHT_TIME
+    int n = moving ? 5 : 1;
+#else
+    int n = 1;   // (compiled apart: the loop alone cost a fifth of the frame rate)
+#endif
+    // one call site in the loop (each one more inlined copy of the lookup: four of them
+    // halved the frame rate)
+    float t_prev = 0.0, g_prev = 0.0, t = 0.0;
+    BhlutImage im;
+    for (int k = 0; k < n; ++k) {
+        im = bhlut_image_static(k == 0 ? P : bhlut_earlier(P, t), k == 0 ? hint : vec3(0.0));
+        float g = t - im.d;
+        if (k + 1 == n || !im.ok || (k > 0 && abs(g) <= 1e-6 * max(t, 1.0))) break;
+        float t_next = k == 0 ? im.d : t - g * (t - t_prev) / (g - g_prev);
+        if (k > 0 && g == g_prev) break;
+        t_prev = t;
+        g_prev = g;
+        t = t_next;
+    }
+    return im;
+}
+
 BhlutImage bhlut_image(vec3 P) {
     return bhlut_image_toward(P, vec3(0.0));
 }
@@ -113,16 +168,13 @@ vec2 bhlut_pixel(vec4 clip) {
     return (clip.xy / clip.w * 0.5 + 0.5) * bhlut_viewport;
 }
 
-uniform vec3 bhlut_velocity;  // coordinate velocity dx/dt of the object (c = 1)
-uniform vec3 bhlut_spin;      // angular velocity about the hole of a rigidly orbiting object
-uniform vec3 bhlut_kepler;    // a disc's unit normal: each point on its circular geodesic,
-                              // Omega = sqrt(1 / (2 r^3)) (renderer/disc.py); zero: none
 
 // Frequency ratio nu_observed / nu_emitted of the light from P: the gravitational e of the
 // static frames times the Doppler factor of the emitter's velocity, taken in the static frame
 // at P (radial component / (1 - 1/r), tangential / sqrt(1 - 1/r)), along the emission
 // direction img.emit.
-float bhlut_shift(vec3 P, BhlutImage img) {
+// The object's velocity at P in the local static frame (c = 1, below 0.999).
+vec3 bhlut_local_beta(vec3 P) {
     float p = max(length(P), BHLUT_P_MIN);
     vec3 ph = P / p;
     vec3 u = bhlut_velocity + cross(bhlut_spin, P);
@@ -131,7 +183,11 @@ float bhlut_shift(vec3 P, BhlutImage img) {
     float g = 1.0 - 1.0 / p;
     vec3 beta = ur / g * ph + (u - ur * ph) / sqrt(g);
     float b2 = dot(beta, beta);
-    if (b2 > 0.998) beta *= sqrt(0.998 / b2);
+    return b2 > 0.998 ? beta * sqrt(0.998 / b2) : beta;
+}
+
+float bhlut_shift(vec3 P, BhlutImage img) {
+    vec3 beta = bhlut_local_beta(P);
     float doppler = sqrt(1.0 - dot(beta, beta)) / (1.0 - dot(beta, img.emit));
     return img.e * doppler;
 }

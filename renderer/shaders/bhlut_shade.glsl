@@ -21,8 +21,11 @@ const float BHLUT_EMISSIVE_EXPOSURE = 0.3;
 // it along the bent ray (not the straight line to the viewer). Interpolated over a triangle,
 // its sign is the fragment's side; a closed model's back side is discarded (scene_frag.glsl),
 // so its front and back never tie in depth where they meet, at the lensed limb.
-float bhlut_facing(vec3 n, vec3 emit) {
-    return bhlut_closed > 0.5 ? dot(normalize(n), emit) : 1.0;
+// A moving surface emits towards the viewer where the photon outruns it along the normal:
+// n . emit > n . beta (beta its static-frame velocity at P), so a receding side stays visible
+// a little past edge-on (the trailing face of Terrell's rotation).
+float bhlut_facing(vec3 n, vec3 emit, vec3 P) {
+    return bhlut_closed > 0.5 ? dot(normalize(n), emit - bhlut_local_beta(P)) : 1.0;
 }
 
 vec3 bhlut_bb(float T) {

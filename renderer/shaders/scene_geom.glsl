@@ -2,11 +2,11 @@
 // triangle of a patch near the axis (elsewhere the edges' levels suffice). Inside a patch near
 // the axis behind the hole the map bends faster than along the patch's boundary (whose levels
 // were set by the rule): a generated triangle whose edge still bends by a pixel or more has that
-// edge cut in 2 or 4 (where it bends by under 4 or 16 pixels) and is drawn as a fan from its
+// edge cut in 2 (where it bends by under 4 pixels) and is drawn as a fan from its
 // centroid; beyond, it is dropped, as the paper drops triangles at depth 7.
 // Include after bhlut_edge.glsl.
 layout(triangles) in;
-layout(triangle_strip, max_vertices = 36) out;
+layout(triangle_strip, max_vertices = 18) out;
 
 in vec3 ts_world[];
 in vec4 ts_colour[];          // alpha 0: not drawn (inside the horizon)
@@ -46,9 +46,11 @@ const vec3 BHLUT_CORNERS[3] = vec3[3](vec3(1.0, 0.0, 0.0), vec3(0.0, 1.0, 0.0), 
 void main() {
     // patches near the axis only (their inner level is stored negative by the classify pass)
     bool check = bhlut_sub_check > 0.5 && ts_check[0] > 0.5;
-    // parts of each edge (the edge from corner i to corner i + 1): a part of 1/n of an edge
-    // bends by about 1/n^2 as much, so 1, 2 or 4 parts where it bends by under 1, 4 or 16
-    // pixels. Found from the edge alone, so the triangle across it cuts it alike (no cracks).
+    // parts of each edge (the edge from corner i to corner i + 1): a half of an edge bends by
+    // about a quarter as much, so 1 or 2 parts where it bends by under 1 or 4 pixels (4 parts
+    // up to 16 pixels filled 1 % more of a ring at 800x600, but this stage's output of 36
+    // vertices cost a third of the frame rate on llvmpipe; 18 cost a sixth). Found from the
+    // edge alone, so the triangle across it cuts it alike (no cracks).
     int parts[3] = int[3](1, 1, 1);
     for (int i = 0; i < (check ? 3 : 0); ++i) {
         int a = i, b = (i + 1) % 3;
@@ -58,8 +60,8 @@ void main() {
         if (!(pa.clip.w > 1e-4 && pb.clip.w > 1e-4 && m.clip.w > 1e-4)) continue;
         float dev = m.dir == vec3(0.0) ? 1e30 : bhlut_deviation(pa, m, pb);
         int n = 1;
-        while (n <= 4 && dev >= float(n * n) * bhlut_tol_px) n *= 2;
-        parts[i] = n <= 4 ? n : 0;
+        while (n <= 2 && dev >= float(n * n) * bhlut_tol_px) n *= 2;
+        parts[i] = n <= 2 ? n : 0;
         if (parts[i] == 0) {
             atomicAdd(bhlut_stats[BHLUT_STAT_SUB_DROPPED], 1u);
             return;

@@ -23,7 +23,7 @@ void bhlut_emit(float n, int i, int j) {
     vec3 nrm = w.x * vs_normal[0] + w.y * vs_normal[1] + w.z * vs_normal[2];
     vec4 c = w.x * vs_colour[0] + w.y * vs_colour[1] + w.z * vs_colour[2];
     te_colour = bhlut_shade(P, nrm, c, img.emit, bhlut_shift(P, img), img.ok);
-    te_facing = bhlut_facing(nrm, img.emit);
+    te_facing = bhlut_facing(nrm, img.emit, P);
     gl_Position = img.ok ? img.clip : vec4(0.0, 0.0, 0.0, 1.0);
     EmitVertex();
 }

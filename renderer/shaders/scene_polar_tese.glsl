@@ -28,6 +28,6 @@ void main() {
     vec3 nrm = w.x * tc_normal[0] + w.y * tc_normal[1] + w.z * tc_normal[2];
     vec4 c = w.x * tc_colour[0] + w.y * tc_colour[1] + w.z * tc_colour[2];
     te_colour = bhlut_shade(P, nrm, c, img.emit, bhlut_shift(P, img), img.ok);
-    te_facing = bhlut_facing(nrm, img.emit);
+    te_facing = bhlut_facing(nrm, img.emit, P);
     gl_Position = img.ok ? img.clip : vec4(0.0, 0.0, 0.0, 1.0);
 }

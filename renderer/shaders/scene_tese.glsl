@@ -35,6 +35,6 @@ void main() {
     vec3 n = w.x * tc_normal[0] + w.y * tc_normal[1] + w.z * tc_normal[2];
     vec4 c = w.x * tc_colour[0] + w.y * tc_colour[1] + w.z * tc_colour[2];
     ts_colour = bhlut_shade(P, n, c, img.emit, bhlut_shift(P, img), img.ok);
-    ts_facing = bhlut_facing(n, img.emit);
+    ts_facing = bhlut_facing(n, img.emit, P);
     gl_Position = img.ok ? img.clip : vec4(0.0, 0.0, 0.0, 1.0);
 }

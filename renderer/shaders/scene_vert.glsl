@@ -34,7 +34,7 @@ void main() {
     vec4 dir = bhlut_vimg[i + 1u];
     vec4 em = bhlut_vimg[i + 2u];
     te_colour = bhlut_shade(P, n, c, em.xyz, em.w, dir.w > 0.5);
-    te_facing = bhlut_facing(n, em.xyz);
+    te_facing = bhlut_facing(n, em.xyz, P);
     gl_Position = dir.w > 0.5 ? bhlut_vimg[i] : vec4(0.0, 0.0, 0.0, 1.0);
 #else
     BhlutImage img = bhlut_image(P);
