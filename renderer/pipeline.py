@@ -341,7 +341,7 @@ class Renderer:
         put(self.background, "bhlut_sky_kind", sky_mod.KINDS.index(sky.kind))
         if sky.kind != "none":
             self._sky_textures(sky)
-            hi, lo = edge_split(float(np.linalg.norm(np.asarray(camera.position, np.float64))))
+            hi, lo = edge_split(v_cam)
             put(self.background, "bhlut_sky_edge", (float(hi), float(lo)))
             put(self.background, "bhlut_sky_lensing", 1.0 if sky.lensing and lensing else 0.0)
         ctx.enable(moderngl.DEPTH_TEST)

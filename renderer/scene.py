@@ -377,9 +377,7 @@ def _object(d, i, viewer) -> SceneObject:
         raise ValueError(f"{w}.disc goes with model = \"disc\"")
     if "color" in d:
         d = dict(d, colour=d["color"])
-    ang = np.radians(_vec(d, "orientation", w, [0.0, 0.0, 0.0]))
-    rot = (_axis_angle([0, 0, 1], ang[2]) @ _axis_angle([0, 1, 0], ang[1])
-           @ _axis_angle([1, 0, 0], ang[0]))
+    rot = _orientation(d, w, [0.0, 0.0, 0.0])
     vel = _vec(d, "velocity", w, [0.0, 0.0, 0.0])
     if np.linalg.norm(vel) >= 1.0:
         raise ValueError(f"{w}.velocity must be slower than light (|v| < 1), got {vel.tolist()}")
@@ -388,6 +386,13 @@ def _object(d, i, viewer) -> SceneObject:
         raise ValueError(f"{w}: an orbit sets the position and velocity; drop them")
     return SceneObject(model, _vec(d, "position", w, [0.0, 0.0, 8.0]), rot,
                        _num(d, "scale", w, 1.0, 0.0), _colour(d, "colour", w, None), vel, orbit)
+
+
+def _orientation(d, w, default) -> np.ndarray:
+    """The rotation of `orientation` (degrees about x, y, z, applied x, y, z)."""
+    ang = np.radians(_vec(d, "orientation", w, default))
+    return (_axis_angle([0, 0, 1], ang[2]) @ _axis_angle([0, 1, 0], ang[1])
+            @ _axis_angle([1, 0, 0], ang[0]))
 
 
 def _disc_object(d, w) -> SceneObject:
@@ -417,9 +422,7 @@ def _disc_object(d, w) -> SceneObject:
         disc = disc_mod.DiscSpec(**kw)
     except ValueError as exc:
         raise ValueError(f"{w}.{exc}") from None
-    ang = np.radians(_vec(d, "orientation", w, [-90.0, 0.0, 0.0]))
-    rot = (_axis_angle([0, 0, 1], ang[2]) @ _axis_angle([0, 1, 0], ang[1])
-           @ _axis_angle([1, 0, 0], ang[0]))
+    rot = _orientation(d, w, [-90.0, 0.0, 0.0])
     return SceneObject("disc", np.zeros(3), rot, 1.0, _colour(d, "colour", w, None),
                        np.zeros(3), None, disc=disc)
 

@@ -57,6 +57,12 @@ float bhlut_angle(vec3 a, vec3 b) {
     return atan(length(cross(a, b)), dot(a, b));
 }
 
+// a seen along the axis: its part across it
+vec3 bhlut_across_axis(vec3 a) {
+    vec3 vh = normalize(bhlut_viewer);
+    return a - dot(a, vh) * vh;
+}
+
 struct BhlutPiece {
     vec3 O;        // the centre: X (a sector) or a corner (a fan)
     vec3 f0, f1;   // the far edge's ends, on ray 0 and ray 1
@@ -100,10 +106,7 @@ BhlutPiece bhlut_piece(vec3 A, vec3 B, vec3 C, int k) {
 // projection along the axis keeps ratios along the segment, so the sine rule of the projected
 // triangle gives it).
 float bhlut_sine_split(vec3 O, vec3 e0, vec3 e1, float w) {
-    vec3 vh = normalize(bhlut_viewer);
-    vec3 pa = e0 - O, pb = e1 - O;
-    pa -= dot(pa, vh) * vh;
-    pb -= dot(pb, vh) * vh;
+    vec3 pa = bhlut_across_axis(e0 - O), pb = bhlut_across_axis(e1 - O);
     float alpha = bhlut_angle(pa, pb);
     float a = length(pa), b = length(pb);
     float sa = alpha > 1e-6 ? sin(w * alpha) : w;

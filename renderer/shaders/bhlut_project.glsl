@@ -133,15 +133,11 @@ vec3 bhlut_earlier(vec3 P, float tau) {
 // object's speed, so it converges for any |v| < 1).
 BhlutImage bhlut_image_toward(vec3 P, vec3 hint) {
 #ifndef BHLUT_LIGHT_TIME
-    return bhlut_image_static(P, hint);
-#endif
+    return bhlut_image_static(P, hint);   // (compiled apart: the loop cost a fifth of the rate)
+#else
     bool moving = bhlut_velocity != vec3(0.0) || bhlut_spin != vec3(0.0)
         || bhlut_kepler != vec3(0.0);
-#ifdef BHLUT_LIGHT_TIME
     int n = moving ? 5 : 1;
-#else
-    int n = 1;   // (compiled apart: the loop alone cost a fifth of the frame rate)
-#endif
     // one call site in the loop (each one more inlined copy of the lookup: four of them
     // halved the frame rate)
     float t_prev = 0.0, g_prev = 0.0, t = 0.0;
@@ -157,6 +153,7 @@ BhlutImage bhlut_image_toward(vec3 P, vec3 hint) {
         t = t_next;
     }
     return im;
+#endif
 }
 
 BhlutImage bhlut_image(vec3 P) {

@@ -33,10 +33,7 @@ float bhlut_ray_level(BhlutPiece q, int edge, float u, float far_level) {
 
 // Azimuth round the axis between two points, seen from the centre O.
 float bhlut_azimuth(vec3 O, vec3 a, vec3 b) {
-    vec3 vh = normalize(bhlut_viewer);
-    a -= O;
-    b -= O;
-    return bhlut_angle(a - dot(a, vh) * vh, b - dot(b, vh) * vh);
+    return bhlut_angle(bhlut_across_axis(a - O), bhlut_across_axis(b - O));
 }
 
 void main() {
