@@ -15,11 +15,13 @@ Conventions (units a = 1, the Schwarzschild radius; angles in radians):
   sqrt((1 - 1/p) / (1 - 1/v)).
 
 Method: shooting on the Binet equation (see `bhlut.geodesic`) with unknown q = cot(psi).
-The end point u(sweep) decreases monotonically in psi, so [0, pi] brackets the root; an
+The end point u(sweep) increases monotonically in q, so the real line brackets the root; an
 element-wise safeguarded Newton solver (`bhlut.rootfind.SafeguardedNewton`, an `optimistix`
-root finder) takes Newton steps in q and falls back to bisection in psi, starting from the
-flat-space direction (order 1) or the critical angle of the photon sphere (order 2). Every
+root finder) takes Newton steps in q and falls back to bisection, starting from the
+flat-space direction (order 1) or the critical angle of the photon sphere (order 2), first
+with rays of 4 and steps / 5 RK4 steps (cheap, and close), then with the full rays. Every
 element is an independent scalar problem, so one forward-mode JVP gives all derivatives.
+Float64 table nodes start from the float32 root (`solve_nodes`).
 """
 
 from __future__ import annotations
@@ -100,7 +102,8 @@ def solve(v, p, theta, order: int = 1, *, steps: int = 64, dtype="float32",
     x = _inputs(v, p, theta, dt)
     kw = dict(order=order, steps=int(steps))
     if isinstance(x.v, jax.core.Tracer) or x.v.size < 4 * _MIN_SECOND_PASS:
-        return _solve(x, newton_steps=int(newton_steps), **kw)
+        return _solve(x, newton_steps=int(newton_steps), coarse_steps=_coarse(kw["steps"]),
+                      **kw)[0]
     return _solve_two_pass(x, int(newton_steps), kw)
 
 
@@ -130,42 +133,83 @@ def _inputs(v, p, theta, dt) -> Inputs:
     return Inputs(*(a.astype(dt) for a in (v, p, theta, v - 1, p - 1, v - p)))
 
 
-# Newton iterations of the first pass over all elements; the few elements that need more
-# (rays that graze the photon sphere) are gathered and finished in a second, small batch, so
-# the whole batch no longer waits for its slowest element. Measured on 200,000 uniform points:
-# after 3 iterations 8% of primary rays remain, after 8 iterations 0.3% of secondary rays.
-_FIRST_PASS = {1: 3, 2: 8}
+# Newton iterations of the first pass over all elements, after the coarse solves (`_coarse`);
+# the few elements that need more (rays that graze the photon sphere) are gathered and
+# finished in a second, small batch, so the whole batch does not wait for its slowest element.
+# Measured on 200,000 points (float32; v, p uniform / log-uniform): 0.2 / 0.02 % of primary
+# rays remain, 0.01 / 11 % of secondary ones. (From the flat or critical direction alone, 3
+# iterations left 8 / 60 % of primary rays and 8 iterations 0.3 % of secondary ones.)
+_FIRST_PASS = {1: 2, 2: 2}
 _MIN_SECOND_PASS = 256
+_SECOND_PASS_SIZES = (256, 2048, 16384, 131072)
 
 
-def _solve_two_pass(x: Inputs, newton_steps, kw):
+def _coarse(steps):
+    """(RK4 steps, most Newton iterations) of the coarse solves before the full one: 4 steps
+    a ray (1/16 of the cost) bring the start close, steps / 5 within their truncation error
+    (about 1e-5 relative). Tuned on 200,000 points, timed against (steps / 4, 6-8 its) and
+    three-level variants with Richardson extrapolation, which gained nothing."""
+    return ((4, 4), (max(8, steps // 5), 3)) if steps >= 32 else ()
+
+
+def _solve_two_pass(x: Inputs, newton_steps, kw, guess=None, first_pass=None):
     shape = x.v.shape
     x = Inputs(*(a.ravel() for a in x))
-    sol = _solve(x, newton_steps=_FIRST_PASS[kw["order"]], **kw)
+    first = dict(newton_steps=_FIRST_PASS[kw["order"]] if first_pass is None else first_pass,
+                 coarse_steps=_coarse(kw["steps"]) if guess is None else ())
+    sol, q = _solve(x, guess, **first, **kw)
     bad = np.flatnonzero(~np.asarray(sol.converged))
-    if bad.size:
-        n = max(_MIN_SECOND_PASS, 1 << int(np.ceil(np.log2(bad.size))))  # few distinct shapes
-        idx = jnp.asarray(np.concatenate([bad, np.full(n - bad.size, bad[0])]))
-        sub = _solve(Inputs(*(a[idx] for a in x)), sol.psi[idx], newton_steps=newton_steps,
-                     **kw)
-        at = jnp.asarray(bad)
-        sol = Solution(*(a.at[at].set(b[: bad.size]) for a, b in zip(sol, sub)))
+    for start in range(0, bad.size, _SECOND_PASS_SIZES[-1]):
+        part = bad[start:start + _SECOND_PASS_SIZES[-1]]
+        # padded to one of a few sizes: each new shape costs a compilation (about 1 s)
+        n = next(s for s in _SECOND_PASS_SIZES if s >= part.size)
+        idx = jnp.asarray(np.concatenate([part, np.full(n - part.size, part[0])]))
+        sol = _merge(sol, _solve(*_gather(x, q, idx), newton_steps=newton_steps, **kw)[0],
+                     jnp.asarray(part))
     return Solution(*(a.reshape(shape) for a in sol))
+
+
+@jax.jit
+def _gather(x, q, idx):
+    return Inputs(*(a[idx] for a in x)), q[idx]
+
+
+@jax.jit
+def _merge(sol, sub, at):
+    return Solution(*(a.at[at].set(b[: at.size]) for a, b in zip(sol, sub)))
+
+
+# A float64 node starts from the float32 root (`solve_nodes`) and is accepted after a float64
+# Newton step below this, relative: its error is then about C 1e-12, C = f'' / 2 f' (at most
+# about 100, for grazing secondary rays: measured through the float32 solver's errors at
+# looser tolerances), far below the 64-step rays' own truncation error (4e-6 deg).
+_NODE_RTOL = 1e-6
 
 
 def solve_nodes(v, p, theta, order: int, *, steps: int = 64, dtype="float32",
                 r_max: float = P_MAX) -> Solution:
-    """As `solve(throw=False)`, for table nodes: vertex radii up to `r_max` are allowed."""
-    return _solve_two_pass(_inputs(v, p, theta, jnp.dtype(dtype)), 40,
-                           dict(order=order, steps=int(steps), r_max=float(r_max)))
+    """As `solve(throw=False)`, for table nodes: vertex radii up to `r_max` are allowed.
+
+    In float64 the nodes are first solved in float32 (RK4 arithmetic at twice the speed), and
+    one float64 Newton step from that root (a second pass for the few that need more) gives
+    the float64 root."""
+    kw = dict(order=order, steps=int(steps), r_max=float(r_max))
+    x = _inputs(v, p, theta, jnp.dtype(dtype))
+    if x.v.dtype != jnp.float64 or x.v.size < 4 * _MIN_SECOND_PASS:
+        return _solve_two_pass(x, 40, kw)
+    x32 = Inputs(*(a.ravel().astype(jnp.float32) for a in x))
+    q32 = _solve(x32, newton_steps=1, coarse_steps=_coarse(int(steps)), values=False, **kw)
+    return _solve_two_pass(x, 40, dict(kw, rtol=_NODE_RTOL),
+                           guess=q32.astype(jnp.float64).reshape(x.v.shape), first_pass=1)
 
 
-def shooting_residual(psi, v, p, sweep, steps: int, vm1=None, vmp=None):
-    """The shooting residual whose root in psi is the ray: (u(sweep) - u_p) / u_p.
+def shooting_residual(q, v, p, sweep, steps: int, vm1=None, vmp=None):
+    """The shooting residual whose root in q = cot(psi) is the ray: (u(sweep) - u_p) / u_p.
 
     The ray leaves the viewer at radius v at incidence angle psi and is integrated over the
     swept angle `sweep` (theta for order 1, 2 pi - theta for order 2); zero when it arrives at
-    radius p. Smooth in all four arguments, so the implicit-function theorem gives the solution's
+    radius p. It increases with q, and is nearly linear in it (u'(0) = u_v sqrt(1 - u_v) q).
+    Smooth in all four arguments, so the implicit-function theorem gives the solution's
     derivatives from its partial derivatives (`bhlut.mesh_opt.implicit`). `vm1` = v - 1 and
     `vmp` = v - p, if given, are used instead of forming them (see `Inputs`).
     """
@@ -173,7 +217,7 @@ def shooting_residual(psi, v, p, sweep, steps: int, vm1=None, vmp=None):
     vmp = v - p if vmp is None else vmp
     u0 = 1 / v
     k0 = u0 * jnp.sqrt(vm1 / v)  # u'(0) = k0 cot(psi)
-    du, _w = geodesic.shoot(u0, k0 / jnp.tan(psi), sweep, steps)
+    du, _w = geodesic.shoot(u0, k0 * q, sweep, steps)
     return (du - vmp / (v * p)) / (1 / p)  # u_p - u_v formed without cancellation
 
 
@@ -186,8 +230,14 @@ def _log_ratio(vm1, pm1, vmp):
     return jnp.where(near, jnp.log1p(jnp.where(near, x, 0.0)), jnp.log(vm1 / pm1))
 
 
-@partial(jax.jit, static_argnames=("order", "steps", "newton_steps", "r_max"))
-def _solve(x: Inputs, guess=None, *, order, steps, newton_steps, r_max=R_MAX):
+@partial(jax.jit, static_argnames=("order", "steps", "newton_steps", "r_max", "coarse_steps",
+                                   "rtol", "values"))
+def _solve(x: Inputs, guess=None, *, order, steps, newton_steps, r_max=R_MAX, coarse_steps=(),
+           rtol=None, values=True):
+    """(Solution, q = cot psi of the root) of a batch, or q alone if not `values`; `guess`: a
+    start in q (default: the flat-space direction or the photon sphere's, refined by the
+    `coarse_steps` solves: (RK4 steps, most iterations) each); `rtol`: the Newton step
+    accepted as converged, relative (default eps^0.75)."""
     v, p, theta = x.v, x.p, x.theta
     dt = v.dtype
     pi = jnp.asarray(np.pi, dt)
@@ -217,45 +267,57 @@ def _solve(x: Inputs, guess=None, *, order, steps, newton_steps, r_max=R_MAX):
     # 1 - 1/r is formed as (r - 1)/r, with r - 1 from `Inputs`.
     k0 = u0 * jnp.sqrt(vm1 / v_s)  # u'(0) = k0 cot(psi)
 
-    def residual(psi, _args):
-        return shooting_residual(psi, v_s, p_s, sweep_s, steps, vm1, vmp)
-
     tiny = jnp.finfo(dt).tiny
     eps = jnp.finfo(dt).eps
-    zeros = jnp.zeros_like(v)
-    if order == 1:
-        # Start from the flat-space direction.
-        if guess is None:
+
+    def residual(steps_):
+        def fn(q, _args):
+            return shooting_residual(q, v_s, p_s, sweep_s, steps_, vm1, vmp)
+        return fn
+
+    # the largest |q| a guess may have: sweeps below sqrt(tiny) are the radial stand-ins
+    q_max = float(1e3 / np.sqrt(float(jnp.finfo(dt).tiny)))
+    if guess is None:
+        if order == 1:
+            # Start from the flat-space direction, cot psi_flat (psi_flat: `geodesic.flat_psi`)
             half = jnp.sin(0.5 * sweep_s)
-            guess = jnp.arctan2(p_s * jnp.sin(sweep_s), vmp + 2 * p_s * half * half)
-    else:
-        # Secondary rays pass close to the photon sphere: start from its critical angle psi_c
-        # (Newton in q again; the bracket [0, pi] takes care of the logarithmic winding).
-        if guess is None:
-            sin_c = jnp.clip(geodesic.B_CRIT * k0, 0.0, 1.0)
-            guess = jnp.where(v_s > 1.5, jnp.arcsin(sin_c), pi - jnp.arcsin(sin_c))
-    lower, upper = zeros, jnp.full_like(v, pi_lo)
+            guess = (vmp + 2 * p_s * half * half) / (p_s * jnp.sin(sweep_s))
+        else:
+            # Secondary rays pass close to the photon sphere: start from its critical angle
+            # psi_c (the bracket takes care of the logarithmic winding)
+            sin_c = jnp.clip(geodesic.B_CRIT * k0, tiny, 1.0)
+            cot_c = jnp.sqrt((1 - sin_c) * (1 + sin_c)) / sin_c
+            guess = jnp.where(v_s > 1.5, cot_c, -cot_c)
+        guess = jnp.clip(jnp.nan_to_num(guess, nan=0.0), -q_max, q_max)
+        # Solves with few RK4 steps (a fraction of the cost) give the full solve a start
+        # within the coarse rays' truncation error, from which one or two Newton steps converge.
+        coarse = SafeguardedNewton(rtol=float(eps) ** 0.5, atol=0.0, increasing=True)
+        for c_steps, c_its in coarse_steps:
+            c_sol = optx.root_find(residual(c_steps), coarse, guess,
+                                   options=dict(lower=-jnp.inf, upper=jnp.inf),
+                                   max_steps=c_its, throw=False)
+            guess = c_sol.value
 
-    def to_newton(y, _args):
-        return 1 / jnp.tan(y)
+    def psi_resolution(q):
+        # two units in the last place of psi, in q: dpsi = -dq / (1 + q^2); psi within a
+        # factor 2 from t = tan(psi / 2) for q >= 0 (2 t) and pi - 2 t for q < 0
+        a = jnp.abs(q)
+        r = jnp.where(a > 1, a * jnp.sqrt(1 + 1 / jnp.maximum(a, 1) ** 2), jnp.sqrt(1 + q * q))
+        t = 1 / (a + r)
+        return 2 * eps * jnp.where(q >= 0, 2 * r * (r * t), (np.pi - 2 * t) * r * r)
 
-    def from_newton(z, _args):
-        return jnp.arctan2(jnp.ones_like(z), z)
-
-    guess = jnp.clip(guess, jnp.maximum(lower, tiny), jnp.minimum(upper, pi * (1 - eps)))
     # Stop once a Newton step is below tol relative: the step just taken is then accurate to
     # about tol^2 (quadratic convergence), far below the rounding level.
-    tol = float(eps) ** 0.75
-    solver = SafeguardedNewton(rtol=tol, atol=float(tiny), to_newton=to_newton,
-                               from_newton=from_newton)
-    sol = optx.root_find(residual, solver, guess,
-                         options=dict(lower=lower, upper=upper), max_steps=newton_steps,
+    tol = float(eps) ** 0.75 if rtol is None else rtol
+    solver = SafeguardedNewton(rtol=tol, atol=float(tiny), increasing=True,
+                               resolution=psi_resolution)
+    sol = optx.root_find(residual(steps), solver, guess,
+                         options=dict(lower=-jnp.inf, upper=jnp.inf), max_steps=newton_steps,
                          throw=False)
-    psi = sol.value
-    # cot(psi) as the last Newton step computed it: next to pi (a viewer by the horizon) the
-    # rounded psi has lost digits that a grazing ray's end amplifies (float32 gamma was 0.8 deg
-    # off); at the stand-in of a radial ray it is the rounded psi's
-    q = jnp.where(jnp.isfinite(sol.stats["z"]), sol.stats["z"], 1 / jnp.tan(psi))
+    q = sol.value
+    if not values:
+        return q
+    psi = jnp.minimum(jnp.arctan2(jnp.ones_like(q), q), pi_lo)
     w0 = k0 * q
     b = 1 / (k0 * jnp.sqrt(1 + q * q))
     du_end, w_end, t_bounded = geodesic.shoot_with_time(u0, w0, b, sweep_s, steps)
@@ -293,4 +355,4 @@ def _solve(x: Inputs, guess=None, *, order, steps, newton_steps, r_max=R_MAX):
     gamma = jnp.where(radial, gamma_r, gamma)
     d = jnp.where(radial, d_r, d)
     converged = jnp.where(radial, in_domain, converged)
-    return Solution(psi.astype(dt), gamma.astype(dt), d.astype(dt), e.astype(dt), converged)
+    return Solution(psi.astype(dt), gamma.astype(dt), d.astype(dt), e.astype(dt), converged), q

@@ -20,12 +20,28 @@ def test_finds_known_roots_from_poor_starts():
     assert bool(np.all(sol.stats["converged"]))
 
 
-def test_step_in_other_coordinate():
-    # Newton in z = cot(y) on f(y) = c cot(y) - 1, exactly linear in z: one Newton step lands.
+def test_infinite_bracket_and_divergent_newton():
+    # f(y) = atan(y) - a, increasing on the whole real line: plain Newton diverges from
+    # |y0| > 1.39 (each step overshoots further), so only the bisection in y / (1 + |y|) over
+    # the infinite bracket brings these starts in. Root: tan(a).
+    a = jnp.asarray(np.linspace(-1.5, 1.5, 31))
+    fn = lambda y, args: jnp.arctan(y) - args  # noqa: E731
+    sol = optx.root_find(fn, SafeguardedNewton(rtol=1e-13, atol=0.0, increasing=True),
+                         jnp.full_like(a, 30.0), a,
+                         options=dict(lower=-jnp.inf, upper=jnp.inf), max_steps=200,
+                         throw=False)
+    np.testing.assert_allclose(np.asarray(sol.value), np.tan(np.asarray(a)), rtol=1e-11,
+                               atol=1e-12)
+    assert bool(np.all(sol.stats["converged"]))
+
+
+def test_linear_problem_lands_in_one_step():
+    # f(y) = c y - 1, exactly linear: the first Newton step lands; the second (of size 0)
+    # confirms convergence, whatever the scale c.
     c = jnp.asarray([1e-6, 1e-3, 1.0, 1e3])
-    fn = lambda y, args: args / jnp.tan(y) - 1  # noqa: E731
-    solver = SafeguardedNewton(rtol=1e-14, atol=0.0, to_newton=lambda y, _: 1 / jnp.tan(y),
-                               from_newton=lambda z, _: jnp.arctan2(jnp.ones_like(z), z))
-    sol = optx.root_find(fn, solver, jnp.full_like(c, 1.0), c,
-                         options=dict(lower=0.0, upper=np.pi), max_steps=10, throw=False)
-    np.testing.assert_allclose(np.asarray(sol.value), np.arctan(np.asarray(c)), rtol=1e-12)
+    fn = lambda y, args: args * y - 1  # noqa: E731
+    sol = optx.root_find(fn, SafeguardedNewton(rtol=1e-14, atol=0.0, increasing=True),
+                         jnp.full_like(c, 1.0), c, options=dict(lower=-jnp.inf, upper=jnp.inf),
+                         max_steps=2, throw=False)
+    np.testing.assert_allclose(np.asarray(sol.value), 1 / np.asarray(c), rtol=1e-14)
+    assert bool(np.all(sol.stats["converged"]))

@@ -34,7 +34,7 @@ def refined_psi(psi0, v, p, theta, order: int, steps: int = 64):
     q0 = jnp.where(finite, q0, 1.0)
 
     def res(q):
-        return shooting_residual(jnp.arctan2(1.0, q), v, p, sweep_s, steps)
+        return shooting_residual(q, v, p, sweep_s, steps)
 
     r, dr = jax.jvp(res, (q0,), (jnp.ones_like(q0),))
     # dr held constant: the derivative is then exactly the implicit one, -R_x / R_q, even where
