@@ -6,7 +6,13 @@ the closed form (Carlson R_F, tests/reference.py) on 20,567 points: 10,000 log-u
 10,000 uniform radii and the domain's edges. The truth is computed at the inputs rounded to the
 solver's dtype. Writes benchmarks/results/bvp.{json,md,png}.
 
-Usage: python benchmarks/bvp.py [--quick]
+Speed (issue 17's table): solves per second of `bhlut.solve` (float32, 64 steps, 200,000
+rays; v, p uniform and log-uniform in (1, 1000]) for both orders, beside a plain bisection
+shooter (float64, 64 RK4 steps, 40 bisections of [0, pi]: psi to 3e-12 rad) and the package as
+it was at `--baseline` (a git worktree, timed in the same run, alternating with the current
+code: the machine is shared and noisy). Best of 3 rounds.
+
+Usage: python benchmarks/bvp.py [--quick] [--baseline REV] [--speed-only]
 """
 
 from __future__ import annotations
@@ -22,15 +28,118 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import bhlut  # noqa: E402
-from common import RESULTS, write  # noqa: E402
+from common import RESULTS, run_at_revision, write  # noqa: E402
 from helpers import domain_points  # noqa: E402
 from reference import reference_psi  # noqa: E402
+
+
+SPEED_N = 200_000
+
+
+def speed_inputs(n=SPEED_N):
+    rng = np.random.default_rng(12)
+    uniform = rng.uniform(1.0 + 1e-3, 1000.0, (2, n))
+    log_uniform = 1 + np.exp(rng.uniform(np.log(1e-3), np.log(999.0), (2, n)))
+    theta = rng.uniform(0, np.pi, n)
+    return {"uniform": (*uniform, theta), "log-uniform": (*log_uniform, theta)}
+
+
+def bisection_shooter(v, p, theta, order, steps=64, iterations=40):
+    """The plain method: bisection on psi in [0, pi] of the end point of one RK4 ray, float64."""
+    import jax
+    import jax.numpy as jnp
+    from bhlut import geodesic
+
+    @jax.jit
+    def run(v, p, theta):
+        sweep = theta if order == 1 else 2 * np.pi - theta
+        u0, up = 1 / v, 1 / p
+        k0 = u0 * jnp.sqrt(1 - u0)
+
+        def body(_, lohi):
+            lo, hi = lohi
+            mid = 0.5 * (lo + hi)
+            du, _w = geodesic.shoot(u0, k0 / jnp.tan(mid), sweep, steps)
+            below = u0 + du > up  # arrives inside p: the root lies at larger psi
+            return jnp.where(below, mid, lo), jnp.where(below, hi, mid)
+
+        lo, hi = jax.lax.fori_loop(0, iterations, body, (jnp.zeros_like(v), jnp.full_like(v, np.pi)))
+        return 0.5 * (lo + hi)
+
+    return run(*(np.asarray(a, np.float64) for a in (v, p, theta)))
+
+
+def speed(rounds=3):
+    """{case: solves per second}, best of `rounds`, of the importable bhlut."""
+    import jax
+
+    out = {}
+    for name, (v, p, t) in speed_inputs().items():
+        for order in (1, 2):
+            bhlut.solve(v, p, t, order).psi.block_until_ready()
+            best = np.inf
+            for _ in range(rounds):
+                t0 = time.perf_counter()
+                bhlut.solve(v, p, t, order).psi.block_until_ready()
+                best = min(best, time.perf_counter() - t0)
+            out[f"solve {name} order {order}"] = v.size / best
+    v, p, t = (a[:20_000] for a in speed_inputs()["uniform"])
+    jax.block_until_ready(bisection_shooter(v, p, t, 1))
+    best = np.inf
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        jax.block_until_ready(bisection_shooter(v, p, t, 1))
+        best = min(best, time.perf_counter() - t0)
+    out["bisection shooter uniform order 1"] = v.size / best
+    return out
+
+
+def speed_table(baseline: str, rounds=3):
+    """Current and `baseline` code timed alternately, best of `rounds` each."""
+    import json
+
+    cur, base = {}, {}
+    for _ in range(rounds):
+        for k, val in speed(1).items():
+            cur[k] = max(cur.get(k, 0), val)
+        for k, val in run_at_revision(baseline, ["bvp.py", "--speed-json"]).items():
+            base[k] = max(base.get(k, 0), val)
+    shooter = cur["bisection shooter uniform order 1"]
+    rows = [dict(case=k, solves_per_s=cur[k], baseline_solves_per_s=base.get(k),
+                 vs_shooter=cur[k] / shooter) for k in cur]
+    print(json.dumps(rows, indent=1), flush=True)
+    return rows
 
 
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="fewer points and step counts")
+    ap.add_argument("--baseline", default="c8db066",
+                    help="git revision timed beside the current code (default: before issue 17)")
+    ap.add_argument("--speed-only", action="store_true", help="only the speed table")
+    ap.add_argument("--speed-json", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
+    if args.speed_json:
+        import json
+
+        print(json.dumps(speed(1)))
+        return
+    speed_rows = speed_table(args.baseline)
+    speed_md = ["## Speed (issue 17)", "",
+                f"float32, 64 RK4 steps, {SPEED_N:,} rays a batch, best of 3 rounds; baseline: "
+                f"the package at `{args.baseline}`, timed alternately in the same run.", "",
+                "| case | solves/s | baseline solves/s | x plain bisection shooter |",
+                "|---|---|---|---|"]
+    for r in speed_rows:
+        b = r["baseline_solves_per_s"]
+        speed_md.append(f"| {r['case']} | {r['solves_per_s']:,.0f} | "
+                        f"{'-' if b is None else f'{b:,.0f}'} | {r['vs_shooter']:.1f} |")
+    speed_md.append("")
+    if args.speed_only:
+        write("bvp_speed", {"baseline": args.baseline, "rows": speed_rows}, "\n".join(
+            ["# BVP solver speed", ""] + speed_md[2:] + [
+                "Reproduce: `.venv/bin/python benchmarks/bvp.py --speed-only`", ""]))
+        return
     n_ref = 2000 if args.quick else 10000
     n_time = 50_000 if args.quick else 200_000
     steps_list = [16, 64] if args.quick else [16, 32, 64, 128, 256, 512]
@@ -73,9 +182,10 @@ def main(argv=None):
         md.append(f"| {r['dtype']} | {r['order']} | {r['steps']} | {r['solves_per_s']:,.0f} | "
                   f"{r['max_err_deg']:.2e} | {r['mean_err_deg']:.2e} | {r['non_converged']} | "
                   f"{r['non_finite']} |")
-    md += ["", "![run time against error](bvp.png)", "",
+    md += ["", *speed_md, "![run time against error](bvp.png)", "",
            "Reproduce: `.venv/bin/python benchmarks/bvp.py`", ""]
-    write("bvp", {"n_reference": int(len(V)), "n_timing": n_time, "rows": rows}, "\n".join(md))
+    write("bvp", {"n_reference": int(len(V)), "n_timing": n_time, "rows": rows,
+                  "speed": {"baseline": args.baseline, "rows": speed_rows}}, "\n".join(md))
     import matplotlib
 
     matplotlib.use("Agg")

@@ -33,3 +33,30 @@ def write(name: str, payload: dict, markdown: str) -> None:
     payload = {"machine": machine(), **payload}
     (RESULTS / f"{name}.json").write_text(json.dumps(payload, indent=2) + "\n")
     (RESULTS / f"{name}.md").write_text(markdown)
+
+
+def revision_checkout(rev: str) -> Path:
+    """A checkout of the repository at `rev` (a git worktree under the temporary directory,
+    made once), to time the previous code beside the current one in the same run."""
+    import subprocess
+    import tempfile
+
+    root = Path(__file__).resolve().parents[1]
+    sha = subprocess.run(["git", "-C", str(root), "rev-parse", "--short", rev], check=True,
+                         capture_output=True, text=True).stdout.strip()
+    path = Path(tempfile.gettempdir()) / f"bhlut-rev-{sha}"
+    if not (path / "bhlut").is_dir():
+        subprocess.run(["git", "-C", str(root), "worktree", "add", "--detach", "--force",
+                        str(path), sha], check=True, capture_output=True)
+    return path
+
+
+def run_at_revision(rev: str, argv: list) -> dict:
+    """Run this directory's script `argv[0]` with `argv[1:]` against the package as it was at
+    `rev` (PYTHONPATH first), returning the JSON the script printed last on stdout."""
+    import subprocess
+
+    env = dict(os.environ, PYTHONPATH=str(revision_checkout(rev)))
+    out = subprocess.run([sys.executable, str(Path(__file__).resolve().parent / argv[0]),
+                          *argv[1:]], check=True, capture_output=True, text=True, env=env)
+    return json.loads(out.stdout.strip().splitlines()[-1])

@@ -27,6 +27,34 @@ from common import write  # noqa: E402
 
 PAPER = {"apollo": {"vertices": 4594, "triangles": 9100, "fps": 17.5},
          "shuttle": {"vertices": 28318, "triangles": 27096, "fps": 6.9}}
+# GRPolyRen (Mueller, Schulz, Weiskopf 2022) on this machine's llvmpipe at 800x600, measured by
+# issue 17's author in the same hour as our figures then (its UV sphere has 1,224 triangles)
+PEER_FPS = {180: 4.74, 170: 13.2, 144: 76.6}
+
+
+def peer_scene(alpha_deg: float):
+    """The peer's scene in our units: observer at (20, 0, 0) looking at the hole, up +z,
+    horizontal field 25.2 deg, 800x600; a sphere of radius 0.5 at 3 (cos a, sin a, 0); both
+    orders (alpha = 180: behind the hole, the Einstein ring)."""
+    from renderer import scene as scene_mod
+
+    a = np.radians(alpha_deg)
+    return scene_mod.from_dict(
+        {"observer": {"position": [20.0, 0.0, 0.0], "look_at": [0.0, 0.0, 0.0],
+                      "up": [0.0, 0.0, 1.0], "fov": 25.2, "size": [800, 600]},
+         "objects": [{"model": "sphere", "scale": 0.5,
+                      "position": [3 * float(np.cos(a)), 3 * float(np.sin(a)), 0.0]}]},
+        source=f"peer scene, alpha = {alpha_deg:g} deg")
+
+
+def pass_profile(sr, frames: int) -> dict:
+    """ms per pass (GL timer queries), mean over the orbit's frames."""
+    out = {}
+    times = sr.times(frames)
+    for t in times:
+        for k, ms in sr.frame(float(t), read=False, profile=True).profile.items():
+            out[k] = out.get(k, 0.0) + ms / len(times)
+    return out
 
 
 def best_orbit(sr, frames: int, repeats: int) -> dict:
@@ -79,10 +107,20 @@ def main(argv=None) -> int:
             r.update(model=name, orders=list(orders), vertices=sr.vertices,
                      triangles=sr.triangles, setup_seconds=setup,
                      fps_with_readback=rb["fps"], size=list(sc.camera.size))
+            r["profile_ms"] = pass_profile(sr, frames)
             rows.append(r)
             print(f"{name} orders {orders}: {r['fps']:.1f} fps ({r['ms_mean']:.1f} ms mean, "
                   f"{r['ms_max']:.0f} ms max), {r['source_triangles_per_s'] / 1e6:.2f} M source "
                   f"triangles/s, tessellated {100 * r['tessellated_share']:.2f}%", flush=True)
+    peers = []
+    for alpha in () if args.quick else (180, 170, 144):
+        sr = SceneRenderer(peer_scene(alpha), ctx=ctx, quiet=True)
+        r = best_orbit(sr, frames, repeats)
+        r.update(alpha_deg=alpha, peer_fps=PEER_FPS[alpha], triangles=sr.triangles,
+                 profile_ms=pass_profile(sr, frames))
+        peers.append(r)
+        print(f"peer scene alpha {alpha}: {r['fps']:.1f} fps (peer {PEER_FPS[alpha]})",
+              flush=True)
     # the pipeline choice, Apollo, both orders
     sc = scene_mod.load("apollo")
     for label, kw in [("plain list + tessellation stages + rule on generated triangles "
@@ -99,7 +137,8 @@ def main(argv=None) -> int:
         r["pipeline"] = label
         variants.append(r)
         print(f"pipeline: {label}: {r['fps']:.1f} fps", flush=True)
-    payload = {"frames_per_orbit": frames, "repeats": repeats, "paper": PAPER, "rows": rows, "pipelines": variants,
+    payload = {"frames_per_orbit": frames, "repeats": repeats, "paper": PAPER, "rows": rows,
+               "peer": peers, "pipelines": variants,
                "renderer": ctx.info["GL_RENDERER"], "gl_version": ctx.info["GL_VERSION"]}
     write("render_fps", payload, markdown(payload))
     return 0
@@ -133,6 +172,30 @@ def markdown(p) -> str:
               "27,096 (ours are procedural with about the same counts). demo: `make demo`'s "
               "scene, the Apollo-like model orbiting a Novikov-Thorne disc (beaming g^4) before "
               "the lensed star sky (issue 16's target: 20 fps).", "",
+              "## The peer's scene (issue 17)", "",
+              "GRPolyRen's scene (observer at r = 20, a sphere of radius 0.5 at r = 3, angle "
+              "alpha from the far axis through the hole, 25.2 deg field, 800x600, both orders); "
+              "the peer's figures were measured on this machine's llvmpipe by the issue's author "
+              "(not in this run). Target: twice the peer.", "",
+              "| alpha (deg) | triangles | fps (ours) | fps (peer) | ratio | target |",
+              "|---|---|---|---|---|---|"]
+    for r in p.get("peer", []):
+        lines.append(f"| {r['alpha_deg']} | {r['triangles']} | {r['fps']:.1f} | "
+                     f"{r['peer_fps']} | {r['fps'] / r['peer_fps']:.2f} | "
+                     f"{2 * r['peer_fps']:.1f} |")
+    lines += ["", "## Where a frame's time goes (GL timer queries, ms, mean over the orbit)", "",
+              "The queries wait for each pass, so these frames are slower than the ones above; "
+              "the split, not the sum, is the point.", ""]
+    prof_rows = [(f"{r['model']} {','.join(map(str, r['orders']))}", r["profile_ms"])
+                 for r in p["rows"]] + [(f"peer {r['alpha_deg']}", r["profile_ms"])
+                                        for r in p.get("peer", [])]
+    names = sorted({k for _, pr in prof_rows for k in pr})
+    lines += ["| pass | " + " | ".join(n for n, _ in prof_rows) + " |",
+              "|---" * (len(prof_rows) + 1) + "|"]
+    for k in names:
+        lines.append(f"| {k} | " + " | ".join(f"{pr.get(k, 0.0):.2f}" for _, pr in prof_rows)
+                     + " |")
+    lines += ["",
               "## Pipeline choice (Apollo, both orders)", "",
               "| pipeline | fps | ms mean | ms max | generated triangles a frame |",
               "|---|---|---|---|---|"]

@@ -25,6 +25,7 @@ import bhlut  # noqa: E402
 from bhlut import accuracy  # noqa: E402
 from bhlut.mesh import split_for_memory  # noqa: E402
 from common import write  # noqa: E402
+from table_build import node_accuracy  # noqa: E402
 
 
 def main(argv=None):
@@ -45,19 +46,7 @@ def main(argv=None):
         print(f"build {tuple(grid)} order 1 {dtype}: {timings[dtype]:.1f} s", flush=True)
     res["build"] = {"grid": list(grid), "nodes": grid.nodes, "seconds": timings}
 
-    rng = np.random.default_rng(3)
-    iv = rng.integers(0, grid.nv, 20)
-    v, p, t, u, _ = (np.asarray(a) for a in tab.layer(1).nodes(iv))
-    pick = rng.choice(v.size, 20_000, replace=False)
-    sel = pick[(p.ravel()[pick] <= 1000) & (u.ravel()[pick] > 0)]
-    ref = bhlut.solve(v.ravel()[sel], p.ravel()[sel], t.ravel()[sel], 1, dtype="float64",
-                      steps=256)
-    got = tab.data[1][iv].reshape(-1, 4)[sel]
-    res["node_accuracy"] = {
-        "nodes": int(sel.size),
-        "psi_max_deg": float(np.degrees(np.max(np.abs(got[:, 0] - np.asarray(ref.psi))))),
-        "gamma_max_deg": float(np.degrees(np.max(np.abs(got[:, 1] - np.asarray(ref.gamma))))),
-    }
+    res["node_accuracy"] = node_accuracy(tab)   # psi with the layer's base added back
     print(res["node_accuracy"], flush=True)
 
     for order in (1, 2):

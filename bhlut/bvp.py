@@ -141,7 +141,7 @@ def _inputs(v, p, theta, dt) -> Inputs:
 # iterations left 8 / 60 % of primary rays and 8 iterations 0.3 % of secondary ones.)
 _FIRST_PASS = {1: 2, 2: 2}
 _MIN_SECOND_PASS = 256
-_SECOND_PASS_SIZES = (256, 2048, 16384, 131072)
+_SECOND_PASS_SIZES = (256, 4096, 65536)
 
 
 def _coarse(steps):
@@ -159,10 +159,14 @@ def _solve_two_pass(x: Inputs, newton_steps, kw, guess=None, first_pass=None):
                  coarse_steps=_coarse(kw["steps"]) if guess is None else ())
     sol, q = _solve(x, guess, **first, **kw)
     bad = np.flatnonzero(~np.asarray(sol.converged))
-    for start in range(0, bad.size, _SECOND_PASS_SIZES[-1]):
-        part = bad[start:start + _SECOND_PASS_SIZES[-1]]
-        # padded to one of a few sizes: each new shape costs a compilation (about 1 s)
-        n = next(s for s in _SECOND_PASS_SIZES if s >= part.size)
+    start = 0
+    while start < bad.size:
+        # blocks of a few sizes (each new shape costs a compilation, about 1 s): the largest
+        # that the rest fills, the last one padded
+        left = bad.size - start
+        n = next((s for s in _SECOND_PASS_SIZES[::-1] if s <= left), _SECOND_PASS_SIZES[0])
+        part = bad[start:start + n]
+        start += n
         idx = jnp.asarray(np.concatenate([part, np.full(n - part.size, part[0])]))
         sol = _merge(sol, _solve(*_gather(x, q, idx), newton_steps=newton_steps, **kw)[0],
                      jnp.asarray(part))

@@ -30,6 +30,7 @@ triangles (those with straight edges) are kept out of it.
 from __future__ import annotations
 
 import time
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 
 import moderngl
@@ -120,11 +121,36 @@ class DrawItem:
     emissive: bool = False                 # self-luminous (the light and normals unused)
 
 
+class _PassTimer:
+    """Wall time of each pass, summed by name, with the GL pipeline drained (glFinish) before
+    and after it; off unless profiling. GL timer queries were tried first: on llvmpipe they
+    time the submission, not the deferred rasterisation (every draw read 0.06 ms, the pass
+    before the draws carried the rest), so the pipeline is drained instead."""
+
+    def __init__(self, ctx, on: bool):
+        self.ctx, self.on, self.ms = ctx, on, {}
+
+    @contextmanager
+    def __call__(self, name):
+        if not self.on:
+            yield
+            return
+        self.ctx.finish()
+        t0 = time.perf_counter()
+        yield
+        self.ctx.finish()
+        self.ms[name] = self.ms.get(name, 0.0) + 1e3 * (time.perf_counter() - t0)
+
+    def result(self) -> dict:
+        return dict(self.ms)
+
+
 @dataclass
 class Frame:
     image: np.ndarray                      # (height, width, 3) uint8, row 0 at the top
     stats: dict = field(default_factory=dict)   # empty unless asked for (render(stats=True))
     seconds: float = 0.0
+    profile: dict = field(default_factory=dict)  # ms per pass (render(profile=True))
 
 
 def edge_lists(faces) -> tuple:
@@ -245,16 +271,22 @@ class Renderer:
                 put(prog, "bhlut_table", 0)
                 put(prog, "bhlut_blackbody", 1)
         head = header()
-        self.background = ctx.program(
+        # the background with a sky, and compiled for the flat colour alone (llvmpipe runs
+        # every branch of a 4x4 pixel block, so the flat colour paid for the sky's code:
+        # 13 ms a frame at 800x600 against 1-2)
+        self.backgrounds = {flat: ctx.program(
             vertex_shader=head + shader_source("background_vert.glsl"),
-            fragment_shader=header(*sky_mod.defines()) + shader_source("bhlut_aberration.glsl")
-            + shader_source("bhlut_sky.glsl") + shader_source("background_frag.glsl"))
-        put(self.background, "bhlut_sky_table", 2)
-        put(self.background, "bhlut_sky_image", 3)
+            fragment_shader=header(*sky_mod.defines(), *(("BHLUT_FLAT_BACKGROUND 1",) if flat
+                                                          else ()))
+            + shader_source("bhlut_aberration.glsl") + shader_source("bhlut_sky.glsl")
+            + shader_source("background_frag.glsl")) for flat in (False, True)}
+        for prog in self.backgrounds.values():
+            put(prog, "bhlut_sky_table", 2)
+            put(prog, "bhlut_sky_image", 3)
         self.cache = cache
         self._sky_table = None
         self._sky_image = (None, None)
-        self.bg_vao = ctx.vertex_array(self.background, [])
+        self.bg_vaos = {k: ctx.vertex_array(prog, []) for k, prog in self.backgrounds.items()}
         self.stats_buf = ctx.buffer(reserve=STATS_STRIDE)
         self._blank = (0, b"")
         self.fbo = ctx.framebuffer(color_attachments=[ctx.renderbuffer(self.size, 4)],
@@ -311,7 +343,7 @@ class Renderer:
     def render(self, camera: Camera, items, *, background=(0.02, 0.02, 0.05),
                light=None, ambient: float = 0.25, colour_shift: bool = True,
                read: bool = True, stats: bool = False, sky=None, beaming: int = 0,
-               lensing: bool = True) -> Frame:
+               lensing: bool = True, profile: bool = False) -> Frame:
         """Draw one frame; returns the image (None with read=False: the frame stays in
         `self.fbo`), the wall time to the finished frame and, with stats=True, the
         tessellation statistics (read once, after the frame). The classifier's counts drive
@@ -320,30 +352,34 @@ class Renderer:
         `beaming` 3 or 4: a self-luminous object's intensity times g^3 or g^4 (0: off).
         `lensing=False`: flat space, to show what lensing does: straight rays (a pinhole
         perspective of the primary image only), the hole a black sphere of radius 1, the sky
-        unbent."""
+        unbent. `profile=True`: the wall time of each pass (`Frame.profile`, ms summed over
+        orders and objects), the pipeline drained round each, so the frame is slower."""
         if beaming not in (0, 3, 4):
             raise ValueError(f"beaming must be 0 (off), 3 or 4, got {beaming!r}")
         if tuple(camera.size) != self.size:
             raise ValueError(f"camera size {camera.size} differs from the renderer's {self.size}")
         ctx = self.ctx
+        timer = _PassTimer(ctx, profile)
         t0 = time.perf_counter()
         self.fbo.use()
         ctx.viewport = (0, 0, *self.size)
         self.fbo.clear(depth=1.0)
         ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
-        self._camera_uniforms(self.background, camera)
-        put(self.background, "bhlut_background", tuple(float(c) for c in background))
-        v_cam = float(np.linalg.norm(np.asarray(camera.position, np.float64)))
-        put(self.background, "bhlut_cos_shadow",
-            shadow_cos(camera) if lensing else float(np.sqrt(1.0 - 1.0 / v_cam ** 2)))
-        put(self.background, "bhlut_lensing", 1.0 if lensing else 0.0)
         sky = sky or sky_mod.Sky()
-        put(self.background, "bhlut_sky_kind", sky_mod.KINDS.index(sky.kind))
-        if sky.kind != "none":
+        flat = sky.kind == "none"
+        bg = self.backgrounds[flat]
+        self._camera_uniforms(bg, camera)
+        put(bg, "bhlut_background", tuple(float(c) for c in background))
+        v_cam = float(np.linalg.norm(np.asarray(camera.position, np.float64)))
+        put(bg, "bhlut_cos_shadow",
+            shadow_cos(camera) if lensing else float(np.sqrt(1.0 - 1.0 / v_cam ** 2)))
+        put(bg, "bhlut_lensing", 1.0 if lensing else 0.0)
+        put(bg, "bhlut_sky_kind", sky_mod.KINDS.index(sky.kind))
+        if not flat:
             self._sky_textures(sky)
             hi, lo = edge_split(v_cam)
-            put(self.background, "bhlut_sky_edge", (float(hi), float(lo)))
-            put(self.background, "bhlut_sky_lensing", 1.0 if sky.lensing and lensing else 0.0)
+            put(bg, "bhlut_sky_edge", (float(hi), float(lo)))
+            put(bg, "bhlut_sky_lensing", 1.0 if sky.lensing and lensing else 0.0)
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.depth_func = "<"
         ctx.patch_vertices = 3
@@ -389,8 +425,9 @@ class Renderer:
                 prog = progs[f"pass{k}"]
                 set_object(prog, i)
                 put(prog, "bhlut_count", count)
-                prog.run(group_x=(count + 63) // 64 if groups is None else groups)
-                ctx.memory_barrier()
+                with timer(f"compute pass {k}"):
+                    prog.run(group_x=(count + 63) // 64 if groups is None else groups)
+                    ctx.memory_barrier()
         per_slot = stride // COMMAND_BYTES
         counts = None if self.indirect else \
             np.frombuffer(self.stats_buf.read(), np.uint32).reshape(-1, stride // 4)
@@ -405,17 +442,19 @@ class Renderer:
             for (kind, mode), cmd in ((("plain", moderngl.TRIANGLES), CMD_PLAIN), (tess, CMD_TESS),
                                       (("polar", moderngl.PATCHES), CMD_POLAR)):
                 set_object(progs[kind], i)
-                if counts is None:
-                    model.vaos[o, kind].render_indirect(
-                        self.stats_buf, mode, count=1,
-                        first=s * per_slot + 4 * cmd // COMMAND_BYTES)
-                elif counts[s, cmd]:
-                    model.vaos[o, kind].render(mode, vertices=int(counts[s, cmd]))
+                with timer(f"draw {kind} (order {o})"):
+                    if counts is None:
+                        model.vaos[o, kind].render_indirect(
+                            self.stats_buf, mode, count=1,
+                            first=s * per_slot + 4 * cmd // COMMAND_BYTES)
+                    elif counts[s, cmd]:
+                        model.vaos[o, kind].render(mode, vertices=int(counts[s, cmd]))
         # the background last, at the far plane behind everything drawn: the depth test keeps
         # the sky's per-pixel work (lookup, star search) to the pixels the objects leave open
         ctx.depth_func = "<="
         ctx.depth_mask = False
-        self.bg_vao.render(moderngl.TRIANGLES, vertices=3)
+        with timer("background"):
+            self.bg_vaos[flat].render(moderngl.TRIANGLES, vertices=3)
         ctx.depth_mask = True
         ctx.depth_func = "<"
         if read:
@@ -439,7 +478,7 @@ class Renderer:
             counts[:, STATS.index("polar")] = counts[:, CMD_POLAR] // 9
             sums = counts[:, :len(STATS)].sum(0)
             totals = dict(zip(STATS, (int(c) for c in sums)))
-        return Frame(img, totals, seconds)
+        return Frame(img, totals, seconds, timer.result())
 
     def _blank_stats(self, n_slots: int) -> bytes:
         """Zeroed statistics blocks with instanceCount = 1 in both draw commands (kept)."""

@@ -314,6 +314,26 @@ def test_tessellation_statistics_follow_the_rule(renderers):
     assert s_loose["tessellated"] == 0
 
 
+def test_pass_profile_times_every_pass_and_leaves_the_image(renderers):
+    """render(profile=True) reports each pass that ran (compute passes, each list's draw for
+    both orders, the background; ms >= 0, the tessellation draw of a model behind the hole
+    well above zero) and draws the same image as without."""
+    size = (200, 150)
+    cam = looking_at((0.0, 0.0, -20.0), fov_deg=60.0, size=size)
+    r = renderers(size)
+    item = [DrawItem(r.upload(models.apollo()), place((0.3, 0.0, 10.0), 2.0))]
+    plain = r.render(cam, item)
+    prof = r.render(cam, item, profile=True)
+    assert np.array_equal(plain.image, prof.image)
+    assert plain.profile == {}
+    expected = ({f"compute pass {k}" for k in range(1, 7)} | {"background"}
+                | {f"draw {kind} (order {o})" for kind in ("plain", "tess", "polar")
+                   for o in (1, 2)})
+    assert set(prof.profile) == expected
+    assert all(ms >= 0 for ms in prof.profile.values())
+    assert prof.profile["draw tess (order 1)"] > 0.05
+
+
 # ---------------------------------------------------------------- horizon, colour
 def test_object_through_the_horizon_and_colour_shift(renderers):
     """A sphere straddling the horizon draws without GL errors and without triangles inside

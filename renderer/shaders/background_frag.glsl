@@ -95,6 +95,9 @@ void main() {
     vec3 d = bhlut_aberrate(normalize(bhlut_cam * vec3(bg_ndc / bhlut_focal, 1.0)),
                             -bhlut_observer_beta).xyz;
     bool shadow = dot(d, -normalize(bhlut_viewer)) > bhlut_cos_shadow;
+#ifdef BHLUT_FLAT_BACKGROUND
+    frag = vec4(shadow ? vec3(0.0) : bhlut_background, 1.0);
+#else
     if (bhlut_sky_kind == BHLUT_SKY_NONE || bhlut_lensing < 0.5) {
         if (shadow || bhlut_sky_kind == BHLUT_SKY_NONE) {
             frag = vec4(shadow ? vec3(0.0) : bhlut_background, 1.0);
@@ -114,4 +117,5 @@ void main() {
     else if (bhlut_sky_kind == BHLUT_SKY_STARS) c = bhlut_stars(n.xyz, dx, dy);
     else if (bhlut_sky_kind == BHLUT_SKY_IMAGE) c = bhlut_image(n.xyz, dx, dy);
     frag = vec4(c, 1.0);
+#endif
 }
