@@ -3,8 +3,10 @@
 For RK4 step counts 16..512, float32 and float64, both orders: solves per second (best of
 three runs on 200,000 uniform-domain points, compiled first) and max/mean |psi error| against
 the closed form (Carlson R_F, tests/reference.py) on 20,567 points: 10,000 log-uniform radii,
-10,000 uniform radii and the domain's edges. The truth is computed at the inputs rounded to the
-solver's dtype. Writes benchmarks/results/bvp.{json,md,png}.
+10,000 uniform radii and the domain's edges. The truth is computed at the float64 inputs: the
+solver forms v - 1, p - 1 and v - p in float64 before rounding (`bvp.Inputs`), so it answers
+for them (a truth at float32-rounded inputs put errors of 5e-4 deg on viewers at v = 1.0005,
+where rounding v moves v - 1 by 1e-4 relative). Writes benchmarks/results/bvp.{json,md,png}.
 
 Speed (issue 17's table): solves per second of `bhlut.solve` (float32, 64 steps, 200,000
 rays; v, p uniform and log-uniform in (1, 1000]) for both orders, beside a plain bisection
@@ -149,10 +151,8 @@ def main(argv=None):
     tt = rng.uniform(0, np.pi, n_time)
     rows = []
     truth = {}
-    for dtype in ("float32", "float64"):
-        Vr, Pr, Tr = (x.astype(dtype).astype(float) for x in (V, P, T))
-        for order in (1, 2):
-            truth[dtype, order] = reference_psi(Vr, Pr, Tr, order)
+    for order in (1, 2):
+        truth["float32", order] = truth["float64", order] = reference_psi(V, P, T, order)
     for dtype in ("float32", "float64"):
         for order in (1, 2):
             for steps in steps_list:

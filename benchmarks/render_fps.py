@@ -183,9 +183,11 @@ def markdown(p) -> str:
         lines.append(f"| {r['alpha_deg']} | {r['triangles']} | {r['fps']:.1f} | "
                      f"{r['peer_fps']} | {r['fps'] / r['peer_fps']:.2f} | "
                      f"{2 * r['peer_fps']:.1f} |")
-    lines += ["", "## Where a frame's time goes (GL timer queries, ms, mean over the orbit)", "",
-              "The queries wait for each pass, so these frames are slower than the ones above; "
-              "the split, not the sum, is the point.", ""]
+    lines += ["", "## Where a frame's time goes (ms a pass, mean over the orbit)", "",
+              "`render(profile=True)`: the wall time of each pass with the GL pipeline drained "
+              "(glFinish) before and after it (llvmpipe's timer queries time the submission, "
+              "not the deferred rasterisation). The drains make these frames slower than the "
+              "ones above; the split, not the sum, is the point.", ""]
     prof_rows = [(f"{r['model']} {','.join(map(str, r['orders']))}", r["profile_ms"])
                  for r in p["rows"]] + [(f"peer {r['alpha_deg']}", r["profile_ms"])
                                         for r in p.get("peer", [])]

@@ -284,8 +284,10 @@ def _solve(x: Inputs, guess=None, *, order, steps, newton_steps, r_max=R_MAX, co
     if guess is None:
         if order == 1:
             # Start from the flat-space direction, cot psi_flat (psi_flat: `geodesic.flat_psi`)
+            # (|sin|: float32's pi rounds up, and sin(theta) came out negative at theta = pi,
+            # a start on the wrong side: 178 deg off with 16 steps)
             half = jnp.sin(0.5 * sweep_s)
-            guess = (vmp + 2 * p_s * half * half) / (p_s * jnp.sin(sweep_s))
+            guess = (vmp + 2 * p_s * half * half) / (p_s * jnp.abs(jnp.sin(sweep_s)))
         else:
             # Secondary rays pass close to the photon sphere: start from its critical angle
             # psi_c (the bracket takes care of the logarithmic winding)

@@ -93,7 +93,9 @@ class SafeguardedNewton(optx.AbstractRootFinder):
         small = step <= scale
         closed = width <= scale
         if self.resolution is not None:
-            res = self.resolution(y)
+            # at both ends of the step: from a start where the wanted quantity resolves
+            # nothing (psi next to pi for q -> -inf) a long step would look small
+            res = jnp.minimum(self.resolution(y), self.resolution(jnp.where(ok, y_newton, y)))
             small = small | (step <= res)
             closed = closed | (width <= res)
         # An element has converged when a Newton step (not a bisection) was small, or the

@@ -182,6 +182,16 @@ def test_float32_regressions():
     # ray's direction (gamma came out 0 instead of pi)
     s = solve(np.full(4, 1.4), np.full(4, 900.0), 7e-12, 1)
     np.testing.assert_allclose(np.asarray(s.gamma, np.float64), np.pi, atol=1e-6)
+    # order 1 at theta = pi (the vertex behind the hole): float32's pi rounds up, sin(theta)
+    # came out negative and put the flat-space start on the wrong side, from where a long
+    # step looked small in psi (178 deg off with 16 steps; 64 steps hid it behind the coarse
+    # solves). Same steps in both precisions, so the truncation error cancels.
+    v, p = np.full(4, 100.0), np.array([10.0, 1.5, 2.0, 1.01])
+    for steps in (16, 64):
+        s32 = solve(v, p, np.pi, 1, steps=steps)
+        s64 = solve(v, p, np.pi, 1, steps=steps, dtype="float64")
+        err = np.degrees(np.abs(np.asarray(s32.psi, np.float64) - np.asarray(s64.psi)))
+        assert bool(np.all(s32.converged)) and err.max() < 1e-4, (steps, err)
 
 
 # Table.sample (the renderer's lookup) over the domain and its edges: finite everywhere, and
