@@ -3,7 +3,10 @@
 One function builds every shape (`build_layers`: 3D tables, slabs, viewer slices); `build`
 (one mesh for every order of a preset encoding), `build_orders` (each order on its own mesh)
 and `at_viewer` (the viewer slices of a table's layers) are the common cases. Chunked over
-viewer slices and sharded over JAX devices.
+viewer slices and sharded over JAX devices; across processes and hosts (JAX's multi-process
+runtime, `jax.distributed.initialize`: `distributed`) each process solves every n-th chunk and
+the chunks are gathered to all (CPU collectives through gloo), so a table built by n processes
+is the one built by one.
 """
 
 from __future__ import annotations
@@ -57,7 +60,9 @@ def build_layers(layers, *, steps: int = 64, dtype: str = "float64",
       up to 0.03 deg, while in the mesh's own coordinates the node is well defined.
     - `chunk_nodes`: nodes solved at once (bounds memory: about 1 KB of work space a node).
     - `progress`: show a progress bar (tqdm) on stderr.
-    - `devices`: JAX devices to shard each chunk over (default: all).
+    - `devices`: JAX devices of this process to shard each chunk over (default: all local).
+      Under `jax.distributed` (more than one process) each process solves every n-th chunk
+      and every process returns the whole table.
 
     **Returns:** a `Table` (`info`: build_seconds, steps, dtype, devices). Raises
     `RuntimeError` if any node fails to converge.
@@ -65,7 +70,8 @@ def build_layers(layers, *, steps: int = 64, dtype: str = "float64",
     from tqdm import tqdm
 
     layers = list(layers)
-    devices = list(jax.devices() if devices is None else devices)
+    devices = list(jax.local_devices() if devices is None else devices)
+    n_proc, rank = jax.process_count(), jax.process_index()
     sharding = None
     if len(devices) > 1:
         from jax.sharding import Mesh, NamedSharding, PartitionSpec
@@ -78,23 +84,50 @@ def build_layers(layers, *, steps: int = 64, dtype: str = "float64",
     for lay in layers:
         grid = lay.grid
         slices = max(1, min(grid.nv, chunk_nodes // (grid.nu * grid.nt)))
-        out = np.empty((grid.nv, grid.nu, grid.nt, 4), np.float32)
-        for start in range(0, grid.nv, slices):
+        if n_proc > 1:   # at least one chunk a process, so that every process has work
+            slices = max(1, min(slices, -(-grid.nv // n_proc)))
+        out = np.zeros((grid.nv, grid.nu, grid.nt, 4), np.float32)
+        failed = 0
+        for chunk, start in enumerate(range(0, grid.nv, slices)):
             iv = np.arange(start, min(grid.nv, start + slices))
+            if chunk % n_proc != rank:
+                bar.update(iv.size * grid.nu * grid.nt)
+                continue
             v, p, theta, u, theta_c = lay.nodes(iv)
             if sharding is not None and v.size % len(devices) == 0:
                 v, p, theta = (jax.device_put(x.ravel(), sharding) for x in (v, p, theta))
             vals, ok = node_values(lay, v, p, theta, u, theta_c, steps, dtype)
-            if not ok.all():
-                raise RuntimeError(f"{int(np.sum(~ok))} table nodes did not converge "
-                                   f"(order {lay.order})")
+            failed += int(np.sum(~ok))
             out[iv] = vals.reshape(len(iv), grid.nu, grid.nt, 4)
             bar.update(vals.shape[0])
+        if n_proc > 1:
+            out, failed = _gather_chunks(out, failed, slices, n_proc)
+        if failed:
+            raise RuntimeError(f"{failed} table nodes did not converge (order {lay.order})")
         data[lay.order] = out
     bar.close()
     info = {"build_seconds": time.perf_counter() - t0, "steps": steps, "dtype": dtype,
-            "devices": len(devices)}
+            "devices": len(devices), "processes": n_proc}
     return Table({lay.order: lay for lay in layers}, data, info)
+
+
+def _gather_chunks(out, failed: int, slices: int, n_proc: int):
+    """Every process's chunks (chunk c solved by process c mod n_proc) in one array, on every
+    process, and the total of non-converged nodes."""
+    from jax.experimental import multihost_utils
+
+    parts = np.asarray(multihost_utils.process_allgather(out))     # (n_proc, nv, nu, nt, 4)
+    fails = np.asarray(multihost_utils.process_allgather(np.int64(failed)))
+    owner = (np.arange(out.shape[0]) // slices) % n_proc
+    return parts[owner, np.arange(out.shape[0])], int(fails.sum())
+
+
+def distributed(coordinator: str, processes: int, process_id: int) -> None:
+    """Join JAX's multi-process runtime (before any other JAX call): `coordinator` is
+    host:port of process 0, reachable by all; CPU collectives go through gloo."""
+    jax.config.update("jax_cpu_collectives_implementation", "gloo")
+    jax.distributed.initialize(coordinator_address=coordinator, num_processes=processes,
+                               process_id=process_id)
 
 
 def build(grid: Grid, params: MeshParams = MeshParams(), orders=(1, 2), *,

@@ -111,6 +111,10 @@ def _cmd_export(args) -> int:
         table.info["errors"] = [evaluate(table, protocol, args.errors, o, seed=HELD_OUT_SEED,
                                          progress=not args.quiet, ascend_from=32)
                                 for o in orders]
+    import jax
+
+    if jax.process_index() != 0:   # under BHLUT_COORDINATOR: the file is written once
+        return 0
     path = save_table(table, args.out)
     print(f"wrote {path} ({path.stat().st_size / 2**20:.1f} MiB): orders {orders}, "
           f"{table.shape} table, grids {[tuple(table.mesh(o)[0]) for o in orders]}, built in "
@@ -358,7 +362,8 @@ def build_parser() -> argparse.ArgumentParser:
 def _compilation_cache() -> None:
     """JAX's persistent compilation cache in the bhlut cache folder: a second run of a command
     reuses the compiled solver (most of a viewer slice's 12 s is compilation). BHLUT_JAX_CACHE=0
-    turns it off (the process's own compilations are then kept in memory only)."""
+    turns it off (the process's own compilations are then kept in memory only); a
+    JAX_COMPILATION_CACHE_DIR in the environment is used instead of the folder."""
     import os
 
     if os.environ.get("BHLUT_JAX_CACHE", "1") == "0":
@@ -368,15 +373,38 @@ def _compilation_cache() -> None:
     from .store import cache_dir
 
     try:
-        jax.config.update("jax_compilation_cache_dir", str(cache_dir() / "jax"))
+        jax.config.update("jax_compilation_cache_dir", os.environ.get(
+            "JAX_COMPILATION_CACHE_DIR") or str(cache_dir() / "jax"))
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
     except Exception:   # an older JAX without the options: compile as before
         pass
 
 
+def _distributed(parser) -> None:
+    """Join JAX's multi-process runtime when BHLUT_COORDINATOR (host:port of process 0) is
+    set, with BHLUT_PROCESSES and BHLUT_PROCESS_ID: `bhlut export` then builds each process's
+    share of the table and process 0 writes the file."""
+    import os
+
+    coord = os.environ.get("BHLUT_COORDINATOR")
+    if not coord:
+        return
+    try:
+        n, i = int(os.environ["BHLUT_PROCESSES"]), int(os.environ["BHLUT_PROCESS_ID"])
+    except (KeyError, ValueError):
+        parser.error("BHLUT_COORDINATOR needs BHLUT_PROCESSES and BHLUT_PROCESS_ID "
+                     "(whole numbers)")
+    if not (n >= 1 and 0 <= i < n):
+        parser.error(f"BHLUT_PROCESS_ID must be in [0, BHLUT_PROCESSES), got {i} of {n}")
+    from .build import distributed
+
+    distributed(coord, n, i)
+
+
 def main(argv=None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    _distributed(parser)
     if getattr(args, "steps", 1) < 1:
         parser.error(f"--steps must be at least 1, got {args.steps}")
     if args.command == "solve" and not (0.0 <= args.theta_deg <= 180.0):

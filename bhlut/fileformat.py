@@ -65,7 +65,8 @@ def _header(table: Table) -> dict:
         "layers": [table.layers[o].describe() for o in table.orders],
         "constants": {"r_bh": mesh.R_BH, "v_lo": mesh.V_LO, "r_max": mesh.R_MAX},
         "orders": list(table.orders), "encoding": table.encoding, "dtype": "<f4",
-        "solver": {k: table.info[k] for k in ("steps", "dtype") if k in table.info},
+        "solver": {k: table.info[k] for k in ("steps", "dtype", "processes")
+                   if k in table.info},
         "info": {k: table.info[k] for k in ("viewer", "refine", "domain") if k in table.info},
         "errors": table.info.get("errors"),
         "created": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),

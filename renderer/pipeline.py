@@ -103,6 +103,36 @@ def shadow_cos(camera: Camera) -> float:
     return float(np.cos(float(shadow_psi(v))))
 
 
+def shadow_scissor(camera: Camera, cos_shadow: float, margin: float = 2.0):
+    """The pixel box (x, y, w, h; GL's origin at the bottom left) that holds the hole's shadow
+    (the cone of directions within acos(cos_shadow) of the hole), for a static camera: "full"
+    where the cone reaches behind the camera (or the camera moves: aberration bends the cone),
+    None where it misses the view. From 256 directions on the cone's edge: between them the
+    projected conic bulges by under 1e-4 of its size, inside the margin of 2 px."""
+    if any(float(b) != 0.0 for b in camera.velocity):
+        return "full"
+    pos = np.asarray(camera.position, np.float64)
+    h = -pos / np.linalg.norm(pos)
+    half = float(np.arccos(np.clip(cos_shadow, -1.0, 1.0)))
+    e1 = np.cross(h, [1.0, 0.0, 0.0] if abs(h[0]) < 0.9 else [0.0, 1.0, 0.0])
+    e1 /= np.linalg.norm(e1)
+    e2 = np.cross(h, e1)
+    phi = np.linspace(0.0, 2.0 * np.pi, 256, endpoint=False)[:, None]
+    d = np.cos(half) * h + np.sin(half) * (np.cos(phi) * e1 + np.sin(phi) * e2)
+    fwd = camera.basis()[:, 2]
+    if half > np.radians(80.0) or np.min(d @ fwd) < 0.05:
+        return "full"
+    xy = camera.pixel(d)
+    w, hgt = camera.size
+    x0, x1 = np.min(xy[:, 0]) - margin, np.max(xy[:, 0]) + margin
+    y0, y1 = hgt - np.max(xy[:, 1]) - margin, hgt - np.min(xy[:, 1]) + margin   # GL: y up
+    x0, y0 = max(0, int(np.floor(x0))), max(0, int(np.floor(y0)))
+    x1, y1 = min(w, int(np.ceil(x1))), min(hgt, int(np.ceil(y1)))
+    if x1 <= x0 or y1 <= y0:
+        return None
+    return (x0, y0, x1 - x0, y1 - y0)
+
+
 def _mat3(m):
     return tuple(np.asarray(m, np.float64).T.ravel())   # column-major
 
@@ -363,16 +393,19 @@ class Renderer:
         t0 = time.perf_counter()
         self.fbo.use()
         ctx.viewport = (0, 0, *self.size)
-        self.fbo.clear(depth=1.0)
-        ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         sky = sky or sky_mod.Sky()
         flat = sky.kind == "none"
+        # the flat colour by the clear; the background pass then only draws the shadow's box
+        self.fbo.clear(*((float(c) for c in background) if flat else (0.0, 0.0, 0.0)), 1.0,
+                       depth=1.0)
+        ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         bg = self.backgrounds[flat]
         self._camera_uniforms(bg, camera)
         put(bg, "bhlut_background", tuple(float(c) for c in background))
         v_cam = float(np.linalg.norm(np.asarray(camera.position, np.float64)))
-        put(bg, "bhlut_cos_shadow",
-            shadow_cos(camera) if lensing else float(np.sqrt(1.0 - 1.0 / v_cam ** 2)))
+        cos_shadow = shadow_cos(camera) if lensing else float(np.sqrt(1.0 - 1.0 / v_cam ** 2))
+        put(bg, "bhlut_cos_shadow", cos_shadow)
+        box = shadow_scissor(camera, cos_shadow) if flat else "full"
         put(bg, "bhlut_lensing", 1.0 if lensing else 0.0)
         put(bg, "bhlut_sky_kind", sky_mod.KINDS.index(sky.kind))
         if not flat:
@@ -454,7 +487,10 @@ class Renderer:
         ctx.depth_func = "<="
         ctx.depth_mask = False
         with timer("background"):
-            self.bg_vaos[flat].render(moderngl.TRIANGLES, vertices=3)
+            if box is not None:
+                ctx.scissor = None if box == "full" else box
+                self.bg_vaos[flat].render(moderngl.TRIANGLES, vertices=3)
+                ctx.scissor = None
         ctx.depth_mask = True
         ctx.depth_func = "<"
         if read:

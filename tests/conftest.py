@@ -3,6 +3,13 @@ import sys
 
 sys.path.insert(0, os.path.dirname(__file__))
 
+# One JAX compilation cache for the whole run, shared by the xdist workers and the CLI
+# subprocesses (`bhlut.cli` keeps a JAX_COMPILATION_CACHE_DIR it finds): the same solver
+# variants are otherwise compiled again in every process, about a minute of the suite.
+os.environ.setdefault("JAX_COMPILATION_CACHE_DIR", os.path.join(
+    __import__("tempfile").gettempdir(), f"bhlut-tests-jax-cache-{os.getuid()}"))
+os.environ.setdefault("JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS", "0.5")
+
 import jax  # noqa: E402
 
 jax.config.update("jax_enable_x64", True)

@@ -314,6 +314,25 @@ def test_tessellation_statistics_follow_the_rule(renderers):
     assert s_loose["tessellated"] == 0
 
 
+@pytest.mark.parametrize("target", [(0.0, 0.0, 0.0), (4.0, 2.5, 0.0), (0.0, 30.0, 10.0)])
+def test_background_drawn_in_the_shadow_box_only_is_the_same_image(renderers, monkeypatch,
+                                                                    target):
+    """The flat background is the clear colour, and the background pass draws only the
+    shadow's pixel box (`shadow_scissor`): the image must equal the full-screen pass's, bit for
+    bit, with the shadow centred, cut by the image's edge, and out of view."""
+    from renderer import pipeline
+
+    size = (200, 150)
+    cam = looking_at((0.0, 2.0, -12.0), target, fov_deg=50.0, size=size)
+    r = renderers(size)
+    item = [DrawItem(r.upload(models.apollo()), place((3.0, 0.0, 4.0), 1.0))]
+    boxed = r.render(cam, item).image
+    monkeypatch.setattr(pipeline, "shadow_scissor", lambda *a, **k: "full")
+    full = r.render(cam, item).image
+    assert np.array_equal(boxed, full)
+    assert (full.max(axis=2) == 0).sum() > 0 or target[1] > 10   # the shadow is in view
+
+
 def test_pass_profile_times_every_pass_and_leaves_the_image(renderers):
     """render(profile=True) reports each pass that ran (compute passes, each list's draw for
     both orders, the background; ms >= 0, the tessellation draw of a model behind the hole

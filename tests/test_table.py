@@ -308,3 +308,36 @@ def test_store_keys_by_content_and_rebuilds_damage(tmp_path):
     c = store.table(layers, quiet=True, folder=tmp_path)
     np.testing.assert_array_equal(c.data[2], a.data[2])
     assert load_table(path).layers == a.layers
+
+
+def test_two_processes_build_the_one_process_table(tmp_path):
+    """`bhlut export` run as two processes of JAX's multi-process runtime (loopback only, CPU
+    collectives through gloo): each solves every other chunk of viewer slices, process 0 writes
+    the file once, and its table equals a one-process export node for node (that one runs
+    after, on the compilations the two left in the store's JAX cache)."""
+    import socket
+
+    with socket.socket() as s:   # a free port on the loopback address
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+
+    def export(out, **env):
+        cmd = [sys.executable, "-m", "bhlut", "export", "--memory", "256KB", "--orders", "1",
+               "--quiet", "--out", str(tmp_path / out)]
+        return subprocess.Popen(cmd, env={**os.environ, "BHLUT_CACHE_DIR": str(tmp_path / "c"),
+                                          **env},
+                                stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+
+    procs = [export("two.bhlut", BHLUT_COORDINATOR=f"127.0.0.1:{port}", BHLUT_PROCESSES="2",
+                    BHLUT_PROCESS_ID=str(i)) for i in range(2)]
+    results = [p.communicate(timeout=300) for p in procs]
+    for p, (_, err) in zip(procs, results):
+        assert p.returncode == 0, err[-2000:]
+    assert "wrote" in results[0][0] and "wrote" not in results[1][0]
+    single = export("one.bhlut")
+    _, err = single.communicate(timeout=300)
+    assert single.returncode == 0, err[-2000:]
+    two, one = load_table(tmp_path / "two.bhlut"), load_table(tmp_path / "one.bhlut")
+    assert two.info["processes"] == 2 and one.info["processes"] == 1
+    assert two.layer(1).grid.nv >= 2   # at least one chunk each
+    assert np.array_equal(two.data[1], one.data[1])
