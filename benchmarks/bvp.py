@@ -30,6 +30,9 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 import bhlut  # noqa: E402
+import jax  # noqa: E402
+import jax.numpy as jnp  # noqa: E402
+from bhlut import geodesic  # noqa: E402
 from common import RESULTS, run_at_revision, write  # noqa: E402
 from helpers import domain_points  # noqa: E402
 from reference import reference_psi  # noqa: E402
@@ -48,51 +51,54 @@ def speed_inputs(n=SPEED_N):
 
 def bisection_shooter(v, p, theta, order, steps=64, iterations=40):
     """The plain method: bisection on psi in [0, pi] of the end point of one RK4 ray, float64."""
-    import jax
-    import jax.numpy as jnp
-    from bhlut import geodesic
+    return _shooter(*(np.asarray(a, np.float64) for a in (v, p, theta)), order=order,
+                    steps=steps, iterations=iterations)
 
-    @jax.jit
-    def run(v, p, theta):
-        sweep = theta if order == 1 else 2 * np.pi - theta
-        u0, up = 1 / v, 1 / p
-        k0 = u0 * jnp.sqrt(1 - u0)
 
-        def body(_, lohi):
-            lo, hi = lohi
-            mid = 0.5 * (lo + hi)
-            du, _w = geodesic.shoot(u0, k0 / jnp.tan(mid), sweep, steps)
-            below = u0 + du > up  # arrives inside p: the root lies at larger psi
-            return jnp.where(below, mid, lo), jnp.where(below, hi, mid)
+def _shooter_impl(v, p, theta, order, steps, iterations):
 
-        lo, hi = jax.lax.fori_loop(0, iterations, body, (jnp.zeros_like(v), jnp.full_like(v, np.pi)))
-        return 0.5 * (lo + hi)
+    sweep = theta if order == 1 else 2 * np.pi - theta
+    u0, up = 1 / v, 1 / p
+    k0 = u0 * jnp.sqrt(1 - u0)
 
-    return run(*(np.asarray(a, np.float64) for a in (v, p, theta)))
+    def body(_, lohi):
+        lo, hi = lohi
+        mid = 0.5 * (lo + hi)
+        du, _w = geodesic.shoot(u0, k0 / jnp.tan(mid), sweep, steps)
+        below = u0 + du > up  # arrives inside p: the root lies at larger psi
+        return jnp.where(below, mid, lo), jnp.where(below, hi, mid)
+
+    lo, hi = jax.lax.fori_loop(0, iterations, body, (jnp.zeros_like(v), jnp.full_like(v, np.pi)))
+    return 0.5 * (lo + hi)
+
+
+# compiled once (a jit made inside each call was traced again at every timed call)
+_shooter = jax.jit(_shooter_impl, static_argnames=("order", "steps", "iterations"))
+
+
+def best_seconds(fn, rounds):
+    """Best wall time of `rounds` calls of fn (which blocks until its result is ready), after
+    one call that compiles."""
+    fn()
+    best = np.inf
+    for _ in range(rounds):
+        t0 = time.perf_counter()
+        fn()
+        best = min(best, time.perf_counter() - t0)
+    return best
 
 
 def speed(rounds=3):
     """{case: solves per second}, best of `rounds`, of the importable bhlut."""
-    import jax
-
     out = {}
     for name, (v, p, t) in speed_inputs().items():
         for order in (1, 2):
-            bhlut.solve(v, p, t, order).psi.block_until_ready()
-            best = np.inf
-            for _ in range(rounds):
-                t0 = time.perf_counter()
-                bhlut.solve(v, p, t, order).psi.block_until_ready()
-                best = min(best, time.perf_counter() - t0)
-            out[f"solve {name} order {order}"] = v.size / best
+            secs = best_seconds(lambda: bhlut.solve(v, p, t, order).psi.block_until_ready(),
+                                rounds)
+            out[f"solve {name} order {order}"] = v.size / secs
     v, p, t = (a[:20_000] for a in speed_inputs()["uniform"])
-    jax.block_until_ready(bisection_shooter(v, p, t, 1))
-    best = np.inf
-    for _ in range(rounds):
-        t0 = time.perf_counter()
-        jax.block_until_ready(bisection_shooter(v, p, t, 1))
-        best = min(best, time.perf_counter() - t0)
-    out["bisection shooter uniform order 1"] = v.size / best
+    secs = best_seconds(lambda: jax.block_until_ready(bisection_shooter(v, p, t, 1)), rounds)
+    out["bisection shooter uniform order 1"] = v.size / secs
     return out
 
 

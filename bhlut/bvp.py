@@ -101,7 +101,7 @@ def solve(v, p, theta, order: int = 1, *, steps: int = 64, dtype="float32",
         raise ValueError(f"dtype must be float32 or float64, got dtype={dtype!r}")
     x = _inputs(v, p, theta, dt)
     kw = dict(order=order, steps=int(steps))
-    if isinstance(x.v, jax.core.Tracer) or x.v.size < 4 * _MIN_SECOND_PASS:
+    if isinstance(x.v, jax.core.Tracer) or x.v.size < 4 * _SECOND_PASS_SIZES[0]:
         return _solve(x, newton_steps=int(newton_steps), coarse_steps=_coarse(kw["steps"]),
                       **kw)[0]
     return _solve_two_pass(x, int(newton_steps), kw)
@@ -140,8 +140,7 @@ def _inputs(v, p, theta, dt) -> Inputs:
 # rays remain, 0.01 / 11 % of secondary ones. (From the flat or critical direction alone, 3
 # iterations left 8 / 60 % of primary rays and 8 iterations 0.3 % of secondary ones.)
 _FIRST_PASS = {1: 2, 2: 2}
-_MIN_SECOND_PASS = 256
-_SECOND_PASS_SIZES = (256, 4096, 65536)
+_SECOND_PASS_SIZES = (256, 4096, 65536)   # the first: batches below 4x it get no second pass
 
 
 def _coarse(steps):
@@ -199,7 +198,7 @@ def solve_nodes(v, p, theta, order: int, *, steps: int = 64, dtype="float32",
     the float64 root."""
     kw = dict(order=order, steps=int(steps), r_max=float(r_max))
     x = _inputs(v, p, theta, jnp.dtype(dtype))
-    if x.v.dtype != jnp.float64 or x.v.size < 4 * _MIN_SECOND_PASS:
+    if x.v.dtype != jnp.float64 or x.v.size < 4 * _SECOND_PASS_SIZES[0]:
         return _solve_two_pass(x, 40, kw)
     x32 = Inputs(*(a.ravel().astype(jnp.float32) for a in x))
     q32 = _solve(x32, newton_steps=1, coarse_steps=_coarse(int(steps)), values=False, **kw)
@@ -245,8 +244,8 @@ def _solve(x: Inputs, guess=None, *, order, steps, newton_steps, r_max=R_MAX, co
     v, p, theta = x.v, x.p, x.theta
     dt = v.dtype
     pi = jnp.asarray(np.pi, dt)
-    # the bracket's upper end: the largest value not above pi (float32's pi rounds up, and
-    # tan(psi) past pi has the wrong sign: gamma of outward rays came out 0 for pi)
+    # the largest value not above pi, psi's upper bound (float32's pi rounds up, and atan2's
+    # float32 result can be that rounded pi)
     pi_lo = jnp.asarray(np.pi if np.dtype(dt) == np.float64 else
                         np.nextafter(np.float32(np.pi), np.float32(0)), dt)
     # v - 1 > 0 rather than v > 1: v = 1 + 1e-9 rounds to 1 in float32, its difference does not
@@ -280,7 +279,7 @@ def _solve(x: Inputs, guess=None, *, order, steps, newton_steps, r_max=R_MAX, co
         return fn
 
     # the largest |q| a guess may have: sweeps below sqrt(tiny) are the radial stand-ins
-    q_max = float(1e3 / np.sqrt(float(jnp.finfo(dt).tiny)))
+    q_max = float(1e3 / np.sqrt(float(tiny)))
     if guess is None:
         if order == 1:
             # Start from the flat-space direction, cot psi_flat (psi_flat: `geodesic.flat_psi`)

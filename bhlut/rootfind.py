@@ -28,7 +28,7 @@ import optimistix as optx
 
 
 class _State(eqx.Module):
-    lower: jax.Array  # f(lower) has the sign of f at the bracket's lower end
+    lower: jax.Array  # the bracket (the root lies between)
     upper: jax.Array
     done: jax.Array
     seen_lo: jax.Array  # an f of the lower end's sign was seen (lower is a real bracket end)
@@ -87,7 +87,7 @@ class SafeguardedNewton(optx.AbstractRootFinder):
         y_bisect = _expand(0.5 * (_compact(lower) + _compact(upper)))
         y_new = jnp.where(ok, jnp.clip(y_newton, lower, upper), y_bisect)
         seen_lo = state.seen_lo | below
-        seen_hi = state.seen_hi | ~below & (f != 0)
+        seen_hi = state.seen_hi | (~below & (f != 0))
         step = jnp.abs(y_newton - y)
         width = upper - lower
         small = step <= scale

@@ -43,6 +43,7 @@ from bhlut.sky import edge_split
 from . import colour, sky as sky_mod
 from .camera import Camera
 from .model import outward
+from .project import perpendicular
 from .gl import create_context, header, set_uniform, shader_source
 from .lookup_gpu import set_mesh_uniforms, upload_table
 
@@ -114,8 +115,7 @@ def shadow_scissor(camera: Camera, cos_shadow: float, margin: float = 2.0):
     pos = np.asarray(camera.position, np.float64)
     h = -pos / np.linalg.norm(pos)
     half = float(np.arccos(np.clip(cos_shadow, -1.0, 1.0)))
-    e1 = np.cross(h, [1.0, 0.0, 0.0] if abs(h[0]) < 0.9 else [0.0, 1.0, 0.0])
-    e1 /= np.linalg.norm(e1)
+    e1 = perpendicular(h)
     e2 = np.cross(h, e1)
     phi = np.linspace(0.0, 2.0 * np.pi, 256, endpoint=False)[:, None]
     d = np.cos(half) * h + np.sin(half) * (np.cos(phi) * e1 + np.sin(phi) * e2)

@@ -13,7 +13,8 @@ from bhlut.geodesic import flat_psi
 from .observer import aberrate
 
 
-def _perp(n):
+def perpendicular(n):
+    """Unit vectors (..., 3) perpendicular to the unit vectors n."""
     a = np.where(np.abs(n[..., :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
     a = a - (a * n).sum(-1, keepdims=True) * n
     return a / np.linalg.norm(a, axis=-1, keepdims=True)
@@ -51,7 +52,7 @@ def image(table, order: int, viewer, points, beta=(0.0, 0.0, 0.0)):
     vh = V / v
     ph = P / np.maximum(p, 1e-20)[..., None]
     theta = np.arctan2(np.linalg.norm(np.cross(vh, ph), axis=-1), (ph * vh).sum(-1))
-    side = _unit_or(ph - (ph * vh).sum(-1, keepdims=True) * vh, _perp(np.broadcast_to(vh, P.shape)))
+    side = _unit_or(ph - (ph * vh).sum(-1, keepdims=True) * vh, perpendicular(np.broadcast_to(vh, P.shape)))
     # on the axis the limit from the side's direction (behind the hole +side, in front -side)
     behind = (ph * vh).sum(-1, keepdims=True) < 0
     tang = _unit_or(vh - (vh * ph).sum(-1, keepdims=True) * ph, np.where(behind, side, -side))
