@@ -13,9 +13,13 @@ Per object and ray order:
    before drawing) by a vertex stage that looks each vertex up in the table
    (`bhlut_project.glsl` on `bhlut_lookup.glsl`) and projects it by the static viewer's pinhole
    camera (`scene_vert.glsl` with BHLUT_PLAIN);
-3. the tessellation list goes through the tessellation stages (`scene_tesc.glsl` with the
-   levels, `scene_tese.glsl` looking up every generated vertex; near the axis the geometry
-   stage `scene_geom.glsl` cuts generated edges that still bend, or drops them);
+3. the tessellation list is cut by the compute tessellator (`scene_subdivide.glsl`: two more
+   compute passes, every generated vertex looked up and shaded on all cores, near the axis the
+   rule applied again to every generated triangle) and drawn by one indirect indexed draw whose
+   vertex stage only fetches (`scene_sub_vert.glsl`); `Renderer(tessellator="stages")` sends it
+   through GL's tessellation stages instead (`scene_tesc.glsl` with the levels,
+   `scene_tese.glsl` looking up every generated vertex, near the axis the geometry stage
+   `scene_geom.glsl` cutting generated edges that still bend, or dropping them), the way before;
 4. the polar list (primary-image triangles the axis pierces, which the paper's rule drops)
    goes through quad-domain tessellation in polar coordinates round the axis
    (`bhlut_polar.glsl`, `scene_polar_tesc.glsl`, `scene_polar_tese.glsl`).
@@ -23,8 +27,9 @@ Shading (Lambert and the colour-temperature shift, `bhlut_shade.glsl`) is per ve
 fragment stage (`scene_frag.glsl`) interpolates.
 The depth test on d sorts the images of both orders. A background pass draws the hole's
 shadow. Splitting the work this way is measured in benchmarks/render_fps.py: Mesa's
-tessellator runs on one thread and costs about 5 us a patch even with no cuts, so most
-triangles (those with straight edges) are kept out of it.
+tessellation stages run on one thread (about 5 us a patch even with no cuts, 1.6 us a generated
+triangle), so most triangles (those with straight edges) are kept out of any tessellator, and
+the rest are cut by compute passes, which llvmpipe runs on every core.
 """
 
 from __future__ import annotations
@@ -54,9 +59,16 @@ D_MAX = 1.0e5        # depth range of d mapped to the depth buffer (log scale)
 # (256) and of the 20-byte indirect draw command (moderngl addresses commands by index).
 STATS_STRIDE = 1280
 STATS = ("triangles", "tessellated", "depth_sum", "dropped", "culled", "plain", "sub_drawn",
-         "sub_dropped", "polar")
+         "sub_dropped", "polar", "sub_cut")
 CMD_PLAIN, CMD_TESS, CMD_POLAR = 10, 15, 20   # uint offsets of the draw commands in a block
 COMMAND_BYTES = 20
+# uint offsets in a statistics block of the compute tessellator's indirect dispatches (its
+# vertex pass, its triangle pass) and of the sizes it needs (scene_classify.glsl)
+SUB_VERTEX_GROUPS, SUB_UNIT_GROUPS, SUB_NEED_VERTICES, SUB_NEED_TRIANGLES = 25, 28, 31, 32
+SUB_VERTEX_BYTES, SUB_TRIANGLE_BYTES = 48, 12   # a generated vertex (3 vec4), index triangle
+SUB_START = 1 << 15     # the compute tessellator's first capacity (vertices, index triangles)
+SUB_MAX = 1 << 23       # and its largest (400 MB of vertices): beyond, the frame draws no patches
+TESSELLATORS = ("compute", "stages", "geometry")
 put = set_uniform
 
 
@@ -65,36 +77,48 @@ def _lib() -> str:
             + shader_source("bhlut_project.glsl"))
 
 
-def _programs(ctx, gs_tessellator: bool = False, light_time: bool = False) -> dict:
+def _programs(ctx, tessellator: str = "compute", light_time: bool = False) -> dict:
+    """The programs of one ray order: the compute passes (1-6 classify, 7-8 the compute
+    tessellator), and the draws: "plain", "polar" and the tessellation list's "tess"."""
     extra = ("BHLUT_LIGHT_TIME 1",) if light_time else ()
     head = header(*extra)
     lib = head + _lib()
     shade = shader_source("bhlut_shade.glsl")
+    edge = shader_source("bhlut_edge.glsl")
     frag = head + shader_source("scene_frag.glsl")
     plain = header("BHLUT_PLAIN 1", *extra) + _lib()
-    polar = lib + shader_source("bhlut_edge.glsl") + shader_source("bhlut_polar.glsl")
-    return {
+    polar = lib + edge + shader_source("bhlut_polar.glsl")
+    if tessellator == "compute":
+        tess = ctx.program(vertex_shader=head + shader_source("scene_sub_vert.glsl"),
+                           fragment_shader=frag)
+    elif tessellator == "stages":
+        tess = ctx.program(vertex_shader=lib + shader_source("scene_vert.glsl"),
+                           tess_control_shader=head + shader_source("scene_tesc.glsl"),
+                           tess_evaluation_shader=lib + shade + shader_source("scene_tese.glsl"),
+                           geometry_shader=lib + edge + shader_source("scene_geom.glsl"),
+                           fragment_shader=frag)
+    else:
+        tess = ctx.program(vertex_shader=lib + shader_source("scene_vert.glsl"),
+                           geometry_shader=lib + shade + shader_source("scene_gs_tess.glsl"),
+                           fragment_shader=frag)
+    progs = {
         "plain": ctx.program(vertex_shader=plain + shade + shader_source("scene_vert.glsl"),
                              fragment_shader=frag),
-        "tess": ctx.program(vertex_shader=lib + shader_source("scene_vert.glsl"),
-                            tess_control_shader=head + shader_source("scene_tesc.glsl"),
-                            tess_evaluation_shader=lib + shade + shader_source("scene_tese.glsl"),
-                            geometry_shader=lib + shader_source("bhlut_edge.glsl")
-                            + shader_source("scene_geom.glsl"),
-                            fragment_shader=frag),
+        "tess": tess,
         "polar": ctx.program(vertex_shader=lib + shader_source("scene_vert.glsl"),
                              tess_control_shader=polar + shader_source("scene_polar_tesc.glsl"),
                              tess_evaluation_shader=polar + shade
                              + shader_source("scene_polar_tese.glsl"),
-                             fragment_shader=frag),
-    } | ({"gs": ctx.program(vertex_shader=lib + shader_source("scene_vert.glsl"),
-                            geometry_shader=lib + shade + shader_source("scene_gs_tess.glsl"),
-                            fragment_shader=frag)} if gs_tessellator else {}) | {
-        f"pass{k}": ctx.compute_shader(
-        header(f"BHLUT_PASS {k}", f"BHLUT_BLOCK {COMPACT_BLOCK}", *extra) + _lib()
-        + shader_source("bhlut_edge.glsl") + shader_source("bhlut_polar.glsl")
-        + shader_source("scene_classify.glsl"))
-        for k in (1, 2, 3, 4, 5, 6)}
+                             fragment_shader=frag)}
+    for k in (1, 2, 3, 4, 5, 6):
+        progs[f"pass{k}"] = ctx.compute_shader(
+            header(f"BHLUT_PASS {k}", f"BHLUT_BLOCK {COMPACT_BLOCK}", *extra) + _lib() + edge
+            + shader_source("bhlut_polar.glsl") + shader_source("scene_classify.glsl"))
+    for k in (7, 8) if tessellator == "compute" else ():
+        progs[f"pass{k}"] = ctx.compute_shader(
+            header(f"BHLUT_PASS {k}", *extra) + _lib() + edge + shade
+            + shader_source("scene_subdivide.glsl"))
+    return progs
 
 
 def shadow_cos(camera: Camera) -> float:
@@ -200,7 +224,7 @@ class GpuModel:
     vertex arrays drawing them."""
 
     PER_ORDER = ("plain", "tess", "levels", "vimg", "edge_depth", "marks", "blocks",
-                 "levels_all", "polar", "polar_levels")
+                 "levels_all", "polar", "polar_levels", "sub_base", "sub_verts", "sub_index")
 
     def __init__(self, renderer, model):
         ctx = renderer.ctx
@@ -220,26 +244,64 @@ class GpuModel:
         self.tri_edges = ctx.buffer(np.ascontiguousarray(tri_edges, np.uint32).tobytes())
         self.blocks_n = (n + COMPACT_BLOCK - 1) // COMPACT_BLOCK
         sizes = {"plain": 12 * n, "tess": 12 * n, "levels": 16 * n, "vimg": 48 * self.vertices,
-                 "edge_depth": 4 * self.edges, "marks": 4 * n, "blocks": 12 * self.blocks_n,
-                 "levels_all": 16 * n, "polar": 36 * n, "polar_levels": 16 * n}
+                 "edge_depth": 4 * self.edges, "marks": 4 * n, "blocks": 24 * self.blocks_n,
+                 "levels_all": 16 * n, "polar": 36 * n, "polar_levels": 16 * n,
+                 "sub_base": 16 * n, "sub_verts": 0, "sub_index": 0}
+        self.compute_tess = renderer.tessellator == "compute"
+        start = SUB_START if self.compute_tess else 0
+        self.sub_caps = {o: (start, start) for o in renderer.orders}   # vertices, triangles
+        sizes["sub_verts"], sizes["sub_index"] = SUB_VERTEX_BYTES * start, SUB_TRIANGLE_BYTES * start
         for name in self.PER_ORDER:
             setattr(self, name, {o: ctx.buffer(reserve=max(sizes[name], 16))
                                  for o in renderer.orders})
+        self._renderer = renderer
         fmt = (self.vbo, "3f 3f 4f", "in_pos", "in_normal", "in_colour")
         self.vaos = {}
         for o, progs in renderer.programs.items():
             self.vaos[o, "plain"] = ctx.vertex_array(progs["plain"], [fmt], self.plain[o])
-            self.vaos[o, "tess"] = ctx.vertex_array(progs["tess"], [fmt], self.tess[o])
             self.vaos[o, "polar"] = ctx.vertex_array(progs["polar"], [fmt], self.polar[o])
-            if "gs" in progs:
-                self.vaos[o, "gs"] = ctx.vertex_array(progs["gs"], [fmt], self.tess[o])
+            self._tess_vao(o)
+
+    def _tess_vao(self, o):
+        ctx, progs = self._renderer.ctx, self._renderer.programs[o]
+        if (o, "tess") in self.vaos:
+            self.vaos[o, "tess"].release()
+        if self.compute_tess:   # no attributes: the vertex stage fetches by index
+            self.vaos[o, "tess"] = ctx.vertex_array(progs["tess"], [], self.sub_index[o],
+                                                    index_element_size=4)
+        else:
+            self.vaos[o, "tess"] = ctx.vertex_array(
+                progs["tess"], [(self.vbo, "3f 3f 4f", "in_pos", "in_normal", "in_colour")],
+                self.tess[o])
+
+    def grow(self, order: int, vertices: int, triangles: int) -> bool:
+        """Grow the compute tessellator's buffers of `order` to hold this many generated
+        vertices and index triangles (powers of 2, at most SUB_MAX); False where they could
+        not grow (or need not)."""
+        cv, ct = self.sub_caps[order]
+        nv = min(SUB_MAX, max(cv, 1 << max(int(vertices) - 1, 1).bit_length()))
+        nt = min(SUB_MAX, max(ct, 1 << max(int(triangles) - 1, 1).bit_length()))
+        if (nv, nt) == (cv, ct):
+            return False
+        ctx = self._renderer.ctx
+        for name, size in (("sub_verts", SUB_VERTEX_BYTES * nv), ("sub_index", SUB_TRIANGLE_BYTES * nt)):
+            getattr(self, name)[order].release()
+            getattr(self, name)[order] = ctx.buffer(reserve=size)
+        self.sub_caps[order] = (nv, nt)
+        self._tess_vao(order)
+        return True
+
+    def sub_bindings(self, order: int) -> list:
+        """Storage buffers in the binding order of scene_subdivide.glsl (from binding 1)."""
+        return [self.vbo, self.tess[order], self.levels[order], self.vimg[order],
+                self.sub_base[order], self.sub_verts[order], self.sub_index[order]]
 
     def bindings(self, order: int) -> list:
         """Storage buffers in the binding order of scene_classify.glsl (from binding 1)."""
         return [self.vbo, self.ibo, self.plain[order], self.tess[order], self.levels[order],
                 self.vimg[order], self.edge_buf, self.tri_edges, self.edge_depth[order],
                 self.marks[order], self.blocks[order], self.levels_all[order], self.polar[order],
-                self.polar_levels[order]]
+                self.polar_levels[order], self.sub_base[order]]
 
     def release(self):
         for vao in self.vaos.values():
@@ -256,12 +318,13 @@ class Renderer:
 
     def __init__(self, table, size, *, orders=None, ctx=None, max_depth: int = MAX_DEPTH,
                  tol_px: float = 1.0, cull: bool = True, all_tess: bool = False,
-                 sub_check: bool = True, gs_tessellator: bool = False, indirect: bool = True,
+                 sub_check: bool = True, tessellator: str = "compute", indirect: bool = True,
                  polar: bool = True, cache=None, light_time: bool = False):
         """`all_tess` sends every triangle through the tessellation stages and `sub_check=False`
         skips the rule on generated triangles: both only to measure the alternatives
-        (benchmarks/render_fps.py), as is `gs_tessellator` (the tessellation list cut by a
-        geometry shader, at most depth 3, instead of the tessellation stages) and
+        (benchmarks/render_fps.py), as are `tessellator="stages"` (the tessellation list
+        through GL's tessellation stages, the way before the compute tessellator),
+        `tessellator="geometry"` (cut by a geometry shader, at most depth 3) and
         `indirect=False` (the counts read back after the compute passes and the draws sized on
         the host: the frame waits for the GPU once; the way before indirect draws).
         `polar=False` drops the primary-image triangles the axis pierces, as the paper does,
@@ -279,9 +342,11 @@ class Renderer:
             raise ValueError(f"max_depth must be in [0, {MAX_DEPTH}], got {max_depth}")
         self.table = table
         ctx = self.ctx
-        self.gs_tessellator = bool(gs_tessellator)
+        if tessellator not in TESSELLATORS:
+            raise ValueError(f"tessellator must be one of {TESSELLATORS}, got {tessellator!r}")
+        self.tessellator = tessellator
         self.indirect = bool(indirect)
-        self.programs = {o: _programs(ctx, self.gs_tessellator, light_time) for o in self.orders}
+        self.programs = {o: _programs(ctx, tessellator, light_time) for o in self.orders}
         self.textures = {o: upload_table(ctx, table, o, linear=False) for o in self.orders}
         rgb, rng = colour.table()
         self.blackbody = ctx.texture((len(rgb), 1), 3, rgb.tobytes(), dtype="f4")
@@ -295,6 +360,7 @@ class Renderer:
                 put(prog, "bhlut_cull", 1.0 if cull else 0.0)
                 put(prog, "bhlut_all_tess", 1.0 if all_tess else 0.0)
                 put(prog, "bhlut_sub_check", 1.0 if sub_check else 0.0)
+                put(prog, "bhlut_compute_tess", 1.0 if tessellator == "compute" else 0.0)
                 put(prog, "bhlut_polar_on", 1.0 if polar else 0.0)
                 put(prog, "bhlut_depth_log", float(np.log1p(D_MAX)))
                 put(prog, "bhlut_bb_log_range", rng)
@@ -452,6 +518,8 @@ class Renderer:
             for j, b in enumerate(model.bindings(o)):
                 b.bind_to_storage_buffer(j + 1)
             nb = model.blocks_n
+            put(progs["pass5"], "bhlut_sub_vcap", model.sub_caps[o][0])
+            put(progs["pass5"], "bhlut_sub_tcap", model.sub_caps[o][1])
             for k, count, groups in ((1, model.vertices, None), (2, model.edges, None),
                                      (3, model.triangles, None), (4, model.triangles, nb),
                                      (5, nb, 1), (6, model.triangles, nb)):
@@ -461,10 +529,19 @@ class Renderer:
                 with timer(f"compute pass {k}"):
                     prog.run(group_x=(count + 63) // 64 if groups is None else groups)
                     ctx.memory_barrier()
+            if model.compute_tess:   # the compute tessellator, sized by pass 5 (indirect)
+                for j, b in enumerate(model.sub_bindings(o)):
+                    b.bind_to_storage_buffer(j + 1)
+                for k, at in ((7, SUB_VERTEX_GROUPS), (8, SUB_UNIT_GROUPS)):
+                    prog = progs[f"pass{k}"]
+                    set_object(prog, i)
+                    with timer(f"compute pass {k}"):
+                        prog.run_indirect(self.stats_buf, offset=s * stride + 4 * at)
+                        ctx.memory_barrier()
         per_slot = stride // COMMAND_BYTES
         counts = None if self.indirect else \
             np.frombuffer(self.stats_buf.read(), np.uint32).reshape(-1, stride // 4)
-        tess = ("gs", moderngl.TRIANGLES) if self.gs_tessellator else ("tess", moderngl.PATCHES)
+        tess_mode = moderngl.PATCHES if self.tessellator == "stages" else moderngl.TRIANGLES
         for s, (o, i) in enumerate(slots):
             progs, model = self.programs[o], items[i].model
             self.textures[o].use(0)
@@ -472,8 +549,10 @@ class Renderer:
             model.levels[o].bind_to_storage_buffer(5)
             model.polar_levels[o].bind_to_storage_buffer(14)
             model.vimg[o].bind_to_storage_buffer(6)
-            for (kind, mode), cmd in ((("plain", moderngl.TRIANGLES), CMD_PLAIN), (tess, CMD_TESS),
-                                      (("polar", moderngl.PATCHES), CMD_POLAR)):
+            model.sub_verts[o].bind_to_storage_buffer(15)
+            for kind, mode, cmd in (("plain", moderngl.TRIANGLES, CMD_PLAIN),
+                                    ("tess", tess_mode, CMD_TESS),
+                                    ("polar", moderngl.PATCHES, CMD_POLAR)):
                 set_object(progs[kind], i)
                 with timer(f"draw {kind} (order {o})"):
                     if counts is None:
@@ -505,15 +584,26 @@ class Renderer:
         if err != "GL_NO_ERROR":
             raise RuntimeError(f"OpenGL error while rendering: {err}")
         totals = {}
-        if stats:   # after the frame: no wait
+        if stats or any(it.model.compute_tess for it in items):   # after the frame: no wait
             counts = np.frombuffer(self.stats_buf.read(), np.uint32).reshape(-1, stride // 4)
             counts = counts[:len(slots)].astype(np.int64)
+            # the compute tessellator's buffers too small: grown, and the frame drawn again
+            grown = [items[i].model.grow(o, counts[s, SUB_NEED_VERTICES],
+                                         counts[s, SUB_NEED_TRIANGLES])
+                     for s, (o, i) in enumerate(slots)
+                     if items[i].model.compute_tess
+                     and (counts[s, SUB_NEED_VERTICES] > items[i].model.sub_caps[o][0]
+                          or counts[s, SUB_NEED_TRIANGLES] > items[i].model.sub_caps[o][1])]
+            if any(grown):
+                return self.render(camera, items, background=background, light=light,
+                                   ambient=ambient, colour_shift=colour_shift, read=read,
+                                   stats=stats, sky=sky, beaming=beaming, lensing=lensing,
+                                   profile=profile)
             # the list sizes are the draw commands' index counts (scene_classify.glsl)
             counts[:, STATS.index("plain")] = counts[:, CMD_PLAIN] // 3
-            counts[:, STATS.index("tessellated")] = counts[:, CMD_TESS] // 3
             counts[:, STATS.index("polar")] = counts[:, CMD_POLAR] // 9
             sums = counts[:, :len(STATS)].sum(0)
-            totals = dict(zip(STATS, (int(c) for c in sums)))
+            totals = dict(zip(STATS, (int(c) for c in sums))) if stats else {}
         return Frame(img, totals, seconds, timer.result())
 
     def _blank_stats(self, n_slots: int) -> bytes:

@@ -345,7 +345,7 @@ def test_pass_profile_times_every_pass_and_leaves_the_image(renderers):
     prof = r.render(cam, item, profile=True)
     assert np.array_equal(plain.image, prof.image)
     assert plain.profile == {}
-    expected = ({f"compute pass {k}" for k in range(1, 7)} | {"background"}
+    expected = ({f"compute pass {k}" for k in range(1, 9)} | {"background"}
                 | {f"draw {kind} (order {o})" for kind in ("plain", "tess", "polar")
                    for o in (1, 2)})
     assert set(prof.profile) == expected
@@ -594,7 +594,9 @@ def test_model_behind_the_hole_draws_no_chords(renderers, render_table, t):
         r = renderers(size, orders=(order,))
         frame = r.render(cam, [DrawItem(r.upload(model), m)], background=(0, 0, 0),
                          ambient=1.0, colour_shift=False, stats=True)
-        assert frame.stats["sub_dropped"] > 0 or frame.stats["dropped"] > 0
+        # the hard case: the rule on generated triangles cuts or drops some here (the compute
+        # tessellator's finer grid drops none at t = 0, the tessellation stages' dropped 85)
+        assert frame.stats["sub_dropped"] + frame.stats["sub_cut"] + frame.stats["dropped"] > 0
         d, _, _, _, ok = project.image(render_table, order, cam.position, surface)
         rs = np.linalg.norm(cam.pixel(d[ok]) - hole, axis=1)
         ys, xs = np.nonzero(frame.image.max(-1) > 40)
@@ -642,3 +644,52 @@ def test_shadow_radius_matches_traced_capture_angle(renderers, v):
     measured = 0.5 * (dark.max() + 1 - dark.min())          # half the dark run, in pixels
     expected = cam.focal_px * math.tan(traced_capture_angle(v))
     assert abs(measured - expected) <= 1.0, (measured, expected)
+
+
+def arcs_scene(r, size):
+    """The peer's scene near alignment (issue 17): observer at r = 20, a sphere of radius 0.5
+    at r = 3, 10 deg off the far axis, 25.2 deg field: its primary image an arc, much of it
+    tessellated near the axis."""
+    a = np.radians(170.0)
+    cam = looking_at((20.0, 0.0, 0.0), up=(0.0, 0.0, 1.0), fov_deg=25.2, size=size)
+    mesh = r.upload(models.sphere(radius=1.0))
+    return cam, [DrawItem(mesh, place((3 * np.cos(a), 3 * np.sin(a), 0.0), 0.5))]
+
+
+@pytest.mark.parametrize("tessellator", ["compute"])
+def test_tessellated_arcs_have_no_cracks(renderers, tessellator):
+    """The arc of a sphere near alignment, 800x600: no background pixel inside the lit image
+    (a hole of the filled mask). The arc is simply connected, so a hole is a crack between
+    patches: with generated edges on a patch's boundary cut (and the neighbour's not), the
+    compute tessellator opened 6 such pixels here, the tessellation stages' geometry stage 3."""
+    from scipy.ndimage import binary_fill_holes
+
+    size = (800, 600)
+    r = renderers(size, tessellator=tessellator)
+    cam, items = arcs_scene(r, size)
+    frame = r.render(cam, items, background=(0.0, 0.0, 1.0), stats=True)
+    assert frame.stats["tessellated"] > 100 and frame.stats["sub_cut"] > 0
+    lit = frame.image[..., 2] < 200     # the sphere is grey, the background blue, the hole black
+    assert lit.sum() > 10000
+    holes = binary_fill_holes(lit) & ~lit
+    assert holes.sum() == 0, list(zip(*np.nonzero(holes)))[:10]
+
+
+def test_compute_tessellator_grows_its_buffers(gl_ctx, render_table, renderers, monkeypatch):
+    """A renderer whose compute tessellator starts with room for 64 generated vertices grows
+    its buffers on the first frame that needs more, draws that frame again, and gives the image
+    of a renderer that had room from the start, bit for bit."""
+    from renderer import pipeline
+
+    size = (400, 300)
+    ref = renderers(size)
+    cam, items = arcs_scene(ref, size)
+    want = ref.render(cam, items)
+    monkeypatch.setattr(pipeline, "SUB_START", 64)
+    small = Renderer(render_table, size, ctx=gl_ctx)
+    cam, items2 = arcs_scene(small, size)
+    assert all(c == (64, 64) for c in items2[0].model.sub_caps.values())
+    got = small.render(cam, items2, stats=True)
+    assert all(c[0] > 64 and c[1] > 64 for c in items2[0].model.sub_caps.values())
+    assert got.stats["tessellated"] > 0
+    assert np.array_equal(got.image, want.image)

@@ -16,7 +16,7 @@ out vec4 te_colour;
 out float te_facing;
 
 layout(std430, binding = 0) buffer BhlutStats { uint bhlut_stats[]; };  // see scene_classify
-const int BHLUT_STAT_SUB_DRAWN = 6, BHLUT_STAT_SUB_DROPPED = 7;
+const int BHLUT_STAT_SUB_DRAWN = 6, BHLUT_STAT_SUB_DROPPED = 7, BHLUT_STAT_SUB_CUT = 9;
 uniform float bhlut_sub_check;   // 1: apply the rule to generated triangles (0: for comparison)
 
 BhlutPoint bhlut_corner_point(int i) {
@@ -74,6 +74,7 @@ void main() {
         return;
     }
     // a fan from the centroid over the cut boundary
+    atomicAdd(bhlut_stats[BHLUT_STAT_SUB_CUT], 1u);
     for (int i = 0; i < 3; ++i) {
         vec3 wa = BHLUT_CORNERS[i], wb = BHLUT_CORNERS[(i + 1) % 3];
         for (int k = 0; k < parts[i]; ++k) {

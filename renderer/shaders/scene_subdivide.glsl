@@ -1,0 +1,320 @@
+// The compute tessellator: the tessellation list (scene_classify.glsl) cut into triangles by
+// two compute passes, then drawn by one indexed draw whose vertex stage only fetches
+// (scene_sub_vert.glsl). Mesa's tessellation stages run on one thread and cost about 1.6 us a
+// generated triangle on llvmpipe (the lookups are not the cost: without them the stages took
+// as long); compute passes run on every core, and a plain draw costs about 0.3 us a triangle.
+// A triangle with edge levels (l0, l1, l2) (powers of 2, edge e opposite corner e) and inner
+// level n = max(l) is cut uniformly into n^2 triangles on the grid of barycentric points
+// (k0, k1, k2) / n; a grid point on edge e is moved to the nearest of that edge's l_e + 1
+// points, so the triangle across it, cut at the same level, meets it without a crack (the
+// triangles squeezed to nothing there draw nothing). Edge points are found from the edge's ends
+// in the order of their vertex numbers, so both triangles along an edge compute them alike.
+// Near the axis (inner level stored negative) every generated triangle is checked again by
+// the edge rule, as the tessellation stages' geometry stage did (scene_geom.glsl): each of its
+// edges bending by 0.5-4 px (BHLUT_SUB_CUT) is cut in 2 at its midpoint (looked up once per generated edge, so
+// the triangles on both sides use the same point: no cracks) and the triangle drawn in 2, 3
+// or 4 parts (red-green refinement: 4 index triangles each, unused ones empty; the geometry
+// stage drew a fan from the centroid, a lookup more); beyond 4 px it is dropped.
+// Pass 7, one invocation a generated vertex: the point looked up, projected and shaded. Pass 8,
+// one a generated triangle: its index triangles (and near the axis the rule, and the extra
+// points' colours). The layout (offsets per list triangle) comes from passes 4-6, the
+// invocation counts from pass 5 through indirect dispatch: nothing is read back.
+// Include after bhlut_edge.glsl and bhlut_shade.glsl.
+layout(local_size_x = 64) in;
+
+layout(std430, binding = 0) buffer BhlutStats { uint bhlut_stats[]; };  // see scene_classify
+const uint BHLUT_STAT_TESSELLATED = 1u, BHLUT_STAT_SUB_DRAWN = 6u, BHLUT_STAT_SUB_DROPPED = 7u,
+           BHLUT_STAT_SUB_CUT = 9u, BHLUT_STAT_SUB_UNITS = 33u;
+layout(std430, binding = 1) readonly buffer BhlutVerts { float bhlut_verts[]; };  // 10 a vertex
+layout(std430, binding = 2) readonly buffer BhlutTess { uint bhlut_tess[]; };     // 3 a triangle
+layout(std430, binding = 3) readonly buffer BhlutLevels { vec4 bhlut_levels[]; };
+layout(std430, binding = 4) readonly buffer BhlutVimg { vec4 bhlut_vimg[]; };
+layout(std430, binding = 5) readonly buffer BhlutSubBase { uvec4 bhlut_sub_base[]; };
+// 3 a generated vertex: clip position, shaded colour (alpha 0: not drawn), (facing, ok, 0, 0)
+layout(std430, binding = 6) buffer BhlutSub { vec4 bhlut_sub[]; };
+layout(std430, binding = 7) writeonly buffer BhlutSubIndex { uint bhlut_sub_index[]; };
+
+// A generated edge near the axis bending by this share of the rule's tolerance or more is cut
+// in 2. The uniform grid samples a patch more thinly than GL's tessellator (about 2/3 of its
+// points) and the cut adds no centroid, so cutting from 1 px (the geometry stage's threshold)
+// drew the sphere's thin secondary ring 2 px wide where the reference's is under 1
+// (tests/test_render_stress.py); the midpoints are looked up anyway, so cutting from 0.5 px
+// costs only the extra triangles.
+const float BHLUT_SUB_CUT = 0.5;
+
+uniform mat4 bhlut_model;
+uniform mat3 bhlut_normal_matrix;
+uniform vec4 bhlut_tint;
+uniform float bhlut_use_tint;
+
+struct BhlutPatch {
+    uint id[3];      // vertex numbers of the corners
+    vec3 P[3];       // world positions
+    uint n;          // inner level
+    bool near;       // checked by the rule again (inner level stored negative)
+    uvec3 l;         // edge levels
+    uvec4 base;      // first generated vertex, index triangle, work unit
+};
+
+vec3 bhlut_world(uint i) {
+    uint b = 10u * i;
+    return (bhlut_model * vec4(bhlut_verts[b], bhlut_verts[b + 1u], bhlut_verts[b + 2u], 1.0)).xyz;
+}
+
+// The list triangle whose range of generated vertices (c = 0) or work units (c = 2) holds g.
+uint bhlut_slot(uint g, int c) {
+    uint lo = 0u, hi = bhlut_stats[BHLUT_STAT_TESSELLATED];
+    while (hi - lo > 1u) {
+        uint mid = (lo + hi) / 2u;
+        if (bhlut_sub_base[mid][c] <= g) lo = mid; else hi = mid;
+    }
+    return lo;
+}
+
+BhlutPatch bhlut_patch(uint s) {
+    BhlutPatch T;
+    for (int k = 0; k < 3; ++k) {
+        T.id[k] = bhlut_tess[3u * s + uint(k)];
+        T.P[k] = bhlut_world(T.id[k]);
+    }
+    vec4 lv = bhlut_levels[s];
+    T.n = uint(abs(lv.w));
+    T.near = lv.w < 0.0;
+    T.l = uvec3(lv.xyz);
+    T.base = bhlut_sub_base[s];
+    return T;
+}
+
+uint bhlut_grid_count(uint n) { return (n + 1u) * (n + 2u) / 2u; }
+
+// Grid point number q: rows r = k1 + k2 = 0..n, in a row k2 = 0..r.
+uvec3 bhlut_grid_point(uint q, uint n) {
+    uint r = uint((sqrt(8.0 * float(q) + 1.0) - 1.0) * 0.5);
+    while (r * (r + 1u) / 2u > q) --r;
+    while ((r + 1u) * (r + 2u) / 2u <= q) ++r;
+    uint k2 = q - r * (r + 1u) / 2u;
+    return uvec3(n - r, r - k2, k2);
+}
+
+uint bhlut_grid_number(uvec3 k) {
+    uint r = k.y + k.z;
+    return r * (r + 1u) / 2u + k.z;
+}
+
+// Generated edges, 3 n (n + 1) / 2, in three directions from a grid point k: (-1, +1, 0)
+// and (-1, 0, +1) where k0 >= 1, (0, -1, +1) where k1 >= 1; numbered by direction, then by
+// the start on the level n - 1 grid.
+uint bhlut_edge_number(uvec3 k, uint dir, uint n) {
+    uint per = n * (n + 1u) / 2u;
+    return dir * per + (dir < 2u ? bhlut_grid_number(k) : bhlut_grid_number(k - uvec3(0u, 1u, 0u)));
+}
+
+uvec3 bhlut_edge_end(uvec3 k, uint dir) {
+    return dir == 0u ? k + uvec3(0u, 1u, 0u) - uvec3(1u, 0u, 0u)
+        : (dir == 1u ? k + uvec3(0u, 0u, 1u) - uvec3(1u, 0u, 0u)
+           : k + uvec3(0u, 0u, 1u) - uvec3(0u, 1u, 0u));
+}
+
+// Generated triangle u (0..n^2 - 1): its three grid points and the edges (number) from
+// corner i to corner i + 1. Row r (between grid rows r and r + 1) holds 2r + 1 triangles,
+// alternately pointing away from and towards corner 0.
+void bhlut_grid_triangle(uint u, uint n, out uvec3 k[3], out uint e[3]) {
+    uint r = uint(sqrt(float(u)));
+    while (r * r > u) --r;
+    while ((r + 1u) * (r + 1u) <= u) ++r;
+    uint c = u - r * r, j = c / 2u;
+    if ((c & 1u) == 0u) {
+        k[0] = uvec3(n - r, r - j, j);
+        k[1] = uvec3(n - r - 1u, r + 1u - j, j);
+        k[2] = uvec3(n - r - 1u, r - j, j + 1u);
+        e = uint[3](bhlut_edge_number(k[0], 0u, n), bhlut_edge_number(k[1], 2u, n),
+                    bhlut_edge_number(k[0], 1u, n));
+    } else {
+        k[0] = uvec3(n - r, r - j, j);
+        k[1] = uvec3(n - r - 1u, r - j, j + 1u);
+        k[2] = uvec3(n - r, r - 1u - j, j + 1u);
+        e = uint[3](bhlut_edge_number(k[0], 1u, n), bhlut_edge_number(k[2], 0u, n),
+                    bhlut_edge_number(k[0], 2u, n));
+    }
+}
+
+// Generated edge number q: its two grid points (from the start along the direction).
+void bhlut_grid_edge(uint q, uint n, out uvec3 a, out uvec3 b) {
+    uint per = n * (n + 1u) / 2u, dir = q / per;
+    uvec3 k = bhlut_grid_point(q - dir * per, n - 1u);   // on the level n - 1 grid
+    a = dir < 2u ? k + uvec3(1u, 0u, 0u) : k + uvec3(0u, 1u, 0u);
+    b = bhlut_edge_end(a, dir);
+}
+
+// The point m / n of the way from corner a to corner b, from the end with the lower vertex
+// number (exact fractions: both triangles along the edge compute the same point).
+vec3 bhlut_edge_point(BhlutPatch T, int a, int b, uint m) {
+    float t = float(m) / float(T.n);
+    return T.id[a] < T.id[b] ? mix(T.P[a], T.P[b], t) : mix(T.P[b], T.P[a], 1.0 - t);
+}
+
+uint bhlut_snap(uint m, uint n, uint level) {
+    uint step = n / max(level, 1u);
+    return (m + step / 2u) / step * step;
+}
+
+// Grid point k moved onto its edge's points (edge e opposite corner e: k[e] = 0), its world
+// position, barycentric weights and, if it is a corner, which (else -1).
+vec3 bhlut_grid_world(BhlutPatch T, inout uvec3 k, out vec3 w, out int corner) {
+    uint n = T.n;
+    int edge = k.z == 0u ? 2 : (k.y == 0u ? 1 : (k.x == 0u ? 0 : -1));
+    if (edge == 2) { k.y = bhlut_snap(k.y, n, T.l.z); k.x = n - k.y; }
+    else if (edge == 1) { k.z = bhlut_snap(k.z, n, T.l.y); k.x = n - k.z; }
+    else if (edge == 0) { k.z = bhlut_snap(k.z, n, T.l.x); k.y = n - k.z; }
+    w = vec3(k) / float(n);
+    corner = k.x == n ? 0 : (k.y == n ? 1 : (k.z == n ? 2 : -1));
+    if (corner >= 0) return T.P[corner];
+    if (edge == 2) return bhlut_edge_point(T, 0, 1, k.y);
+    if (edge == 1) return bhlut_edge_point(T, 0, 2, k.z);
+    if (edge == 0) return bhlut_edge_point(T, 1, 2, k.z);
+    return w.x * T.P[0] + w.y * T.P[1] + w.z * T.P[2];
+}
+
+vec3 bhlut_grid_world(BhlutPatch T, uvec3 k) {
+    vec3 w;
+    int corner;
+    return bhlut_grid_world(T, k, w, corner);
+}
+
+vec3 bhlut_normal(uint i) {
+    uint b = 10u * i + 3u;
+    return normalize(bhlut_normal_matrix * vec3(bhlut_verts[b], bhlut_verts[b + 1u],
+                                                bhlut_verts[b + 2u]));
+}
+
+vec4 bhlut_colour(uint i) {
+    uint b = 10u * i + 6u;
+    return bhlut_use_tint > 0.5 ? bhlut_tint
+        : vec4(bhlut_verts[b], bhlut_verts[b + 1u], bhlut_verts[b + 2u], bhlut_verts[b + 3u]);
+}
+
+void main() {
+    uint g = gl_GlobalInvocationID.x;
+#if BHLUT_PASS == 7
+    if (bhlut_stats[BHLUT_STAT_TESSELLATED] == 0u) return;
+    uint s = bhlut_slot(g, 0);
+    BhlutPatch T = bhlut_patch(s);
+    uint q = g - T.base.x, grid = bhlut_grid_count(T.n);
+    if (q >= grid + (T.near ? 3u * T.n * (T.n + 1u) / 2u : 0u)) return;   // past the last
+    uint at = 3u * g;
+    if (q >= grid) {   // near the axis: a generated edge's midpoint
+        uvec3 a, b;
+        bhlut_grid_edge(q - grid, T.n, a, b);
+        vec3 P = 0.5 * (bhlut_grid_world(T, a) + bhlut_grid_world(T, b));
+        BhlutImage img = bhlut_image(P);
+        bhlut_sub[at] = img.clip;   // as it is (the rule reads w; colour and facing: pass 8)
+        bhlut_sub[at + 2u] = vec4(0.0, img.ok ? 1.0 : 0.0, 0.0, 0.0);
+        return;
+    }
+    uvec3 k = bhlut_grid_point(q, T.n);
+    vec3 w;
+    int corner;
+    vec3 P = bhlut_grid_world(T, k, w, corner);
+    BhlutImage img;
+    float shift;
+    if (corner >= 0) {   // the corner's lookup from pass 1: the same point as the plain list's
+        uint i = 3u * T.id[corner];
+        img.clip = bhlut_vimg[i];
+        vec4 d = bhlut_vimg[i + 1u];
+        img.dir = d.xyz;
+        img.ok = d.w > 0.5;
+        img.emit = bhlut_vimg[i + 2u].xyz;
+        shift = bhlut_vimg[i + 2u].w;
+    } else {
+        img = bhlut_image(P);
+        shift = bhlut_shift(P, img);
+    }
+    vec3 nrm = w.x * bhlut_normal(T.id[0]) + w.y * bhlut_normal(T.id[1]) + w.z * bhlut_normal(T.id[2]);
+    vec4 c = w.x * bhlut_colour(T.id[0]) + w.y * bhlut_colour(T.id[1]) + w.z * bhlut_colour(T.id[2]);
+    bhlut_sub[at] = img.ok ? img.clip : vec4(0.0, 0.0, 0.0, 1.0);
+    bhlut_sub[at + 1u] = bhlut_shade(P, nrm, c, img.emit, shift, img.ok);
+    bhlut_sub[at + 2u] = vec4(bhlut_facing(nrm, img.emit, P), img.ok ? 1.0 : 0.0, 0.0, 0.0);
+#elif BHLUT_PASS == 8
+    if (g >= bhlut_stats[BHLUT_STAT_SUB_UNITS]) return;
+    uint s = bhlut_slot(g, 2);
+    BhlutPatch T = bhlut_patch(s);
+    uint u = g - T.base.z;
+    uvec3 k[3];
+    uint e[3];
+    bhlut_grid_triangle(u, T.n, k, e);
+    uint c[3];
+    for (int i = 0; i < 3; ++i) {
+        vec3 w;
+        int corner;
+        bhlut_grid_world(T, k[i], w, corner);   // snapped onto the edges
+        c[i] = T.base.x + bhlut_grid_number(k[i]);
+    }
+    if (!T.near) {
+        uint at = 3u * (T.base.y + u);
+        bhlut_sub_index[at] = c[0];
+        bhlut_sub_index[at + 1u] = c[1];
+        bhlut_sub_index[at + 2u] = c[2];
+        return;
+    }
+    // near the axis: the rule on each edge of the generated triangle (scene_geom.glsl's)
+    uint x = T.base.x + bhlut_grid_count(T.n);   // the generated edges' midpoints
+    BhlutPoint p[3];
+    for (int i = 0; i < 3; ++i)
+        p[i] = BhlutPoint(bhlut_sub[3u * c[i]], vec3(bhlut_sub[3u * c[i] + 2u].y));
+    bool cut[3] = bool[3](false, false, false);
+    bool drop = false;
+    for (int i = 0; i < 3; ++i) {
+        int a = i, b = (i + 1) % 3;
+        uint mi = 3u * (x + e[i]);
+        BhlutPoint m = BhlutPoint(bhlut_sub[mi], vec3(bhlut_sub[mi + 2u].y));
+        if (!(p[a].clip.w > 1e-4 && p[b].clip.w > 1e-4 && m.clip.w > 1e-4)) continue;
+        float dev = m.dir == vec3(0.0) ? 1e30 : bhlut_deviation(p[a], m, p[b]);
+        // an edge on the patch's boundary is the neighbour's too, which does not cut it
+        // (a point in it only on one side would open a crack): its parts met the rule already
+        bvec3 side = bvec3(k[a].x == 0u && k[b].x == 0u, k[a].y == 0u && k[b].y == 0u,
+                           k[a].z == 0u && k[b].z == 0u);
+        cut[i] = !any(side) && dev >= BHLUT_SUB_CUT * bhlut_tol_px;
+        drop = drop || dev >= 4.0 * bhlut_tol_px;
+    }
+    uint at = 3u * (T.base.y + 4u * u);
+    uint tri[12];
+    for (int j = 0; j < 12; ++j) tri[j] = c[0];   // empty triangles
+    int ncut = int(cut[0]) + int(cut[1]) + int(cut[2]);
+    if (drop) {
+        atomicAdd(bhlut_stats[BHLUT_STAT_SUB_DRAWN], 0xFFFFFFFFu);   // less one
+        atomicAdd(bhlut_stats[BHLUT_STAT_SUB_DROPPED], 1u);
+    } else if (ncut == 0) {
+        tri[0] = c[0];
+        tri[1] = c[1];
+        tri[2] = c[2];
+    } else {
+        atomicAdd(bhlut_stats[BHLUT_STAT_SUB_CUT], 1u);
+        // the cut edges' midpoints: colour and facing interpolated as the geometry stage did
+        // (the triangles on both sides of an edge write the same values)
+        uint m[3];
+        for (int i = 0; i < 3; ++i) {
+            int b = (i + 1) % 3;
+            m[i] = x + e[i];
+            if (!cut[i]) continue;
+            bhlut_sub[3u * m[i] + 1u] = 0.5 * (bhlut_sub[3u * c[i] + 1u] + bhlut_sub[3u * c[b] + 1u]);
+            bhlut_sub[3u * m[i] + 2u].x = 0.5 * (bhlut_sub[3u * c[i] + 2u].x
+                                                 + bhlut_sub[3u * c[b] + 2u].x);
+        }
+        if (ncut == 3) {   // four: the corners' and the middle one
+            tri = uint[12](c[0], m[0], m[2], m[0], c[1], m[1], m[2], m[1], c[2], m[0], m[1], m[2]);
+        } else if (ncut == 1) {   // two: the cut edge's midpoint to the opposite corner
+            int i = cut[0] ? 0 : (cut[1] ? 1 : 2);
+            int b = (i + 1) % 3, o = (i + 2) % 3;
+            tri[0] = c[i]; tri[1] = m[i]; tri[2] = c[o];
+            tri[3] = m[i]; tri[4] = c[b]; tri[5] = c[o];
+        } else {   // three: the corner between the cut edges, then the rest's quad in two
+            int i = !cut[0] ? 0 : (!cut[1] ? 1 : 2);   // the uncut edge, corner i to i + 1
+            int b = (i + 1) % 3, o = (i + 2) % 3;      // cut: b to o, and o to i
+            tri[0] = m[b]; tri[1] = c[o]; tri[2] = m[o];
+            tri[3] = c[i]; tri[4] = c[b]; tri[5] = m[b];
+            tri[6] = c[i]; tri[7] = m[b]; tri[8] = m[o];
+        }
+    }
+    for (int j = 0; j < 12; ++j) bhlut_sub_index[at + uint(j)] = tri[j];
+#endif
+}
