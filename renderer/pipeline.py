@@ -66,6 +66,7 @@ COMMAND_BYTES = 20
 # vertex pass, its triangle pass) and of the sizes it needs (scene_classify.glsl)
 SUB_VERTEX_GROUPS, SUB_UNIT_GROUPS, SUB_NEED_VERTICES, SUB_NEED_TRIANGLES = 25, 28, 31, 32
 SUB_VERTEX_BYTES, SUB_TRIANGLE_BYTES = 48, 12   # a generated vertex (3 vec4), index triangle
+SUB_PER = 8            # generated vertices or triangles an invocation (scene_subdivide.glsl)
 SUB_START = 1 << 15     # the compute tessellator's first capacity (vertices, index triangles)
 SUB_MAX = 1 << 23       # and its largest (400 MB of vertices): beyond, the frame draws no patches
 TESSELLATORS = ("compute", "stages", "geometry")
@@ -112,11 +113,12 @@ def _programs(ctx, tessellator: str = "compute", light_time: bool = False) -> di
                              fragment_shader=frag)}
     for k in (1, 2, 3, 4, 5, 6):
         progs[f"pass{k}"] = ctx.compute_shader(
-            header(f"BHLUT_PASS {k}", f"BHLUT_BLOCK {COMPACT_BLOCK}", *extra) + _lib() + edge
+            header(f"BHLUT_PASS {k}", f"BHLUT_BLOCK {COMPACT_BLOCK}", f"BHLUT_SUB_PER {SUB_PER}",
+                   *extra) + _lib() + edge
             + shader_source("bhlut_polar.glsl") + shader_source("scene_classify.glsl"))
     for k in (7, 8) if tessellator == "compute" else ():
         progs[f"pass{k}"] = ctx.compute_shader(
-            header(f"BHLUT_PASS {k}", *extra) + _lib() + edge + shade
+            header(f"BHLUT_PASS {k}", f"BHLUT_SUB_PER {SUB_PER}", *extra) + _lib() + edge + shade
             + shader_source("scene_subdivide.glsl"))
     return progs
 

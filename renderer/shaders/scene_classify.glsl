@@ -220,8 +220,9 @@ void main() {
     if (bhlut_compute_tess > 0.5) tess_cmd[0] = 3u * sizes.y;
     sub_units = sizes.z;
     n_sub_drawn = sizes.z;   // less those the rule drops (scene_subdivide.glsl)
-    sub_vertex_groups = uint[3]((sizes.x + 63u) / 64u, 1u, 1u);
-    sub_unit_groups = uint[3]((sizes.z + 63u) / 64u, 1u, 1u);
+    uint per = 64u * uint(BHLUT_SUB_PER);   // (scene_subdivide.glsl: that many a workgroup)
+    sub_vertex_groups = uint[3]((sizes.x + per - 1u) / per, 1u, 1u);
+    sub_unit_groups = uint[3]((sizes.z + per - 1u) / per, 1u, 1u);
     return;
 #elif BHLUT_PASS == 6
     uint mark = t < bhlut_count ? bhlut_class[t] : BHLUT_NONE;

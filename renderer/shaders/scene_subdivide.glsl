@@ -24,7 +24,7 @@ layout(local_size_x = 64) in;
 
 layout(std430, binding = 0) buffer BhlutStats { uint bhlut_stats[]; };  // see scene_classify
 const uint BHLUT_STAT_TESSELLATED = 1u, BHLUT_STAT_SUB_DRAWN = 6u, BHLUT_STAT_SUB_DROPPED = 7u,
-           BHLUT_STAT_SUB_CUT = 9u, BHLUT_STAT_SUB_UNITS = 33u;
+           BHLUT_STAT_SUB_CUT = 9u, BHLUT_STAT_SUB_NEED_VERTICES = 31u, BHLUT_STAT_SUB_UNITS = 33u;
 layout(std430, binding = 1) readonly buffer BhlutVerts { float bhlut_verts[]; };  // 10 a vertex
 layout(std430, binding = 2) readonly buffer BhlutTess { uint bhlut_tess[]; };     // 3 a triangle
 layout(std430, binding = 3) readonly buffer BhlutLevels { vec4 bhlut_levels[]; };
@@ -193,14 +193,10 @@ vec4 bhlut_colour(uint i) {
         : vec4(bhlut_verts[b], bhlut_verts[b + 1u], bhlut_verts[b + 2u], bhlut_verts[b + 3u]);
 }
 
-void main() {
-    uint g = gl_GlobalInvocationID.x;
 #if BHLUT_PASS == 7
-    if (bhlut_stats[BHLUT_STAT_TESSELLATED] == 0u) return;
-    uint s = bhlut_slot(g, 0);
-    BhlutPatch T = bhlut_patch(s);
+// One generated vertex, number g (in patch T).
+void bhlut_generated_vertex(BhlutPatch T, uint g) {
     uint q = g - T.base.x, grid = bhlut_grid_count(T.n);
-    if (q >= grid + (T.near ? 3u * T.n * (T.n + 1u) / 2u : 0u)) return;   // past the last
     uint at = 3u * g;
     if (q >= grid) {   // near the axis: a generated edge's midpoint
         uvec3 a, b;
@@ -234,10 +230,10 @@ void main() {
     bhlut_sub[at] = img.ok ? img.clip : vec4(0.0, 0.0, 0.0, 1.0);
     bhlut_sub[at + 1u] = bhlut_shade(P, nrm, c, img.emit, shift, img.ok);
     bhlut_sub[at + 2u] = vec4(bhlut_facing(nrm, img.emit, P), img.ok ? 1.0 : 0.0, 0.0, 0.0);
-#elif BHLUT_PASS == 8
-    if (g >= bhlut_stats[BHLUT_STAT_SUB_UNITS]) return;
-    uint s = bhlut_slot(g, 2);
-    BhlutPatch T = bhlut_patch(s);
+}
+#else
+// One generated triangle, number g (in patch T).
+void bhlut_generated_triangle(BhlutPatch T, uint g) {
     uint u = g - T.base.z;
     uvec3 k[3];
     uint e[3];
@@ -316,5 +312,36 @@ void main() {
         }
     }
     for (int j = 0; j < 12; ++j) bhlut_sub_index[at + uint(j)] = tri[j];
+}
 #endif
+
+// BHLUT_SUB_PER consecutive generated vertices (pass 7) or triangles (pass 8) an invocation:
+// the search for their patch and its loading are shared (measured interleaved at the peer's
+// scene near alignment: 13.6 fps one a vertex, 18.7 four, 19.4 sixteen; flat from four).
+void main() {
+    uint n = bhlut_stats[BHLUT_STAT_TESSELLATED];
+#if BHLUT_PASS == 7
+    const int c = 0;
+    uint total = bhlut_stats[BHLUT_STAT_SUB_NEED_VERTICES];
+#else
+    const int c = 2;
+    uint total = bhlut_stats[BHLUT_STAT_SUB_UNITS];
+#endif
+    uint g0 = uint(BHLUT_SUB_PER) * gl_GlobalInvocationID.x;
+    if (n == 0u || g0 >= total) return;
+    uint s = bhlut_slot(g0, c);
+    BhlutPatch T = bhlut_patch(s);
+    uint end = s + 1u < n ? bhlut_sub_base[s + 1u][c] : total;
+    for (uint g = g0; g < min(g0 + uint(BHLUT_SUB_PER), total); ++g) {
+        while (g >= end) {
+            ++s;
+            T = bhlut_patch(s);
+            end = s + 1u < n ? bhlut_sub_base[s + 1u][c] : total;
+        }
+#if BHLUT_PASS == 7
+        bhlut_generated_vertex(T, g);
+#else
+        bhlut_generated_triangle(T, g);
+#endif
+    }
 }
