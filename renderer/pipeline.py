@@ -65,6 +65,7 @@ COMMAND_BYTES = 20
 # uint offsets in a statistics block of the compute tessellator's indirect dispatches (its
 # vertex pass, its triangle pass) and of the sizes it needs (scene_classify.glsl)
 SUB_VERTEX_GROUPS, SUB_UNIT_GROUPS, SUB_NEED_VERTICES, SUB_NEED_TRIANGLES = 25, 28, 31, 32
+EDGE_GROUPS = 34   # ... and of the edge rule's depth search (pass 2b)
 SUB_VERTEX_BYTES, SUB_TRIANGLE_BYTES = 48, 12   # a generated vertex (3 vec4), index triangle
 SUB_PER = 8            # generated vertices or triangles an invocation (scene_subdivide.glsl)
 SUB_START = 1 << 15     # the compute tessellator's first capacity (vertices, index triangles)
@@ -111,10 +112,11 @@ def _programs(ctx, tessellator: str = "compute", light_time: bool = False) -> di
                              tess_evaluation_shader=polar + shade
                              + shader_source("scene_polar_tese.glsl"),
                              fragment_shader=frag)}
-    for k in (1, 2, 3, 4, 5, 6):
+    for k in (1, 2, "2b", 3, 4, 5, 6):
+        search = ("BHLUT_EDGE_SEARCH 1",) if k == "2b" else ()
         progs[f"pass{k}"] = ctx.compute_shader(
-            header(f"BHLUT_PASS {k}", f"BHLUT_BLOCK {COMPACT_BLOCK}", f"BHLUT_SUB_PER {SUB_PER}",
-                   *extra) + _lib() + edge
+            header(f"BHLUT_PASS {str(k)[0]}", f"BHLUT_BLOCK {COMPACT_BLOCK}",
+                   f"BHLUT_SUB_PER {SUB_PER}", *search, *extra) + _lib() + edge
             + shader_source("bhlut_polar.glsl") + shader_source("scene_classify.glsl"))
     for k in (7, 8) if tessellator == "compute" else ():
         progs[f"pass{k}"] = ctx.compute_shader(
@@ -226,7 +228,8 @@ class GpuModel:
     vertex arrays drawing them."""
 
     PER_ORDER = ("plain", "tess", "levels", "vimg", "edge_depth", "marks", "blocks",
-                 "levels_all", "polar", "polar_levels", "sub_base", "sub_verts", "sub_index")
+                 "levels_all", "polar", "polar_levels", "sub_base", "sub_verts", "sub_index",
+                 "edge_fails")
 
     def __init__(self, renderer, model):
         ctx = renderer.ctx
@@ -248,7 +251,7 @@ class GpuModel:
         sizes = {"plain": 12 * n, "tess": 12 * n, "levels": 16 * n, "vimg": 48 * self.vertices,
                  "edge_depth": 4 * self.edges, "marks": 4 * n, "blocks": 24 * self.blocks_n,
                  "levels_all": 16 * n, "polar": 36 * n, "polar_levels": 16 * n,
-                 "sub_base": 16 * n, "sub_verts": 0, "sub_index": 0}
+                 "sub_base": 16 * n, "sub_verts": 0, "sub_index": 0, "edge_fails": 4 * self.edges}
         self.compute_tess = renderer.tessellator == "compute"
         start = SUB_START if self.compute_tess else 0
         self.sub_caps = {o: (start, start) for o in renderer.orders}   # vertices, triangles
@@ -303,7 +306,7 @@ class GpuModel:
         return [self.vbo, self.ibo, self.plain[order], self.tess[order], self.levels[order],
                 self.vimg[order], self.edge_buf, self.tri_edges, self.edge_depth[order],
                 self.marks[order], self.blocks[order], self.levels_all[order], self.polar[order],
-                self.polar_levels[order], self.sub_base[order]]
+                self.polar_levels[order], self.sub_base[order], self.edge_fails[order]]
 
     def release(self):
         for vao in self.vaos.values():
@@ -523,13 +526,17 @@ class Renderer:
             put(progs["pass5"], "bhlut_sub_vcap", model.sub_caps[o][0])
             put(progs["pass5"], "bhlut_sub_tcap", model.sub_caps[o][1])
             for k, count, groups in ((1, model.vertices, None), (2, model.edges, None),
+                                     ("2b", model.edges, EDGE_GROUPS),
                                      (3, model.triangles, None), (4, model.triangles, nb),
                                      (5, nb, 1), (6, model.triangles, nb)):
                 prog = progs[f"pass{k}"]
                 set_object(prog, i)
                 put(prog, "bhlut_count", count)
                 with timer(f"compute pass {k}"):
-                    prog.run(group_x=(count + 63) // 64 if groups is None else groups)
+                    if k == "2b":   # over the edges pass 2 listed (indirect)
+                        prog.run_indirect(self.stats_buf, offset=s * stride + 4 * groups)
+                    else:
+                        prog.run(group_x=(count + 63) // 64 if groups is None else groups)
                     ctx.memory_barrier()
             if model.compute_tess:   # the compute tessellator, sized by pass 5 (indirect)
                 for j, b in enumerate(model.sub_bindings(o)):
@@ -613,6 +620,7 @@ class Renderer:
         if self._blank[0] != n_slots:
             block = np.zeros((n_slots, STATS_STRIDE // 4), np.uint32)
             block[:, CMD_PLAIN + 1] = block[:, CMD_TESS + 1] = block[:, CMD_POLAR + 1] = 1
+            block[:, EDGE_GROUPS + 1:EDGE_GROUPS + 3] = 1
             self._blank = (n_slots, block.tobytes())
         return self._blank[1]
 

@@ -345,7 +345,7 @@ def test_pass_profile_times_every_pass_and_leaves_the_image(renderers):
     prof = r.render(cam, item, profile=True)
     assert np.array_equal(plain.image, prof.image)
     assert plain.profile == {}
-    expected = ({f"compute pass {k}" for k in range(1, 9)} | {"background"}
+    expected = ({f"compute pass {k}" for k in (1, 2, "2b", 3, 4, 5, 6, 7, 8)} | {"background"}
                 | {f"draw {kind} (order {o})" for kind in ("plain", "tess", "polar")
                    for o in (1, 2)})
     assert set(prof.profile) == expected

@@ -32,9 +32,16 @@ float bhlut_deviation(BhlutPoint a, BhlutPoint m, BhlutPoint b) {
     return length(normalize(a.dir + b.dir) - m.dir) * fpx;
 }
 
+// Depth 0, the common case: is the edge straight on screen as it is? A shader of its own
+// (scene_classify.glsl's pass 2), without the point array: compiled in, the depth search
+// below doubled the pass's time even where no edge reached it.
+bool bhlut_edge_straight(vec3 A, vec3 B, BhlutImage a, BhlutImage b) {
+    BhlutPoint pm = bhlut_point(bhlut_image(0.5 * (A + B)));
+    return bhlut_deviation(bhlut_point(a), pm, bhlut_point(b)) < bhlut_tol_px;
+}
+
 int bhlut_edge_depth(vec3 A, vec3 B, BhlutImage a, BhlutImage b) {
     BhlutPoint pa = bhlut_point(a), pb = bhlut_point(b);
-    // depth 0, the common case, without the point array
     BhlutPoint pm = bhlut_point(bhlut_image(0.5 * (A + B)));
     if (bhlut_deviation(pa, pm, pb) < bhlut_tol_px) return 0;
     if (bhlut_max_depth == 0) return 1;

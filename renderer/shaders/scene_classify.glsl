@@ -3,7 +3,9 @@
 // 1. every vertex: model to world, table lookup, projection and frequency ratio (bhlut_vimg,
 //    read by the plain list's vertex stage);
 // 2. every edge (each shared edge once, so neighbours agree and the mesh stays closed): the
-//    paper's edge rule (bhlut_edge.glsl) gives its depth;
+//    paper's edge rule (bhlut_edge.glsl) gives its depth: depth 0 here, the edges bent at
+//    depth 0 listed for the depth search (2b, with BHLUT_EDGE_SEARCH defined, dispatched
+//    indirectly over the list);
 // 3. every triangle: triangles whose edges all stay straight on screen are marked for the
 //    plain list (drawn by the vertex stage alone), the others for the tessellation list with
 //    their edge levels; triangles failing at the largest depth are dropped, those wholly off
@@ -53,6 +55,11 @@ layout(std430, binding = 0) buffer BhlutStats {
     uint sub_need_vertices;
     uint sub_need_triangles;
     uint sub_units;
+    // the edges that are not straight at depth 0 (pass 2, appended: each edge's depth is its
+    // own, so the order does not matter) and the DispatchIndirectCommand of their depth search
+    // (pass 2b; the host writes y = z = 1)
+    uint edge_groups[3];
+    uint edge_fails;
 };
 layout(std430, binding = 1) readonly buffer BhlutVerts { float bhlut_verts[]; };  // 10 a vertex
 layout(std430, binding = 2) readonly buffer BhlutFaces { uint bhlut_faces[]; };
@@ -68,7 +75,12 @@ layout(std430, binding = 11) buffer BhlutBlocks { uint bhlut_blocks[]; }; // 3 a
 layout(std430, binding = 12) buffer BhlutLevelsAll { vec4 bhlut_levels_all[]; };
 layout(std430, binding = 13) writeonly buffer BhlutPolar { uint bhlut_polar[]; };  // 9 a triangle
 layout(std430, binding = 14) writeonly buffer BhlutPolarLevels { vec4 bhlut_polar_levels[]; };
+// (this driver counts every declared block, used or not: at most 16 a shader)
+#if BHLUT_PASS == 6
 layout(std430, binding = 15) writeonly buffer BhlutSubBase { uvec4 bhlut_sub_base[]; };
+#elif BHLUT_PASS == 2
+layout(std430, binding = 16) buffer BhlutEdgeFails { uint bhlut_edge_fails[]; };
+#endif
 
 uniform mat4 bhlut_model;
 uniform uint bhlut_count;     // vertices, edges or triangles of the pass
@@ -277,10 +289,22 @@ void main() {
     bhlut_vimg[3u * t] = im.clip;
     bhlut_vimg[3u * t + 1u] = vec4(im.dir, im.ok ? 1.0 : 0.0);
     bhlut_vimg[3u * t + 2u] = vec4(im.emit, bhlut_shift(P, im));
+#elif BHLUT_PASS == 2 && defined(BHLUT_EDGE_SEARCH)
+    // pass 2b: the depth search for the edges pass 2 found bent
+    if (t >= edge_fails) return;
+    uint e = bhlut_edge_fails[t];
+    uint a = bhlut_edges[2u * e], b = bhlut_edges[2u * e + 1u];
+    bhlut_edge_depths[e] = bhlut_edge_depth(bhlut_vertex(a), bhlut_vertex(b), bhlut_stored(a),
+                                            bhlut_stored(b));
 #elif BHLUT_PASS == 2
     uint a = bhlut_edges[2u * t], b = bhlut_edges[2u * t + 1u];
-    bhlut_edge_depths[t] = bhlut_edge_depth(bhlut_vertex(a), bhlut_vertex(b), bhlut_stored(a),
-                                            bhlut_stored(b));
+    if (bhlut_edge_straight(bhlut_vertex(a), bhlut_vertex(b), bhlut_stored(a), bhlut_stored(b))) {
+        bhlut_edge_depths[t] = 0;
+    } else {
+        uint i = atomicAdd(edge_fails, 1u);
+        bhlut_edge_fails[i] = t;
+        atomicMax(edge_groups[0], i / 64u + 1u);
+    }
 #elif BHLUT_PASS == 3
     uint i0 = bhlut_faces[3u * t], i1 = bhlut_faces[3u * t + 1u], i2 = bhlut_faces[3u * t + 2u];
     BhlutImage a = bhlut_stored(i0), b = bhlut_stored(i1), c = bhlut_stored(i2);
