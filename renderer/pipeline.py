@@ -104,7 +104,7 @@ def _programs(ctx, tessellator: str = "compute", light_time: bool = False) -> di
                            geometry_shader=lib + shade + shader_source("scene_gs_tess.glsl"),
                            fragment_shader=frag)
     progs = {
-        "plain": ctx.program(vertex_shader=plain + shade + shader_source("scene_vert.glsl"),
+        "plain": ctx.program(vertex_shader=plain + shader_source("scene_vert.glsl"),
                              fragment_shader=frag),
         "tess": tess,
         "polar": ctx.program(vertex_shader=lib + shader_source("scene_vert.glsl"),
@@ -116,7 +116,7 @@ def _programs(ctx, tessellator: str = "compute", light_time: bool = False) -> di
         search = ("BHLUT_EDGE_SEARCH 1",) if k == "2b" else ()
         progs[f"pass{k}"] = ctx.compute_shader(
             header(f"BHLUT_PASS {str(k)[0]}", f"BHLUT_BLOCK {COMPACT_BLOCK}",
-                   f"BHLUT_SUB_PER {SUB_PER}", *search, *extra) + _lib() + edge
+                   f"BHLUT_SUB_PER {SUB_PER}", *search, *extra) + _lib() + edge + shade
             + shader_source("bhlut_polar.glsl") + shader_source("scene_classify.glsl"))
     for k in (7, 8) if tessellator == "compute" else ():
         progs[f"pass{k}"] = ctx.compute_shader(
@@ -229,7 +229,7 @@ class GpuModel:
 
     PER_ORDER = ("plain", "tess", "levels", "vimg", "edge_depth", "marks", "blocks",
                  "levels_all", "polar", "polar_levels", "sub_base", "sub_verts", "sub_index",
-                 "edge_fails")
+                 "edge_fails", "vshade")
 
     def __init__(self, renderer, model):
         ctx = renderer.ctx
@@ -251,7 +251,8 @@ class GpuModel:
         sizes = {"plain": 12 * n, "tess": 12 * n, "levels": 16 * n, "vimg": 48 * self.vertices,
                  "edge_depth": 4 * self.edges, "marks": 4 * n, "blocks": 24 * self.blocks_n,
                  "levels_all": 16 * n, "polar": 36 * n, "polar_levels": 16 * n,
-                 "sub_base": 16 * n, "sub_verts": 0, "sub_index": 0, "edge_fails": 4 * self.edges}
+                 "sub_base": 16 * n, "sub_verts": 0, "sub_index": 0, "edge_fails": 4 * self.edges,
+                 "vshade": 16 * self.vertices}
         self.compute_tess = renderer.tessellator == "compute"
         start = SUB_START if self.compute_tess else 0
         self.sub_caps = {o: (start, start) for o in renderer.orders}   # vertices, triangles
@@ -263,7 +264,9 @@ class GpuModel:
         fmt = (self.vbo, "3f 3f 4f", "in_pos", "in_normal", "in_colour")
         self.vaos = {}
         for o, progs in renderer.programs.items():
-            self.vaos[o, "plain"] = ctx.vertex_array(progs["plain"], [fmt], self.plain[o])
+            # no attributes: the vertex stage fetches the stored image and shading by index
+            self.vaos[o, "plain"] = ctx.vertex_array(progs["plain"], [], self.plain[o],
+                                                     index_element_size=4)
             self.vaos[o, "polar"] = ctx.vertex_array(progs["polar"], [fmt], self.polar[o])
             self._tess_vao(o)
 
@@ -306,7 +309,8 @@ class GpuModel:
         return [self.vbo, self.ibo, self.plain[order], self.tess[order], self.levels[order],
                 self.vimg[order], self.edge_buf, self.tri_edges, self.edge_depth[order],
                 self.marks[order], self.blocks[order], self.levels_all[order], self.polar[order],
-                self.polar_levels[order], self.sub_base[order], self.edge_fails[order]]
+                self.polar_levels[order], self.sub_base[order], self.edge_fails[order],
+                self.vshade[order]]
 
     def release(self):
         for vao in self.vaos.values():
@@ -558,6 +562,7 @@ class Renderer:
             model.levels[o].bind_to_storage_buffer(5)
             model.polar_levels[o].bind_to_storage_buffer(14)
             model.vimg[o].bind_to_storage_buffer(6)
+            model.vshade[o].bind_to_storage_buffer(17)
             model.sub_verts[o].bind_to_storage_buffer(15)
             for kind, mode, cmd in (("plain", moderngl.TRIANGLES, CMD_PLAIN),
                                     ("tess", tess_mode, CMD_TESS),

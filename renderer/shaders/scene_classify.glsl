@@ -1,7 +1,8 @@
 // Compute passes run before drawing an object for one ray order (compiled three times, with
 // BHLUT_PASS 1, 2, 3):
-// 1. every vertex: model to world, table lookup, projection and frequency ratio (bhlut_vimg,
-//    read by the plain list's vertex stage);
+// 1. every vertex: model to world, table lookup, projection and frequency ratio (bhlut_vimg),
+//    and its shading (bhlut_vshade): the plain list's vertex stage only fetches them (llvmpipe
+//    runs vertex stages on one thread, compute passes on every core);
 // 2. every edge (each shared edge once, so neighbours agree and the mesh stays closed): the
 //    paper's edge rule (bhlut_edge.glsl) gives its depth: depth 0 here, the edges bent at
 //    depth 0 listed for the depth search (2b, with BHLUT_EDGE_SEARCH defined, dispatched
@@ -80,6 +81,12 @@ layout(std430, binding = 14) writeonly buffer BhlutPolarLevels { vec4 bhlut_pola
 layout(std430, binding = 15) writeonly buffer BhlutSubBase { uvec4 bhlut_sub_base[]; };
 #elif BHLUT_PASS == 2
 layout(std430, binding = 16) buffer BhlutEdgeFails { uint bhlut_edge_fails[]; };
+#elif BHLUT_PASS == 1
+// a vertex's shaded colour and facing (bhlut_shade.glsl), read by the plain list's vertex stage
+layout(std430, binding = 17) writeonly buffer BhlutVshade { vec4 bhlut_vshade[]; };
+uniform mat3 bhlut_normal_matrix;
+uniform vec4 bhlut_tint;
+uniform float bhlut_use_tint;
 #endif
 
 uniform mat4 bhlut_model;
@@ -288,7 +295,15 @@ void main() {
     BhlutImage im = bhlut_image(P);
     bhlut_vimg[3u * t] = im.clip;
     bhlut_vimg[3u * t + 1u] = vec4(im.dir, im.ok ? 1.0 : 0.0);
-    bhlut_vimg[3u * t + 2u] = vec4(im.emit, bhlut_shift(P, im));
+    float shift = bhlut_shift(P, im);
+    bhlut_vimg[3u * t + 2u] = vec4(im.emit, shift);
+    uint b = 10u * t;
+    vec3 n = normalize(bhlut_normal_matrix * vec3(bhlut_verts[b + 3u], bhlut_verts[b + 4u],
+                                                  bhlut_verts[b + 5u]));
+    vec4 c = bhlut_use_tint > 0.5 ? bhlut_tint : vec4(bhlut_verts[b + 6u], bhlut_verts[b + 7u],
+                                                      bhlut_verts[b + 8u], bhlut_verts[b + 9u]);
+    bhlut_vshade[t] = vec4(bhlut_shade(P, n, c, im.emit, shift, im.ok).rgb,
+                           bhlut_facing(n, im.emit, P));
 #elif BHLUT_PASS == 2 && defined(BHLUT_EDGE_SEARCH)
     // pass 2b: the depth search for the edges pass 2 found bent
     if (t >= edge_fails) return;

@@ -1,8 +1,8 @@
 // Vertex stage: model to world and the vertex's image. Two variants: with BHLUT_PLAIN defined
-// (the plain list: triangles whose edges stay straight on screen) it reads the image the
-// first compute pass stored (scene_classify.glsl) and feeds the fragment stage; without it
-// it looks the vertex up itself and feeds the tessellation stages, which reuse the lookup at
-// the triangle's corners.
+// (the plain list: triangles whose edges stay straight on screen) it reads the image and the
+// shading the first compute pass stored (scene_classify.glsl) and feeds the fragment stage
+// (no attributes: the vertex's number is its index); without it it looks the vertex up itself
+// and feeds the tessellation stages, which reuse the lookup at the triangle's corners.
 in vec3 in_pos;
 in vec3 in_normal;
 in vec4 in_colour;              // linear RGB and its colour temperature (K)
@@ -14,6 +14,7 @@ uniform float bhlut_use_tint;   // 1: bhlut_tint, 0: the model's vertex colours
 
 #ifdef BHLUT_PLAIN
 layout(std430, binding = 6) readonly buffer BhlutVimg { vec4 bhlut_vimg[]; };
+layout(std430, binding = 17) readonly buffer BhlutVshade { vec4 bhlut_vshade[]; };
 out vec4 te_colour;             // shaded (bhlut_shade.glsl); alpha 0: not drawn
 out float te_facing;
 #else
@@ -26,17 +27,17 @@ out vec4 vs_emit;               // emission direction, and e
 #endif
 
 void main() {
+#ifdef BHLUT_PLAIN
+    uint i = 3u * uint(gl_VertexID);
+    bool ok = bhlut_vimg[i + 1u].w > 0.5;
+    vec4 sh = bhlut_vshade[gl_VertexID];
+    te_colour = vec4(sh.rgb, ok ? 1.0 : 0.0);
+    te_facing = sh.w;
+    gl_Position = ok ? bhlut_vimg[i] : vec4(0.0, 0.0, 0.0, 1.0);
+#else
     vec3 P = (bhlut_model * vec4(in_pos, 1.0)).xyz;
     vec3 n = normalize(bhlut_normal_matrix * in_normal);
     vec4 c = bhlut_use_tint > 0.5 ? bhlut_tint : in_colour;
-#ifdef BHLUT_PLAIN
-    uint i = 3u * uint(gl_VertexID);
-    vec4 dir = bhlut_vimg[i + 1u];
-    vec4 em = bhlut_vimg[i + 2u];
-    te_colour = bhlut_shade(P, n, c, em.xyz, em.w, dir.w > 0.5);
-    te_facing = bhlut_facing(n, em.xyz, P);
-    gl_Position = dir.w > 0.5 ? bhlut_vimg[i] : vec4(0.0, 0.0, 0.0, 1.0);
-#else
     BhlutImage img = bhlut_image(P);
     vs_world = P;
     vs_normal = n;
