@@ -60,14 +60,28 @@ vec3 bhlut_stars(vec3 n, vec3 dx, vec3 dy) {
     float a11 = dot(dx, dx), a12 = dot(dx, dy), a22 = dot(dy, dy);
     float det = a11 * a22 - a12 * a12;
     if (!(det > 0.0)) return c;
-    for (int i = 0; i <= 1; ++i) for (int j = 0; j <= 1; ++j) for (int k = 0; k <= 1; ++k) {
-        ivec3 cell = base + ivec3(i, j, k);
+    // the cells holding a star on the shell first (cheap), then the footprint test on those
+    // only: llvmpipe runs a loop as long as its longest lane, and most lanes have 0-2 of the 8
+    uint hs[8];
+    uint mask = 0u;
+    for (int b = 0; b < 8; ++b) {
+        ivec3 cell = base + ivec3(b & 1, (b >> 1) & 1, b >> 2);
         uint h = bhlut_hash(uvec3(cell + 4096));
+        hs[b] = h;
         if ((h & 7u) > 2u) continue;        // 3 cells in 8 hold a star
         vec3 jit = vec3(float((h >> 3) & 255u), float((h >> 11) & 255u), float((h >> 19) & 255u))
                    / 255.0;
+        if (abs(length(vec3(cell) + jit) - N) > 0.5) continue;   // a thin shell: each direction once
+        mask |= 1u << uint(b);
+    }
+    while (mask != 0u) {
+        int b = findLSB(mask);
+        mask &= mask - 1u;
+        ivec3 cell = base + ivec3(b & 1, (b >> 1) & 1, b >> 2);
+        uint h = hs[b];
+        vec3 jit = vec3(float((h >> 3) & 255u), float((h >> 11) & 255u), float((h >> 19) & 255u))
+                   / 255.0;
         vec3 q = vec3(cell) + jit;
-        if (abs(length(q) - N) > 0.5) continue;   // a thin shell: each direction once
         vec3 s = normalize(q);
         if (dot(n, s) <= 0.0) continue;
         vec3 e = s / dot(n, s) - n;               // offset in the tangent plane at n
