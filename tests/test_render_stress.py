@@ -86,6 +86,30 @@ def test_einstein_ring_against_a_per_pixel_reference(gl, renderers, ring_referen
         assert (frame.stats["polar"] > 0) == polar
 
 
+def test_einstein_ring_at_800x600(gl, renderers):
+    """The issue's ring scene at its own 800x600 against the per-pixel reference: within 10 %
+    at 99.5 % of the drawn ring pixels, and drawn at 99.5 % of the reference's ring (measured
+    100.0 % since the compute tessellator; 97.35 % with GL's tessellation stages, 89.6 % at the
+    issue's start). Pixels drawn over 1 px outside the reference's ring: at most 10 (measured 2,
+    where the renderer's and the reference's thin secondary images of the sphere's near cap
+    disagree, not understood; the tessellation stages drew 9)."""
+    size = (800, 600)
+    cam = looking_at((0.0, 0.0, -20.0), fov_deg=25.0, size=size)
+    ref, order = sphere_on_axis_image(20.0, 3.0, 0.5, size, cam.focal_px, 0.6)
+    ring = (order >= 1) & (order <= 2)
+    interior = binary_erosion(ring, iterations=1)
+    near_ring = binary_erosion(~ring, iterations=1)
+    r = renderers(size)
+    cam, items = ring_scene(r, size)
+    img = r.render(cam, items, background=(0, 0, 0), ambient=0.6,
+                   colour_shift=False).image.astype(float).mean(-1)
+    drawn = interior & (img > 10)
+    off = np.abs(img - ref) > 0.1 * np.maximum(ref, 1.0)
+    assert off[drawn].mean() <= 0.005, off[drawn].mean()
+    assert drawn.sum() / interior.sum() >= 0.995, drawn.sum() / interior.sum()
+    assert ((img > 10) & near_ring).sum() <= 10
+
+
 def test_closed_models_get_outward_normals_and_open_ones_stay_two_sided():
     """`model.outward`: the built-in sphere is closed and wound outward; the same sphere
     wound inward gets its normals turned out; two spheres, one inverted, each outward; a
