@@ -448,7 +448,7 @@ class Renderer:
     def render(self, camera: Camera, items, *, background=(0.02, 0.02, 0.05),
                light=None, ambient: float = 0.25, colour_shift: bool = True,
                read: bool = True, stats: bool = False, sky=None, beaming: int = 0,
-               lensing: bool = True, profile: bool = False) -> Frame:
+               lensing: bool = True, profile: bool = False, quantity: str | None = None) -> Frame:
         """Draw one frame; returns the image (None with read=False: the frame stays in
         `self.fbo`), the wall time to the finished frame and, with stats=True, the
         tessellation statistics (read once, after the frame). The classifier's counts drive
@@ -458,7 +458,13 @@ class Renderer:
         `lensing=False`: flat space, to show what lensing does: straight rays (a pinhole
         perspective of the primary image only), the hole a black sphere of radius 1, the sky
         unbent. `profile=True`: the wall time of each pass (`Frame.profile`, ms summed over
-        orders and objects), the pipeline drained round each, so the frame is slower."""
+        orders and objects), the pipeline drained round each, so the frame is slower.
+        `quantity="g"`: instead of colours, the frequency ratio g = nu_observed / nu_emitted
+        (gravitational and Doppler, as the colour shift uses it; interpolated per vertex like
+        the colours) as a float32 image (height, width), 0 where no object is drawn; no
+        background."""
+        if quantity not in (None, "g"):
+            raise ValueError(f"quantity must be None or 'g', got {quantity!r}")
         if beaming not in (0, 3, 4):
             raise ValueError(f"beaming must be 0 (off), 3 or 4, got {beaming!r}")
         if tuple(camera.size) != self.size:
@@ -466,13 +472,17 @@ class Renderer:
         ctx = self.ctx
         timer = _PassTimer(ctx, profile)
         t0 = time.perf_counter()
-        self.fbo.use()
+        fbo = self.fbo if quantity is None else self._quantity_fbo()
+        fbo.use()
         ctx.viewport = (0, 0, *self.size)
         sky = sky or sky_mod.Sky()
         flat = sky.kind == "none"
         # the flat colour by the clear; the background pass then only draws the shadow's box
-        self.fbo.clear(*((float(c) for c in background) if flat else (0.0, 0.0, 0.0)), 1.0,
-                       depth=1.0)
+        if quantity is not None:
+            fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        else:
+            fbo.clear(*((float(c) for c in background) if flat else (0.0, 0.0, 0.0)), 1.0,
+                      depth=1.0)
         ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         bg = self.backgrounds[flat]
         self._camera_uniforms(bg, camera)
@@ -508,6 +518,7 @@ class Renderer:
                           "bhlut_ambient": float(ambient),
                           "bhlut_colour_shift": 1.0 if colour_shift else 0.0,
                           "bhlut_beaming": float(beaming),
+                          "bhlut_quantity": 0.0 if quantity is None else 1.0,
                           "bhlut_lensing": 1.0 if lensing else 0.0}
         for o in self.orders:
             for prog in self.programs[o].values():
@@ -580,15 +591,19 @@ class Renderer:
         ctx.depth_func = "<="
         ctx.depth_mask = False
         with timer("background"):
-            if box is not None:
+            if box is not None and quantity is None:
                 ctx.scissor = None if box == "full" else box
                 self.bg_vaos[flat].render(moderngl.TRIANGLES, vertices=3)
                 ctx.scissor = None
         ctx.depth_mask = True
         ctx.depth_func = "<"
         if read:
-            raw = self.fbo.read(components=3, alignment=1)
-            img = np.frombuffer(raw, np.uint8).reshape(self.size[1], self.size[0], 3)[::-1]
+            if quantity is None:
+                raw = self.fbo.read(components=3, alignment=1)
+                img = np.frombuffer(raw, np.uint8).reshape(self.size[1], self.size[0], 3)[::-1]
+            else:
+                raw = fbo.read(components=1, alignment=1, dtype="f4")
+                img = np.frombuffer(raw, np.float32).reshape(self.size[1], self.size[0])[::-1]
             img = np.ascontiguousarray(img)
         else:
             ctx.finish()
@@ -612,13 +627,21 @@ class Renderer:
                 return self.render(camera, items, background=background, light=light,
                                    ambient=ambient, colour_shift=colour_shift, read=read,
                                    stats=stats, sky=sky, beaming=beaming, lensing=lensing,
-                                   profile=profile)
+                                   profile=profile, quantity=quantity)
             # the list sizes are the draw commands' index counts (scene_classify.glsl)
             counts[:, STATS.index("plain")] = counts[:, CMD_PLAIN] // 3
             counts[:, STATS.index("polar")] = counts[:, CMD_POLAR] // 9
             sums = counts[:, :len(STATS)].sum(0)
             totals = dict(zip(STATS, (int(c) for c in sums))) if stats else {}
         return Frame(img, totals, seconds, timer.result())
+
+    def _quantity_fbo(self):
+        """The float framebuffer of quantity images (made on first use)."""
+        if getattr(self, "_qfbo", None) is None:
+            self._qfbo = self.ctx.framebuffer(
+                color_attachments=[self.ctx.renderbuffer(self.size, 4, dtype="f4")],
+                depth_attachment=self.ctx.depth_renderbuffer(self.size))
+        return self._qfbo
 
     def _blank_stats(self, n_slots: int) -> bytes:
         """Zeroed statistics blocks with instanceCount = 1 in both draw commands (kept)."""

@@ -693,3 +693,22 @@ def test_compute_tessellator_grows_its_buffers(gl_ctx, render_table, renderers, 
     assert all(c[0] > 64 and c[1] > 64 for c in items2[0].model.sub_caps.values())
     assert got.stats["tessellated"] > 0
     assert np.array_equal(got.image, want.image)
+
+
+def test_quantity_g_is_the_gravitational_ratio_for_a_static_emitter(renderers):
+    """render(quantity="g"): the frequency ratio per pixel, a float image. For a static
+    sphere of radius 0.1 at r = 5 seen by a static viewer at r = 20 it is the closed form
+    sqrt((1 - 1/r_e) / (1 - 1/20)) over the sphere's radii r_e in [4.9, 5.1] (0.9157-0.9196),
+    to 1e-4 (the table's e and float32); 0 off the object."""
+    size = (160, 120)
+    r = renderers(size)
+    cam = looking_at((0.0, 0.0, -20.0), target=(0.0, 0.0, 0.0), fov_deg=20.0, size=size)
+    item = [DrawItem(r.upload(models.sphere()), place((1.0, 0.0, -2.0 * np.sqrt(6.0)), 0.1))]
+    g = r.render(cam, item, quantity="g").image
+    assert g.dtype == np.float32 and g.shape == (120, 160)
+    on = g > 0
+    assert on.sum() > 20 and (g[~on] == 0).all()
+    lo, hi = (np.sqrt((1.0 - 1.0 / re) / (1.0 - 1.0 / 20.0)) for re in (4.9, 5.1))
+    assert g[on].min() >= lo - 1e-4 and g[on].max() <= hi + 1e-4, (g[on].min(), g[on].max())
+    with pytest.raises(ValueError, match="quantity"):
+        r.render(cam, item, quantity="T")

@@ -13,6 +13,8 @@ uniform float bhlut_closed;        // 1: a closed model with outward normals (it
                                    // judged per fragment, are not drawn); 0: two-sided
 uniform float bhlut_emissive;      // 1: self-luminous (its colour as it is, no light)
 uniform float bhlut_beaming;       // 3 or 4: a self-luminous colour's intensity times g^k
+uniform float bhlut_quantity;      // 1: the frequency ratio g itself instead of a colour
+                                   // (Renderer.render(quantity="g"), a float image)
 // a self-luminous colour (luminance 1) is drawn at this share of white before beaming, so that
 // beaming's brightening (g^4 up to ~5 on a disc's approaching side) stays visible
 const float BHLUT_EMISSIVE_EXPOSURE = 0.3;
@@ -47,5 +49,6 @@ vec4 bhlut_shade(vec3 P, vec3 n, vec4 colour, vec3 emit, float shift, bool ok) {
         c *= bhlut_bb(T * shift) / max(bhlut_bb(T), vec3(1e-3));
     }
     if (bhlut_emissive > 0.5 && bhlut_beaming > 0.5) c *= pow(max(shift, 0.0), bhlut_beaming);
+    if (bhlut_quantity > 0.5) return vec4(vec3(shift), ok ? 1.0 : 0.0);
     return vec4(clamp(c, 0.0, 1.0), ok ? 1.0 : 0.0);
 }
