@@ -4,7 +4,7 @@ PY ?= python3
 VENV := .venv
 STAMP := $(VENV)/.installed
 
-.PHONY: demo test install bench bench-render clean
+.PHONY: demo test install bench bench-render bench-gyoto clean
 
 $(VENV)/bin/python:
 	$(PY) -m venv $(VENV)
@@ -27,6 +27,9 @@ bench: $(STAMP)
 
 bench-render: $(STAMP)
 	$(VENV)/bin/python benchmarks/render_fps.py
+
+bench-gyoto: $(STAMP)
+	$(VENV)/bin/python benchmarks/gyoto_disc.py
 
 clean:
 	rm -rf $(VENV) build *.egg-info
