@@ -498,6 +498,24 @@ class Renderer:
             hi, lo = edge_split(v_cam)
             put(bg, "bhlut_sky_edge", (float(hi), float(lo)))
             put(bg, "bhlut_sky_lensing", 1.0 if sky.lensing and lensing else 0.0)
+        # A sky behind a camera that has not moved since the last frame is the same picture:
+        # kept in a framebuffer of its own and copied in first (the objects are opaque and
+        # drawn over it), instead of its per-pixel lookup and star search again (12-16 ms a
+        # frame of the demo at 800x600). Drawn whole into it when the camera or sky changes.
+        cached = not flat and quantity is None
+        if cached:
+            key = (tuple(map(float, camera.position)), tuple(map(float, camera.velocity)),
+                   tuple(np.asarray(camera.basis(), np.float64).ravel()), float(camera.focal[0]),
+                   float(camera.focal[1]), sky.kind, id(sky.image), bool(sky.lensing),
+                   bool(lensing), tuple(float(c) for c in background))
+            with timer("background"):
+                bg_fbo = self._sky_fbo()
+                if self._sky_key != key:
+                    bg_fbo.use()
+                    self.bg_vaos[flat].render(moderngl.TRIANGLES, vertices=3)
+                    self._sky_key = key
+                ctx.copy_framebuffer(fbo, bg_fbo)
+            fbo.use()
         ctx.enable(moderngl.DEPTH_TEST)
         ctx.depth_func = "<"
         ctx.patch_vertices = 3
@@ -591,7 +609,7 @@ class Renderer:
         ctx.depth_func = "<="
         ctx.depth_mask = False
         with timer("background"):
-            if box is not None and quantity is None:
+            if box is not None and quantity is None and not cached:
                 ctx.scissor = None if box == "full" else box
                 self.bg_vaos[flat].render(moderngl.TRIANGLES, vertices=3)
                 ctx.scissor = None
@@ -634,6 +652,14 @@ class Renderer:
             sums = counts[:, :len(STATS)].sum(0)
             totals = dict(zip(STATS, (int(c) for c in sums))) if stats else {}
         return Frame(img, totals, seconds, timer.result())
+
+    def _sky_fbo(self):
+        """The framebuffer holding the last frame's sky (made on first use)."""
+        if getattr(self, "_skyfbo", None) is None:
+            self._skyfbo = self.ctx.framebuffer(
+                color_attachments=[self.ctx.renderbuffer(self.size, 4)])
+            self._sky_key = None
+        return self._skyfbo
 
     def _quantity_fbo(self):
         """The float framebuffer of quantity images (made on first use)."""

@@ -191,3 +191,32 @@ def test_scene_sky_fields(tmp_path):
     with pytest.raises(ValueError, match="cannot be read"):
         scene_mod.from_dict(base | {"sky": {"image": "bad.png"}}, base=tmp_path)
     assert scene_mod.from_dict(base | {"sky": {"kind": "stars"}}).sky.kind == "stars"
+
+
+def test_a_still_camera_reuses_its_sky_and_a_moved_one_redraws_it(gl, renderers, render_cache,
+                                                                    gl_ctx, render_table):
+    """The sky of the last frame is kept and copied in while the camera and sky stay: frames
+    from a renderer that has just drawn another view, and from a fresh renderer, equal bit for
+    bit; after the camera moves the sky is drawn again (the frame differs, then equals the
+    fresh renderer's of the new view)."""
+    from renderer import models
+    from renderer.camera import looking_at
+    from renderer.pipeline import DrawItem, Renderer
+    from renderer.sky import Sky
+    from test_render import place
+
+    size = (200, 150)
+    cams = [looking_at(p, fov_deg=40.0, size=size) for p in ((0.0, 2.0, -25.0), (4.0, 2.0, -24.0))]
+
+    def frames(r, order):
+        mesh = r.upload(models.sphere(colour=(1.0, 1.0, 1.0)))
+        items = [DrawItem(mesh, place((3.0, 0.0, 8.0), 1.0))]
+        return [r.render(cams[i], items, sky=Sky("stars"), background=(0, 0, 0)).image
+                for i in order]
+
+    shared = frames(renderers(size, cache=render_cache), (0, 0, 1, 0))
+    fresh = [frames(Renderer(render_table, size, ctx=gl_ctx, cache=render_cache), (i,))[0]
+             for i in (0, 1)]
+    assert np.array_equal(shared[0], fresh[0]) and np.array_equal(shared[1], fresh[0])
+    assert not np.array_equal(shared[2], shared[0])
+    assert np.array_equal(shared[2], fresh[1]) and np.array_equal(shared[3], fresh[0])
