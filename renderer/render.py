@@ -9,6 +9,7 @@ import numpy as np
 
 from . import disc as disc_mod, models, scene_table
 from .pipeline import DrawItem, Renderer
+from .split import split_large
 
 
 class SceneRenderer:
@@ -30,8 +31,18 @@ class SceneRenderer:
         self.renderer = Renderer(self.table, scene.camera.size, orders=self.orders, ctx=ctx,
                                  light_time=scene.light_time, **renderer_kw)
         self._models = {key: self.renderer.upload(m) for key, m in loaded.items()}
-        self.items = [(obj, self._models[(obj.model, obj.fit, obj.disc)])
-                      for obj in scene.objects]
+        self.items = []
+        for obj in scene.objects:
+            key = (obj.model, obj.fit, obj.disc)
+            gpu = self._models[key]
+            m0, v0, s0 = obj.placement(0.0)
+            still = (obj.disc is None and not np.any(v0) and not np.any(s0)
+                     and np.array_equal(m0, obj.placement(1.0)[0]))
+            if still:   # triangles large against their distance from the hole cut first
+                cut = split_large(loaded[key], m0)
+                if cut is not loaded[key]:
+                    gpu = self.renderer.upload(cut)
+            self.items.append((obj, gpu))
 
     @property
     def triangles(self) -> int:

@@ -13,6 +13,7 @@ from reference import sphere_on_axis_image
 from renderer import model as model_mod, models
 from renderer.camera import looking_at
 from renderer.pipeline import DrawItem
+from renderer.split import split_large
 from test_render import place, rot_x
 
 RING_SIZE = (400, 300)
@@ -148,6 +149,7 @@ AWKWARD = {
     "vertex at the viewer": ((0.0, 0.0, -8.0), "vertex_at_viewer"),
     "degenerate triangles": ((0.0, 0.0, -8.0), "degenerate"),
     "triangle larger than the view": ((0.0, 0.0, -8.0), "huge"),
+    "triangle larger than the view, not cut": ((0.0, 0.0, -8.0), "huge_uncut"),
 }
 
 
@@ -168,23 +170,26 @@ def _awkward_items(r, what, viewer):
         m = _tri_model("deg", [(1, 0, 2), (1, 0, 2), (2, 1, 2), (3, 2, 2), (0, 1, 3)],
                        [(0, 1, 2), (2, 3, 2), (0, 2, 3), (0, 3, 4)])
         return [DrawItem(r.upload(m), np.eye(4))]
-    if what == "huge":
-        # a wall 800 wide between the viewer and the hole, and a floor 800 wide under it
+    if what in ("huge", "huge_uncut"):
+        # a wall 800 wide between the viewer and the hole, and a floor 800 wide under it, cut
+        # on upload as a scene's still objects are (renderer/split.py)
         m = _tri_model("wall", [(-400, -400, -4), (400, -400, -4), (400, 400, -4),
                                 (-400, 400, -4), (-400, -3, -400), (400, -3, -400),
                                 (400, -3, 400), (-400, -3, 400)],
                        [(0, 1, 2), (0, 2, 3), (4, 5, 6), (4, 6, 7)])
-        return [DrawItem(r.upload(m), np.eye(4))]
+        return [DrawItem(r.upload(m if what == "huge_uncut" else split_large(m, np.eye(4))),
+                         np.eye(4))]
     raise KeyError(what)
 
 
 @pytest.mark.parametrize("name", list(AWKWARD))
 def test_awkward_scenes_render(gl, renderers, name):
     """Each scene renders with no GL error (the `gl` fixture), every vertex image finite where
-    the vertex is drawn, and something drawn (the objects are in view). Except the triangles
-    larger than the view: their edges leave the view (to psi near 90 deg and beyond) and fail
-    the paper's edge rule at the largest depth, so they are dropped whole, counted as such
-    (found here; to be cut on upload, an open point of issue 15)."""
+    the vertex is drawn, and something drawn (the objects are in view). The triangles larger
+    than the view (a wall 4 from the viewer, between it and the hole): uncut, their edges leave
+    the view (to psi near 90 deg and beyond) and fail the paper's edge rule at the largest
+    depth, so they are dropped whole, counted as such; cut on upload (renderer/split.py, as a
+    scene's still objects are) the wall covers the whole view."""
     viewer, what = AWKWARD[name]
     size = (160, 120)
     r = renderers(size)
@@ -200,9 +205,11 @@ def test_awkward_scenes_render(gl, renderers, name):
             ok = vimg[:, 7] > 0.5
             assert np.isfinite(vimg[ok]).all(), (name, o)
     assert frame.stats["triangles"] > 0
-    if what == "huge":
+    if what == "huge_uncut":
         assert frame.stats["dropped"] == frame.stats["triangles"]
         return
+    if what == "huge":
+        assert (frame.image.max(-1) > 0).all(), (frame.image.max(-1) > 0).mean()
     assert (frame.image.max(-1) > 0).any(), (name, frame.stats)
 
 
@@ -222,3 +229,46 @@ def test_a_million_triangles(gl, renderers):
     lit_f, lit_c = fine.max(-1) > 10, coarse.max(-1) > 10
     assert lit_f.sum() > 200
     assert (lit_f ^ lit_c).sum() <= 0.05 * lit_c.sum()
+
+
+def test_large_triangles_are_cut_conforming_until_small_against_their_distance():
+    """renderer/split.py: every edge of the cut wall and floor at most 0.5 times its distance
+    from the hole (the horizon's radius the floor); the area kept; the cut conforming (every
+    edge of the cut surface shared by two triangles, or on the original boundary: its length
+    summed is the original boundary's); a closed model stays closed and its winding outward;
+    a model with nothing large comes back as it was."""
+    from renderer import split
+
+    m = _awkward_model_huge()
+    cut = split.split_large(m, np.eye(4))
+    v = cut.vertices.astype(np.float64)
+    f = cut.faces.astype(np.int64)
+    e = np.sort(np.stack([f[:, [1, 2]], f[:, [2, 0]], f[:, [0, 1]]], 1).reshape(-1, 2), axis=1)
+    length = np.linalg.norm(v[e[:, 0]] - v[e[:, 1]], axis=1)
+    dist = np.maximum(split._segment_distance(v[e[:, 0]], v[e[:, 1]]), 1.0)
+    assert (length <= 0.5 * dist * (1 + 1e-6)).all()
+
+    def area(model):
+        w = model.vertices.astype(np.float64)[model.faces.astype(np.int64)]
+        return 0.5 * np.linalg.norm(np.cross(w[:, 1] - w[:, 0], w[:, 2] - w[:, 0]), axis=1).sum()
+
+    assert abs(area(cut) - area(m)) <= 1e-6 * area(m)
+    keys, counts = np.unique(e[:, 0] * len(v) + e[:, 1], return_counts=True)
+    assert set(counts) <= {1, 2}
+    single = np.stack([keys[counts == 1] // len(v), keys[counts == 1] % len(v)], 1)
+    rim = np.linalg.norm(v[single[:, 0]] - v[single[:, 1]], axis=1).sum()
+    assert abs(rim - 2 * 3200.0) <= 1e-3   # two 800 x 800 squares' outlines: nothing inside
+    big = models.sphere(radius=30.0, n_around=8, n_rings=4)
+    cut_sphere = split.split_large(big, place((0.0, 0.0, 40.0), 1.0))
+    assert len(cut_sphere.faces) > len(big.faces)
+    n, closed = model_mod.outward(cut_sphere)
+    assert closed and np.allclose(n, cut_sphere.normals, atol=1e-3)
+    small = models.sphere()
+    assert split.split_large(small, place((0.0, 0.0, 8.0), 1.0)) is small
+
+
+def _awkward_model_huge():
+    return _tri_model("wall", [(-400, -400, -4), (400, -400, -4), (400, 400, -4),
+                               (-400, 400, -4), (-400, -3, -400), (400, -3, -400),
+                               (400, -3, 400), (-400, -3, 400)],
+                      [(0, 1, 2), (0, 2, 3), (4, 5, 6), (4, 6, 7)])
