@@ -33,7 +33,19 @@ def header(*defines: str) -> str:
     return GLSL_VERSION + "".join(f"#define {d}\n" for d in defines) + glsl_defines()
 
 
+_UNSET = object()
+
+
 def set_uniform(prog, name: str, value) -> None:
-    """Set a uniform where the linker kept it (an unused one is optimised away)."""
+    """Set a uniform where the linker kept it (an unused one is optimised away). A value the
+    program already holds from this function is not sent again (kept in `prog.extra`): a
+    frame sets some 500 uniforms, most unchanged from the last (3 ms of Python a frame).
+    Values are numbers or tuples of numbers."""
+    held = prog.extra
+    if held is None:
+        held = prog.extra = {}
+    if held.get(name, _UNSET) == value:
+        return
     if name in prog:
         prog[name].value = value
+    held[name] = value

@@ -34,6 +34,7 @@ the rest are cut by compute passes, which llvmpipe runs on every core.
 
 from __future__ import annotations
 
+import functools
 import time
 from contextlib import contextmanager
 from dataclasses import dataclass, field
@@ -128,7 +129,11 @@ def _programs(ctx, tessellator: str = "compute", light_time: bool = False) -> di
 def shadow_cos(camera: Camera) -> float:
     """cos of the hole shadow's angular radius psi_c for a static viewer
     (`bhlut.geodesic.shadow_psi`; psi_c > 90 deg inside the photon sphere)."""
-    v = float(np.linalg.norm(np.asarray(camera.position, np.float64)))
+    return _shadow_cos(float(np.linalg.norm(np.asarray(camera.position, np.float64))))
+
+
+@functools.lru_cache(maxsize=64)
+def _shadow_cos(v: float) -> float:   # (a JAX call: once per viewer distance, not per frame)
     return float(np.cos(float(shadow_psi(v))))
 
 
@@ -421,12 +426,12 @@ class Renderer:
     def upload(self, model) -> GpuModel:
         return GpuModel(self, model)
 
-    def _camera_uniforms(self, prog, cam: Camera):
-        put(prog, "bhlut_viewer", tuple(float(x) for x in cam.position))
-        put(prog, "bhlut_observer_beta", tuple(float(x) for x in cam.velocity))
-        put(prog, "bhlut_cam", _mat3(cam.basis()))
-        put(prog, "bhlut_focal", cam.focal)
-        put(prog, "bhlut_viewport", tuple(float(x) for x in self.size))
+    def _camera_values(self, cam: Camera) -> dict:
+        """The camera's uniforms, formed once a frame."""
+        return {"bhlut_viewer": tuple(float(x) for x in cam.position),
+                "bhlut_observer_beta": tuple(float(x) for x in cam.velocity),
+                "bhlut_cam": _mat3(cam.basis()), "bhlut_focal": tuple(map(float, cam.focal)),
+                "bhlut_viewport": tuple(float(x) for x in self.size)}
 
     @staticmethod
     def _object_values(it: DrawItem) -> dict:
@@ -485,7 +490,9 @@ class Renderer:
                       depth=1.0)
         ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         bg = self.backgrounds[flat]
-        self._camera_uniforms(bg, camera)
+        cam_values = self._camera_values(camera)
+        for k, val in cam_values.items():
+            put(bg, k, val)
         put(bg, "bhlut_background", tuple(float(c) for c in background))
         v_cam = float(np.linalg.norm(np.asarray(camera.position, np.float64)))
         cos_shadow = shadow_cos(camera) if lensing else float(np.sqrt(1.0 - 1.0 / v_cam ** 2))
@@ -540,9 +547,9 @@ class Renderer:
                           "bhlut_lensing": 1.0 if lensing else 0.0}
         for o in self.orders:
             for prog in self.programs[o].values():
-                self._camera_uniforms(prog, camera)
-                for k, val in frame_uniforms.items():
-                    put(prog, k, val)
+                for vals in (cam_values, frame_uniforms):
+                    for k, val in vals.items():
+                        put(prog, k, val)
         objects = [self._object_values(it) for it in items]
 
         def set_object(prog, i):
