@@ -266,13 +266,13 @@ class GpuModel:
             setattr(self, name, {o: ctx.buffer(reserve=max(sizes[name], 16))
                                  for o in renderer.orders})
         self._renderer = renderer
-        fmt = (self.vbo, "3f 3f 4f", "in_pos", "in_normal", "in_colour")
+        self._fmt = (self.vbo, "3f 3f 4f", "in_pos", "in_normal", "in_colour")
         self.vaos = {}
         for o, progs in renderer.programs.items():
             # no attributes: the vertex stage fetches the stored image and shading by index
             self.vaos[o, "plain"] = ctx.vertex_array(progs["plain"], [], self.plain[o],
                                                      index_element_size=4)
-            self.vaos[o, "polar"] = ctx.vertex_array(progs["polar"], [fmt], self.polar[o])
+            self.vaos[o, "polar"] = ctx.vertex_array(progs["polar"], [self._fmt], self.polar[o])
             self._tess_vao(o)
 
     def _tess_vao(self, o):
@@ -283,14 +283,12 @@ class GpuModel:
             self.vaos[o, "tess"] = ctx.vertex_array(progs["tess"], [], self.sub_index[o],
                                                     index_element_size=4)
         else:
-            self.vaos[o, "tess"] = ctx.vertex_array(
-                progs["tess"], [(self.vbo, "3f 3f 4f", "in_pos", "in_normal", "in_colour")],
-                self.tess[o])
+            self.vaos[o, "tess"] = ctx.vertex_array(progs["tess"], [self._fmt], self.tess[o])
 
     def grow(self, order: int, vertices: int, triangles: int) -> bool:
         """Grow the compute tessellator's buffers of `order` to hold this many generated
-        vertices and index triangles (powers of 2, at most SUB_MAX); False where they could
-        not grow (or need not)."""
+        vertices and index triangles (powers of 2, at most SUB_MAX); False where they hold them
+        already, or cannot grow."""
         cv, ct = self.sub_caps[order]
         nv = min(SUB_MAX, max(cv, 1 << max(int(vertices) - 1, 1).bit_length()))
         nt = min(SUB_MAX, max(ct, 1 << max(int(triangles) - 1, 1).bit_length()))
@@ -334,7 +332,7 @@ class Renderer:
                  tol_px: float = 1.0, cull: bool = True, all_tess: bool = False,
                  sub_check: bool = True, tessellator: str = "compute", indirect: bool = True,
                  polar: bool = True, cache=None, light_time: bool = False):
-        """`all_tess` sends every triangle through the tessellation stages and `sub_check=False`
+        """`all_tess` sends every triangle through the tessellator and `sub_check=False`
         skips the rule on generated triangles: both only to measure the alternatives
         (benchmarks/render_fps.py), as are `tessellator="stages"` (the tessellation list
         through GL's tessellation stages, the way before the compute tessellator),
@@ -511,9 +509,7 @@ class Renderer:
         # frame of the demo at 800x600). Drawn whole into it when the camera or sky changes.
         cached = not flat and quantity is None
         if cached:
-            key = (tuple(map(float, camera.position)), tuple(map(float, camera.velocity)),
-                   tuple(np.asarray(camera.basis(), np.float64).ravel()), float(camera.focal[0]),
-                   float(camera.focal[1]), sky.kind, id(sky.image), bool(sky.lensing),
+            key = (tuple(cam_values.values()), sky.kind, id(sky.image), bool(sky.lensing),
                    bool(lensing), tuple(float(c) for c in background))
             with timer("background"):
                 bg_fbo = self._sky_fbo()
@@ -644,10 +640,7 @@ class Renderer:
             # the compute tessellator's buffers too small: grown, and the frame drawn again
             grown = [items[i].model.grow(o, counts[s, SUB_NEED_VERTICES],
                                          counts[s, SUB_NEED_TRIANGLES])
-                     for s, (o, i) in enumerate(slots)
-                     if items[i].model.compute_tess
-                     and (counts[s, SUB_NEED_VERTICES] > items[i].model.sub_caps[o][0]
-                          or counts[s, SUB_NEED_TRIANGLES] > items[i].model.sub_caps[o][1])]
+                     for s, (o, i) in enumerate(slots) if items[i].model.compute_tess]
             if any(grown):
                 return self.render(camera, items, background=background, light=light,
                                    ambient=ambient, colour_shift=colour_shift, read=read,
