@@ -14,6 +14,7 @@ from __future__ import annotations
 import time
 
 import jax
+import jax.numpy as jnp
 import numpy as np
 
 from . import geodesic
@@ -22,7 +23,10 @@ from .encoding import ENCODING, Mapping
 from .mesh import FULL_VIEWER, Grid, MeshParams
 from .table import Layer, Table
 
-SLICE_REFINE = 2   # a viewer slice's plane axes are 2**refine times its table's
+SLICE_REFINE = 2
+
+# (compiled whole: op by op each operation of a new shape is a compilation of its own)
+_base_at_nodes = jax.jit(lambda base, *nodes: base.at_nodes(*nodes), static_argnums=0)   # a viewer slice's plane axes are 2**refine times its table's
 
 
 def node_values(layer: Layer, v, p, theta, u, theta_c, steps: int, dtype: str):
@@ -42,8 +46,8 @@ def node_values(layer: Layer, v, p, theta, u, theta_c, steps: int, dtype: str):
         vals[at_viewer] = np.stack([lim, lim, 0 * lim, 1 + 0 * lim], -1).astype(np.float32)
         ok = ok | at_viewer
         psi[at_viewer] = lim
-    off = np.asarray(layer.base.at_nodes(*(np.asarray(a, np.float64).ravel()
-                                          for a in (v, p, theta, u, theta_c))))
+    off = np.asarray(_base_at_nodes(layer.base, *(jnp.asarray(a, jnp.float64).ravel()
+                                                  for a in (v, p, theta, u, theta_c))))
     vals[:, 0] = (psi - off).astype(np.float32)
     return vals, ok
 

@@ -127,10 +127,19 @@ class Inputs(NamedTuple):
 
 
 def _inputs(v, p, theta, dt) -> Inputs:
-    traced = any(isinstance(a, jax.core.Tracer) for a in (v, p, theta))
-    hi = dt if traced else jnp.float64
+    if any(isinstance(a, jax.core.Tracer) for a in (v, p, theta)):
+        return _differences(v, p, theta, dt, dt)
+    # formed in float64 in one compiled function (op by op, each operation of a new shape
+    # was a compilation of its own: 0.04 s each)
+    return _differences_jit(*(jnp.asarray(a, jnp.float64) for a in (v, p, theta)), dt=dt)
+
+
+def _differences(v, p, theta, hi, dt) -> Inputs:
     v, p, theta = jnp.broadcast_arrays(*(jnp.asarray(a, hi) for a in (v, p, theta)))
     return Inputs(*(a.astype(dt) for a in (v, p, theta, v - 1, p - 1, v - p)))
+
+
+_differences_jit = jax.jit(partial(_differences, hi=jnp.float64), static_argnames="dt")
 
 
 # Newton iterations of the first pass over all elements, after the coarse solves (`_coarse`);
@@ -182,28 +191,68 @@ def _merge(sol, sub, at):
     return Solution(*(a.at[at].set(b[: at.size]) for a, b in zip(sol, sub)))
 
 
-# A float64 node starts from the float32 root (`solve_nodes`) and is accepted after a float64
-# Newton step below this, relative: its error is then about C 1e-12, C = f'' / 2 f' (at most
-# about 100, for grazing secondary rays: measured through the float32 solver's errors at
-# looser tolerances), far below the 64-step rays' own truncation error (4e-6 deg).
-_NODE_RTOL = 1e-6
+# A float64 node starts from the float32 root (`solve_nodes`) and is accepted when the Newton
+# step from its value would be below this, relative: q is then that close to the root, psi
+# within 1e-10 rad, far below the 64-step rays' own truncation error (4e-6 deg).
+_NODE_QTOL = 1e-10
+# the relative agreement of the secant derivative with the one the step was taken with
+_SECANT_AGREE = 0.1
 
 
 def solve_nodes(v, p, theta, order: int, *, steps: int = 64, dtype="float32",
                 r_max: float = P_MAX) -> Solution:
     """As `solve(throw=False)`, for table nodes: vertex radii up to `r_max` are allowed.
 
-    In float64 the nodes are first solved in float32 (RK4 arithmetic at twice the speed), and
-    one float64 Newton step from that root (a second pass for the few that need more) gives
-    the float64 root."""
+    In float64 the nodes are first solved in float32 (RK4 arithmetic at twice the speed), then
+    one float64 Newton step from that root gives the float64 root and its values in the same
+    forward-mode pass (`_polish`). The few nodes whose step is not yet small (about 1 %) take
+    up to `_POLISH_ROUNDS` more such steps in blocks of one size (one compilation), and any
+    left after those the safeguarded solver from their last step."""
     kw = dict(order=order, steps=int(steps), r_max=float(r_max))
     x = _inputs(v, p, theta, jnp.dtype(dtype))
     if x.v.dtype != jnp.float64 or x.v.size < 4 * _SECOND_PASS_SIZES[0]:
         return _solve_two_pass(x, 40, kw)
-    x32 = Inputs(*(a.ravel().astype(jnp.float32) for a in x))
-    q32 = _solve(x32, newton_steps=1, coarse_steps=_coarse(int(steps)), values=False, **kw)
-    return _solve_two_pass(x, 40, dict(kw, rtol=_NODE_RTOL),
-                           guess=q32.astype(jnp.float64).reshape(x.v.shape), first_pass=1)
+    shape = x.v.shape
+    x = Inputs(*(a.ravel() for a in x))
+    q32, df = _node_start(x, **kw)
+    sol, q, df = _polish(x, q32.astype(jnp.float64), df.astype(jnp.float64), **kw)
+    sol, q, df = Solution(*(np.array(a) for a in sol)), np.array(q), np.array(df)
+    x = Inputs(*(np.asarray(a) for a in x))
+    block = _POLISH_BLOCK
+
+    def blocks():
+        bad = np.flatnonzero(~sol.converged)
+        for start in range(0, bad.size, block):
+            part = bad[start:start + block]
+            yield part, np.concatenate([part, np.full(block - part.size, part[0])])
+
+    def put(part, sub):
+        for a, b in zip(sol, sub):
+            a[part] = np.asarray(b)[:part.size]
+
+    for _ in range(_POLISH_ROUNDS):
+        for part, idx in blocks():
+            sub, q_sub, df_sub = _polish(Inputs(*(a[idx] for a in x)), q[idx], df[idx], **kw)
+            put(part, sub)
+            q[part] = np.asarray(q_sub)[:part.size]
+            df[part] = np.asarray(df_sub)[:part.size]
+    for part, idx in blocks():   # the safeguarded solver for what is left, from q
+        put(part, _solve(Inputs(*(a[idx] for a in x)), jnp.asarray(q[idx]), newton_steps=40,
+                         rtol=_NODE_RTOL, **kw)[0])
+    return Solution(*(jnp.asarray(a).reshape(shape) for a in sol))
+
+
+# the safeguarded solver's Newton step accepted as converged, relative, for the nodes left
+# after the polish steps: its error is then about C 1e-12, C = f'' / 2 f' (at most about 100,
+# for grazing secondary rays: measured through the float32 solver's errors at looser
+# tolerances).
+_NODE_RTOL = 1e-6
+# the float64 node steps after the first (`solve_nodes`): at most this many, in blocks of this
+# size. Measured on the chunks of 1,048,576 nodes of a 256 MB order-1 table: all but 0-0.4 %
+# converged after the first step; the rest, vertices beyond r = 1000 seen almost behind the
+# hole (q ~ 9-13, where the residual bends most), after 2-5 steps.
+_POLISH_ROUNDS = 6
+_POLISH_BLOCK = 16384
 
 
 def shooting_residual(q, v, p, sweep, steps: int, vm1=None, vmp=None):
@@ -233,28 +282,34 @@ def _log_ratio(vm1, pm1, vmp):
     return jnp.where(near, jnp.log1p(jnp.where(near, x, 0.0)), jnp.log(vm1 / pm1))
 
 
-@partial(jax.jit, static_argnames=("order", "steps", "newton_steps", "r_max", "coarse_steps",
-                                   "rtol", "values"))
-def _solve(x: Inputs, guess=None, *, order, steps, newton_steps, r_max=R_MAX, coarse_steps=(),
-           rtol=None, values=True):
-    """(Solution, q = cot psi of the root) of a batch, or q alone if not `values`; `guess`: a
-    start in q (default: the flat-space direction or the photon sphere's, refined by the
-    `coarse_steps` solves: (RK4 steps, most iterations) each); `rtol`: the Newton step
-    accepted as converged, relative (default eps^0.75)."""
+class _Problem(NamedTuple):
+    """A batch's shooting problems as solved: out-of-domain and radial elements replaced by
+    harmless stand-ins (`_problem`), with the quantities the solve and the values share."""
+
+    in_domain: jax.Array
+    radial: jax.Array
+    sweep: jax.Array   # stand-in sweeps
+    v: jax.Array       # stand-in radii and differences
+    p: jax.Array
+    vm1: jax.Array
+    pm1: jax.Array
+    vmp: jax.Array
+    u0: jax.Array
+    up: jax.Array
+    k0: jax.Array      # u'(0) = k0 cot(psi)
+
+
+def _problem(x: Inputs, order, r_max) -> _Problem:
     v, p, theta = x.v, x.p, x.theta
     dt = v.dtype
     pi = jnp.asarray(np.pi, dt)
-    # the largest value not above pi, psi's upper bound (float32's pi rounds up, and atan2's
-    # float32 result can be that rounded pi)
-    pi_lo = jnp.asarray(np.pi if np.dtype(dt) == np.float64 else
-                        np.nextafter(np.float32(np.pi), np.float32(0)), dt)
     # v - 1 > 0 rather than v > 1: v = 1 + 1e-9 rounds to 1 in float32, its difference does not
     in_domain = ((x.vm1 > 0) & (v <= R_MAX) & (x.pm1 > 0) & (p <= r_max) & (theta >= 0)
                  & (theta <= pi))
     sweep = theta if order == 1 else 2 * pi - theta
-    # Order 1 at theta = 0 is the radial ray (no sweep): solved in closed form below. Such
-    # elements get a harmless stand-in problem so that they cannot disturb the batch. So are
-    # sweeps below sqrt(tiny) (1.5e-154 rad in float64, 1.1e-19 in float32): their psi, at
+    # Order 1 at theta = 0 is the radial ray (no sweep): solved in closed form (`_values`).
+    # Such elements get a harmless stand-in problem so that they cannot disturb the batch. So
+    # are sweeps below sqrt(tiny) (1.5e-154 rad in float64, 1.1e-19 in float32): their psi, at
     # most the sweep over (v - p) / p, is below the closed form's rounding, and cot(psi)^2
     # would overflow (found by tests/test_properties.py: theta = 1.3e-233 did not converge).
     radial = sweep <= jnp.sqrt(jnp.finfo(dt).tiny)
@@ -266,43 +321,70 @@ def _solve(x: Inputs, guess=None, *, order, steps, newton_steps, r_max=R_MAX, co
     pm1 = jnp.where(stand_in, vm1, x.pm1)
     vmp = jnp.where(stand_in, 0.0, x.vmp)
     u0 = 1 / v_s
-    up = 1 / p_s
     # 1 - 1/r is formed as (r - 1)/r, with r - 1 from `Inputs`.
-    k0 = u0 * jnp.sqrt(vm1 / v_s)  # u'(0) = k0 cot(psi)
+    k0 = u0 * jnp.sqrt(vm1 / v_s)
+    return _Problem(in_domain, radial, sweep_s, v_s, p_s, vm1, pm1, vmp, u0, 1 / p_s, k0)
 
+
+def _rtol(dt, rtol):
+    """The Newton step accepted as converged, relative: eps^0.75 unless given. The step just
+    taken is then accurate to about its square (quadratic convergence), far below rounding."""
+    return float(jnp.finfo(dt).eps) ** 0.75 if rtol is None else rtol
+
+
+def _residual(pr: _Problem, steps):
+    """The shooting residual of the batch's problems as an optimistix function of q."""
+    def fn(q, _args):
+        return shooting_residual(q, pr.v, pr.p, pr.sweep, steps, pr.vm1, pr.vmp)
+    return fn
+
+
+def _start(pr: _Problem, order, coarse_steps):
+    """A start in q: the flat-space direction (order 1) or the photon sphere's (order 2),
+    refined by the `coarse_steps` solves ((RK4 steps, most iterations) each)."""
+    dt = pr.v.dtype
+    tiny = jnp.finfo(dt).tiny
+    # the largest |q| a guess may have: sweeps below sqrt(tiny) are the radial stand-ins
+    q_max = float(1e3 / np.sqrt(float(tiny)))
+    if order == 1:
+        # Start from the flat-space direction, cot psi_flat (psi_flat: `geodesic.flat_psi`)
+        # (|sin|: float32's pi rounds up, and sin(theta) came out negative at theta = pi,
+        # a start on the wrong side: 178 deg off with 16 steps)
+        half = jnp.sin(0.5 * pr.sweep)
+        guess = (pr.vmp + 2 * pr.p * half * half) / (pr.p * jnp.abs(jnp.sin(pr.sweep)))
+    else:
+        # Secondary rays pass close to the photon sphere: start from its critical angle
+        # psi_c (the bracket takes care of the logarithmic winding)
+        sin_c = jnp.clip(geodesic.B_CRIT * pr.k0, tiny, 1.0)
+        cot_c = jnp.sqrt((1 - sin_c) * (1 + sin_c)) / sin_c
+        guess = jnp.where(pr.v > 1.5, cot_c, -cot_c)
+    guess = jnp.clip(jnp.nan_to_num(guess, nan=0.0), -q_max, q_max)
+    # Solves with few RK4 steps (a fraction of the cost) give the full solve a start within
+    # the coarse rays' truncation error, from which one or two Newton steps converge.
+    coarse = SafeguardedNewton(rtol=float(jnp.finfo(dt).eps) ** 0.5, atol=0.0, increasing=True)
+    for c_steps, c_its in coarse_steps:
+        c_sol = optx.root_find(_residual(pr, c_steps), coarse, guess,
+                               options=dict(lower=-jnp.inf, upper=jnp.inf),
+                               max_steps=c_its, throw=False)
+        guess = c_sol.value
+    return guess
+
+
+@partial(jax.jit, static_argnames=("order", "steps", "newton_steps", "r_max", "coarse_steps",
+                                   "rtol", "values"))
+def _solve(x: Inputs, guess=None, *, order, steps, newton_steps, r_max=R_MAX, coarse_steps=(),
+           rtol=None, values=True):
+    """(Solution, q = cot psi of the root) of a batch, or q alone if not `values`; `guess`: a
+    start in q (default: the flat-space direction or the photon sphere's, refined by the
+    `coarse_steps` solves: (RK4 steps, most iterations) each); `rtol`: the Newton step
+    accepted as converged, relative (default eps^0.75)."""
+    pr = _problem(x, order, r_max)
+    dt = x.v.dtype
     tiny = jnp.finfo(dt).tiny
     eps = jnp.finfo(dt).eps
 
-    def residual(steps_):
-        def fn(q, _args):
-            return shooting_residual(q, v_s, p_s, sweep_s, steps_, vm1, vmp)
-        return fn
-
-    # the largest |q| a guess may have: sweeps below sqrt(tiny) are the radial stand-ins
-    q_max = float(1e3 / np.sqrt(float(tiny)))
     if guess is None:
-        if order == 1:
-            # Start from the flat-space direction, cot psi_flat (psi_flat: `geodesic.flat_psi`)
-            # (|sin|: float32's pi rounds up, and sin(theta) came out negative at theta = pi,
-            # a start on the wrong side: 178 deg off with 16 steps)
-            half = jnp.sin(0.5 * sweep_s)
-            guess = (vmp + 2 * p_s * half * half) / (p_s * jnp.abs(jnp.sin(sweep_s)))
-        else:
-            # Secondary rays pass close to the photon sphere: start from its critical angle
-            # psi_c (the bracket takes care of the logarithmic winding)
-            sin_c = jnp.clip(geodesic.B_CRIT * k0, tiny, 1.0)
-            cot_c = jnp.sqrt((1 - sin_c) * (1 + sin_c)) / sin_c
-            guess = jnp.where(v_s > 1.5, cot_c, -cot_c)
-        guess = jnp.clip(jnp.nan_to_num(guess, nan=0.0), -q_max, q_max)
-        # Solves with few RK4 steps (a fraction of the cost) give the full solve a start
-        # within the coarse rays' truncation error, from which one or two Newton steps converge.
-        coarse = SafeguardedNewton(rtol=float(eps) ** 0.5, atol=0.0, increasing=True)
-        for c_steps, c_its in coarse_steps:
-            c_sol = optx.root_find(residual(c_steps), coarse, guess,
-                                   options=dict(lower=-jnp.inf, upper=jnp.inf),
-                                   max_steps=c_its, throw=False)
-            guess = c_sol.value
-
+        guess = _start(pr, order, coarse_steps)
     def psi_resolution(q):
         # two units in the last place of psi, in q: dpsi = -dq / (1 + q^2); psi within a
         # factor 2 from t = tan(psi / 2) for q >= 0 (2 t) and pi - 2 t for q < 0
@@ -311,34 +393,101 @@ def _solve(x: Inputs, guess=None, *, order, steps, newton_steps, r_max=R_MAX, co
         t = 1 / (a + r)
         return 2 * eps * jnp.where(q >= 0, 2 * r * (r * t), (np.pi - 2 * t) * r * r)
 
-    # Stop once a Newton step is below tol relative: the step just taken is then accurate to
-    # about tol^2 (quadratic convergence), far below the rounding level.
-    tol = float(eps) ** 0.75 if rtol is None else rtol
-    solver = SafeguardedNewton(rtol=tol, atol=float(tiny), increasing=True,
+    solver = SafeguardedNewton(rtol=_rtol(dt, rtol), atol=float(tiny), increasing=True,
                                resolution=psi_resolution)
-    sol = optx.root_find(residual(steps), solver, guess,
+    sol = optx.root_find(_residual(pr, steps), solver, guess,
                          options=dict(lower=-jnp.inf, upper=jnp.inf), max_steps=newton_steps,
                          throw=False)
     q = sol.value
     if not values:
         return q
+    _du, w_end, t_bounded = geodesic.shoot_with_time(pr.u0, pr.k0 * q, _impact(pr, q),
+                                                     pr.sweep, steps)
+    return _values(x, pr, q, w_end, t_bounded, sol.stats["converged"]), q
+
+
+def _impact(pr: _Problem, q):
+    """The impact parameter b of the ray leaving the viewer with cot(psi) = q."""
+    return 1 / (pr.k0 * jnp.sqrt(1 + q * q))
+
+
+@partial(jax.jit, static_argnames=("order", "steps", "r_max"))
+def _node_start(x: Inputs, *, order, steps, r_max):
+    """(q, dq), float32: a start for float64 nodes `x` (`solve_nodes`): the coarse solves and
+    one Newton step of the full rays in float32, with that step's derivative of the residual in
+    q (`_polish` reuses it; NaN where the float32 problem is a stand-in for another)."""
+    x = Inputs(*(a.astype(jnp.float32) for a in x))
+    pr = _problem(x, order, r_max)
+    q = _start(pr, order, _coarse(steps))
+    for _ in range(_NODE_START_STEPS[order]):
+        f, df = jax.jvp(lambda q: _residual(pr, steps)(q, None), (q,), (jnp.ones_like(q),))
+        step = q - f / jnp.where(df > 0, df, 1.0)
+        q = jnp.where((df > 0) & jnp.isfinite(step), step, q)
+    stand_in = pr.radial | ~pr.in_domain
+    return q, jnp.where(stand_in, jnp.nan, df)
+
+
+# float32 Newton steps of the full rays in `_node_start`, by order
+_NODE_START_STEPS = {1: 1, 2: 2}
+
+
+@partial(jax.jit, static_argnames=("order", "steps", "r_max"))
+def _polish(x: Inputs, q0, df, *, order, steps, r_max=R_MAX):
+    """(Solution, q, derivative for a next step) after one Newton step from `q0`, a start next
+    to the root, taken with `df`, an approximate derivative of the residual in q there (the
+    float32 solve's, from `_node_start`, or a previous step's secant): no forward-mode pass.
+
+    The ray of the step's end q, traced for its values, also gives the residual there, so the
+    step is checked after the fact: converged when the next step (with the secant derivative
+    of the two residuals) would be below `_NODE_QTOL` relative, so q's own error is that small,
+    and the secant agrees with `df` to `_SECANT_AGREE` (a derivative that was wrong, as for a
+    float32 start of a different problem, cannot pass)."""
+    pr = _problem(x, order, r_max)
+    f0 = _residual(pr, steps)(q0, None)
+    # no derivative (a float32 stand-in: a sweep below float32's sqrt(tiny)): that of the flat
+    # Binet equation u'' = -u, exact as the sweep goes to 0
+    df = jnp.where(jnp.isfinite(df), df, pr.k0 * pr.p * jnp.sin(pr.sweep))
+    ok = (df > 0) & jnp.isfinite(df)
+    q = q0 - f0 / jnp.where(ok, df, 1.0)
+    q = jnp.where(ok & jnp.isfinite(q), q, q0)
+    du, w_end, t_bounded = geodesic.shoot_with_time(pr.u0, pr.k0 * q, _impact(pr, q), pr.sweep,
+                                                    steps)
+    f1 = (du - pr.vmp / (pr.v * pr.p)) * pr.p           # `shooting_residual` at q
+    moved = q != q0
+    secant = (f1 - f0) / jnp.where(moved, q - q0, 1.0)
+    agree = moved & (jnp.abs(secant - df) <= _SECANT_AGREE * jnp.abs(df))
+    small = agree & (jnp.abs(f1) <= _NODE_QTOL * (1 + jnp.abs(q)) * jnp.abs(secant))
+    # the next step (if one is needed) with the secant: measured on this problem in float64
+    valid = moved & (secant > 0) & jnp.isfinite(secant)
+    return _values(x, pr, q, w_end, t_bounded, small), q, jnp.where(valid, secant, df)
+
+
+def _values(x: Inputs, pr: _Problem, q, w_end, t_bounded, converged) -> Solution:
+    """The Solution of rays with cot(psi) = q whose end has u' = w_end and bounded time
+    t_bounded (`geodesic.shoot_with_time`); `converged`: the root finder's flags."""
+    dt = x.v.dtype
+    pi = jnp.asarray(np.pi, dt)
+    # the largest value not above pi, psi's upper bound (float32's pi rounds up, and atan2's
+    # float32 result can be that rounded pi)
+    pi_lo = jnp.asarray(np.pi if np.dtype(dt) == np.float64 else
+                        np.nextafter(np.float32(np.pi), np.float32(0)), dt)
     psi = jnp.minimum(jnp.arctan2(jnp.ones_like(q), q), pi_lo)
-    w0 = k0 * q
-    b = 1 / (k0 * jnp.sqrt(1 + q * q))
-    du_end, w_end, t_bounded = geodesic.shoot_with_time(u0, w0, b, sweep_s, steps)
+    w0 = pr.k0 * q
+    b = _impact(pr, q)
     # gamma = atan2(A, u'(vertex)), A = u_p sqrt(1 - u_p). Away from a turning point at the
     # vertex u' is taken from the first integral, u'^2 = 1/b^2 - A^2, with the sign of the
     # integrated u': the integrated value inherits the exponential sensitivity of grazing rays
     # to psi's rounding (float32 gamma was 0.8 deg off for secondary rays, b is not sensitive).
     # Next to a turning point (|u'| < A, gamma within 45 deg of pi / 2) the difference would
     # cancel and the integrated u' is used.
-    a_p = up * jnp.sqrt(pm1 / p_s)
-    w_first = jnp.sign(w_end) * jnp.sqrt(jnp.maximum(k0 * k0 * (1 + q * q) - a_p * a_p, 0.0))
+    a_p = pr.up * jnp.sqrt(pr.pm1 / pr.p)
+    w_first = jnp.sign(w_end) * jnp.sqrt(jnp.maximum(pr.k0 * pr.k0 * (1 + q * q) - a_p * a_p,
+                                                     0.0))
     gamma = jnp.arctan2(a_p, jnp.where(jnp.abs(w_end) > a_p, w_first, w_end))
 
-    rs_v = v_s + jnp.log(vm1)
-    rs_p = p_s + jnp.log(pm1)
-    rs_vp = vmp + _log_ratio(vm1, pm1, vmp)  # rs_v - rs_p without cancellation
+    rs_v = pr.v + jnp.log(pr.vm1)
+    rs_p = pr.p + jnp.log(pr.pm1)
+    rs_vp = pr.vmp + _log_ratio(pr.vm1, pr.pm1, pr.vmp)  # rs_v - rs_p without cancellation
     periapsis = (w0 > 0) & (w_end < 0)
     apoapsis = (w0 < 0) & (w_end > 0)
     c = jnp.minimum(1 / (b * b), 4.0 / 27.0)
@@ -347,8 +496,8 @@ def _solve(x: Inputs, guess=None, *, order, steps, newton_steps, r_max=R_MAX, co
     tv = jnp.where(periapsis | apoapsis, jnp.abs(rs_v - rs_tp) + jnp.abs(rs_tp - rs_p),
                    jnp.abs(rs_vp))
     d = tv + t_bounded
-    e = geodesic.redshift(v, p, x.vm1, x.pm1)   # of the real radii (not the stand-ins)
-    converged = (in_domain & sol.stats["converged"] & jnp.isfinite(psi) & jnp.isfinite(d)
+    e = geodesic.redshift(x.v, x.p, x.vm1, x.pm1)   # of the real radii (not the stand-ins)
+    converged = (pr.in_domain & converged & jnp.isfinite(psi) & jnp.isfinite(d)
                  & jnp.isfinite(gamma))
 
     # Closed form for the radial order-1 ray (theta = 0).
@@ -356,8 +505,9 @@ def _solve(x: Inputs, guess=None, *, order, steps, newton_steps, r_max=R_MAX, co
     psi_r = jnp.where(x.vmp == 0, pi / 2, jnp.where(inward, 0.0, pi))
     gamma_r = psi_r
     d_r = jnp.abs(x.vmp + _log_ratio(x.vm1, x.pm1, x.vmp))
+    radial = pr.radial
     psi = jnp.where(radial, psi_r, psi)
     gamma = jnp.where(radial, gamma_r, gamma)
     d = jnp.where(radial, d_r, d)
-    converged = jnp.where(radial, in_domain, converged)
-    return Solution(psi.astype(dt), gamma.astype(dt), d.astype(dt), e.astype(dt), converged), q
+    converged = jnp.where(radial, pr.in_domain, converged)
+    return Solution(psi.astype(dt), gamma.astype(dt), d.astype(dt), e.astype(dt), converged)
