@@ -51,12 +51,15 @@ def revision_checkout(rev: str) -> Path:
     return path
 
 
-def run_at_revision(rev: str, argv: list) -> dict:
-    """Run this directory's script `argv[0]` with `argv[1:]` against the package as it was at
-    `rev` (PYTHONPATH first), returning the JSON the script printed last on stdout."""
+def run_at_revision(rev: str | None, argv: list) -> dict:
+    """Run this directory's script `argv[0]` with `argv[1:]` in a fresh process against the
+    package as it was at `rev` (PYTHONPATH first; None: the package as it is), returning the
+    JSON the script printed last on stdout."""
     import subprocess
 
-    env = dict(os.environ, PYTHONPATH=str(revision_checkout(rev)))
+    env = dict(os.environ)
+    if rev is not None:
+        env["PYTHONPATH"] = str(revision_checkout(rev))
     out = subprocess.run([sys.executable, str(Path(__file__).resolve().parent / argv[0]),
                           *argv[1:]], check=True, capture_output=True, text=True, env=env)
     return json.loads(out.stdout.strip().splitlines()[-1])

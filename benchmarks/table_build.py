@@ -10,7 +10,7 @@ Checks beside the times:
   so that a faster build is not a different table.
 
 Writes benchmarks/results/table_build.{json,md,png}.
-Usage: python benchmarks/table_build.py [--quick] [--baseline REV]
+Usage: python benchmarks/table_build.py [--quick] [--baselines REV ...]
 """
 
 from __future__ import annotations
@@ -60,10 +60,24 @@ def node_accuracy(tab, n=20_000, seed=3) -> dict:
             "gamma_max_deg": float(np.degrees(np.max(np.abs(got[:, 1] - np.asarray(ref.gamma)))))}
 
 
+def agreement(a, b, rev: str) -> dict:
+    """The largest differences between two tables' stored texels (float32), in degrees and in
+    units in the last place of the stored values, and how many nodes differ at all."""
+    ulp = np.abs(a - b) / np.spacing(np.maximum(np.abs(a), np.abs(b)))
+    return {"mb": COMPARE_MB, "baseline": rev,
+            "psi_max_deg": float(np.degrees(np.max(np.abs(a[..., 0] - b[..., 0])))),
+            "gamma_max_deg": float(np.degrees(np.max(np.abs(a[..., 1] - b[..., 1])))),
+            "d_max_rel": float(np.max(np.abs(a[..., 2] - b[..., 2]) / np.maximum(b[..., 2], 1e-3))),
+            "max_ulps": [float(x) for x in ulp.reshape(-1, 4).max(0)],
+            "nodes_differing": int(np.sum(np.any((a != b).reshape(-1, 4), axis=1))),
+            "nodes": int(a.size // 4)}
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="sizes up to 16 MB")
-    ap.add_argument("--baseline", default="c8db066", help="git revision built beside")
+    ap.add_argument("--baselines", nargs="+", default=["c8db066", "b99e1d6"],
+                    help="git revisions built beside (default: two sessions' starts)")
     ap.add_argument("--build-json", type=int, metavar="MB", help=argparse.SUPPRESS)
     ap.add_argument("--save", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -74,38 +88,46 @@ def main(argv=None):
     tmp = Path(tempfile.mkdtemp())
     rows = []
     for mb in sizes:
-        save = str(tmp / f"base{mb}.npy") if mb == COMPARE_MB else None
-        base = run_at_revision(args.baseline, ["table_build.py", "--build-json", str(mb),
-                                               *(["--save", save] if save else [])])
-        cur = build_once(mb, str(tmp / f"cur{mb}.npy") if save else None)
-        rows.append({**cur, "baseline_seconds": base["seconds"]})
+        save = (lambda tag: ["--save", str(tmp / f"{tag}{mb}.npy")] if mb == COMPARE_MB else [])
+        base = {rev: run_at_revision(rev, ["table_build.py", "--build-json", str(mb),
+                                           *save(rev)])["seconds"] for rev in args.baselines}
+        cur = run_at_revision(None, ["table_build.py", "--build-json", str(mb), *save("cur")])
+        rows.append({**cur, "baseline_seconds": base})
         print(rows[-1], flush=True)
-    a, b = np.load(tmp / f"cur{COMPARE_MB}.npy"), np.load(tmp / f"base{COMPARE_MB}.npy")
-    agree = {"mb": COMPARE_MB,
-             "psi_max_deg": float(np.degrees(np.max(np.abs(a[..., 0] - b[..., 0])))),
-             "gamma_max_deg": float(np.degrees(np.max(np.abs(a[..., 1] - b[..., 1])))),
-             "d_max_rel": float(np.max(np.abs(a[..., 2] - b[..., 2]) / np.maximum(b[..., 2], 1e-3)))}
-    big = max(sizes)
-    acc = node_accuracy(bhlut.build(split_for_memory(big << 20), orders=(1,), progress=False))
+    a, b = np.load(tmp / f"cur{COMPARE_MB}.npy"), np.load(tmp / f"{args.baselines[0]}{COMPARE_MB}.npy")
+    agree = agreement(a, b, args.baselines[0])
+    acc = node_accuracy(bhlut.build(split_for_memory(max(sizes) << 20), orders=(1,),
+                                    progress=False))
     print(agree, acc, flush=True)
+    report(args.baselines, rows, acc, agree)
 
+
+def report(revs, rows, acc, agree) -> None:
+    """Write benchmarks/results/table_build.{json,md,png}."""
+    big = rows[-1]["mb"]
     md = ["# Table build time against size (issue 17)", "",
-          f"Order-1 tables, float64-accurate nodes, default split; wall time with compilation; "
-          f"baseline: the package at `{args.baseline}`, built in the same run.", "",
-          "| MB | grid (nv, nu, nt) | nodes | build s | baseline s | speed-up | nodes/s |",
-          "|---|---|---|---|---|---|---|"]
+          "Order-1 tables, float64-accurate nodes, default split; wall time of the build with "
+          "its compilations, each build in a fresh process; beside it the package at "
+          + ", ".join(f"`{r}`" for r in revs) + ", built in the same run.", "",
+          "| MB | grid (nv, nu, nt) | nodes | build s | "
+          + " | ".join(f"`{r}` s" for r in revs) + " | speed-up on " + f"`{revs[-1]}` | nodes/s |",
+          "|---|---|---|---|" + "---|" * len(revs) + "---|---|"]
     for r in rows:
         md.append(f"| {r['mb']} | {tuple(r['grid'])} | {r['nodes']:,} | {r['seconds']:.1f} | "
-                  f"{r['baseline_seconds']:.1f} | {r['baseline_seconds'] / r['seconds']:.1f} | "
+                  + " | ".join(f"{r['baseline_seconds'][v]:.1f}" for v in revs)
+                  + f" | {r['baseline_seconds'][revs[-1]] / r['seconds']:.2f} | "
                   f"{r['nodes'] / r['seconds']:,.0f} |")
     md += ["", f"Node accuracy of the {big} MB table ({acc['nodes']} nodes against a 256-step "
            f"float64 solve): psi max {acc['psi_max_deg']:.2e} deg, gamma max "
            f"{acc['gamma_max_deg']:.2e} deg (target 1e-5 deg).", "",
-           f"Agreement with the baseline's {COMPARE_MB} MB table, every node: psi max "
-           f"{agree['psi_max_deg']:.2e} deg, gamma max {agree['gamma_max_deg']:.2e} deg, d max "
-           f"relative {agree['d_max_rel']:.1e}.", "", "![build time against size](table_build.png)",
+           f"Agreement with the `{revs[0]}` {COMPARE_MB} MB table, every node (stored float32 "
+           f"texels): {agree['nodes_differing']:,} of {agree['nodes']:,} nodes differ at all; "
+           f"psi max {agree['psi_max_deg']:.2e} deg, gamma max {agree['gamma_max_deg']:.2e} deg, "
+           f"d max relative {agree['d_max_rel']:.1e}; in units in the last place of the stored "
+           "values (psi, gamma, d, e): " + ", ".join(f"{u:g}" for u in agree["max_ulps"])
+           + " (psi is stored minus its base, so its ulps are those of a small number).", "", "![build time against size](table_build.png)",
            "", "Reproduce: `.venv/bin/python benchmarks/table_build.py`", ""]
-    write("table_build", {"baseline": args.baseline, "rows": rows, "node_accuracy": acc,
+    write("table_build", {"baselines": revs, "rows": rows, "node_accuracy": acc,
                           "agreement": agree}, "\n".join(md))
     import matplotlib
 
@@ -115,7 +137,8 @@ def main(argv=None):
     fig, ax = plt.subplots(figsize=(6, 4))
     n = [r["nodes"] for r in rows]
     ax.loglog(n, [r["seconds"] for r in rows], "o-", label="current")
-    ax.loglog(n, [r["baseline_seconds"] for r in rows], "s--", label=f"baseline {args.baseline}")
+    for rev, mark in zip(revs, "sd^v"):
+        ax.loglog(n, [r["baseline_seconds"][rev] for r in rows], mark + "--", label=rev)
     ax.loglog(n, [30 * x / n[-1] for x in n], ":", color="gray", label="linear, 30 s at 2^24")
     ax.set_xlabel("nodes (order 1)")
     ax.set_ylabel("build time (s, wall, with compilation)")

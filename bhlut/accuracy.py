@@ -23,7 +23,7 @@ import dataclasses
 
 import numpy as np
 
-from . import store
+from . import multiprocess, store
 from .bvp import solve
 
 PROTOCOLS = ("paper", "log")
@@ -82,58 +82,87 @@ def samples(protocol, n: int, seed: int = 2014):
     return v, p, theta
 
 
-def truth(protocol: str, n: int, order: int, seed: int = 2014, *, progress: bool = True):
-    """Float64 (psi, gamma, d, e) of every sample, shape (n, 4), from the store."""
-    from tqdm import tqdm
+# samples a chunk: a ground-truth solve, a lookup (chunk c is process c mod n's under the
+# multi-process runtime)
+TRUTH_CHUNK = 1 << 16
+EVAL_CHUNK = 1 << 16
 
-    def compute():
-        v, p, theta = samples(protocol, n, seed)
-        out = np.empty((n, 4))
-        chunk = 1 << 18
-        for s in tqdm(range(0, n, chunk), desc=f"truth {protocol} order {order}", unit="chunk",
-                      disable=not progress):
-            sol = solve(v[s:s + chunk], p[s:s + chunk], theta[s:s + chunk], order,
-                        dtype="float64", steps=TRUTH_STEPS)
-            if not bool(np.all(sol.converged)):
-                raise RuntimeError("ground truth solver did not converge")
-            out[s:s + chunk] = np.stack([np.asarray(x) for x in sol[:4]], -1)
-        return out
+
+def truth(protocol: str, n: int, order: int, seed: int = 2014, *, progress: bool = True):
+    """Float64 (psi, gamma, d, e) of every sample, shape (n, 4), from the store.
+
+    Under JAX's multi-process runtime (`bhlut.multiprocess`) the processes compute it together
+    unless every one of them has it stored (each solves every n-th chunk; all get the whole
+    array, the same as one process's, and each stores it where it is missing)."""
+    from tqdm import tqdm
 
     spec = {"protocol": _name(protocol), "n": int(n), "seed": int(seed), "order": int(order),
             "steps": TRUTH_STEPS}
-    return store.array("truth", spec, compute)
+    ref = store.load_array("truth", spec)
+    if multiprocess.everywhere(ref is not None):
+        return ref
+    v, p, theta = samples(protocol, n, seed)
+    out = np.zeros((n, 4))
+    starts = range(0, n, TRUTH_CHUNK)
+    for c in tqdm([c for c in range(len(starts)) if multiprocess.mine(c)],
+                  desc=f"truth {protocol} order {order}", unit="chunk", disable=not progress):
+        s = slice(starts[c], starts[c] + TRUTH_CHUNK)
+        sol = solve(v[s], p[s], theta[s], order, dtype="float64", steps=TRUTH_STEPS)
+        if not bool(np.all(sol.converged)):
+            raise RuntimeError("ground truth solver did not converge")
+        out[s] = np.stack([np.asarray(x) for x in sol[:4]], -1)
+    n_proc = multiprocess.share()[0]
+    out = multiprocess.gather_rows(out, (np.arange(n) // TRUTH_CHUNK) % n_proc)
+    if ref is None:
+        store.save_array("truth", spec, out)
+    return out
 
 
 def evaluate(table, protocol="paper", n: int = 5_000_000, order: int = 1,
              seed: int = 2014, *, progress: bool = True, ascend_from: int = 0) -> dict:
     """Errors of `table.sample` (the renderer's lookup path) against the float64 truth; with
     `ascend_from` = k > 0 the max is also raised by `ascend` from the k worst samples
-    (`psi_max_ascended_deg`, and where it sits)."""
+    (`psi_max_ascended_deg`, and where it sits).
+
+    Under JAX's multi-process runtime each process looks up every n-th chunk of samples; the
+    chunks' figures are gathered and combined in chunk order, so the result is the one
+    process's, to the bit."""
     ref = truth(protocol, n, order, seed, progress=progress)
     v, p, theta = samples(protocol, n, seed)
-    chunk = 1 << 20
-    psi_max = psi_sum = g_max = d_max = e_max = 0.0
-    worst = np.empty(0, np.int64), np.empty(0)
-    for s in range(0, n, chunk):
-        out = table.sample(v[s:s + chunk], p[s:s + chunk], theta[s:s + chunk], order)
-        r = ref[s:s + chunk]
+    k = max(int(ascend_from), 1)
+    chunks = -(-n // EVAL_CHUNK)
+    # per chunk: psi max, psi sum, gamma max, d max, e max; its k worst samples (index, error)
+    figs = np.zeros((chunks, 5))
+    worst_i = np.zeros((chunks, k), np.int64)
+    worst_e = np.full((chunks, k), -np.inf)
+    for c in range(chunks):
+        if not multiprocess.mine(c):
+            continue
+        s = c * EVAL_CHUNK
+        out = table.sample(v[s:s + EVAL_CHUNK], p[s:s + EVAL_CHUNK], theta[s:s + EVAL_CHUNK],
+                           order)
+        r = ref[s:s + EVAL_CHUNK]
         err = np.abs(np.stack([np.asarray(x, np.float64) for x in out], -1) - r)
         dpsi = np.degrees(err[:, 0])
-        psi_max = max(psi_max, float(dpsi.max()))
-        psi_sum += float(dpsi.sum())
-        g_max = max(g_max, float(np.degrees(err[:, 1].max())))
-        d_max = max(d_max, float((err[:, 2] / np.maximum(r[:, 2], 1e-3)).max()))
-        e_max = max(e_max, float(err[:, 3].max()))
-        if ascend_from:
-            idx = np.concatenate([worst[0], s + np.argsort(dpsi)[-ascend_from:]])
-            val = np.concatenate([worst[1], np.sort(dpsi)[-ascend_from:]])
-            keep = np.argsort(val)[-ascend_from:]
-            worst = idx[keep], val[keep]
+        figs[c] = (dpsi.max(), dpsi.sum(), np.degrees(err[:, 1].max()),
+                   (err[:, 2] / np.maximum(r[:, 2], 1e-3)).max(), err[:, 3].max())
+        top = np.argsort(dpsi)[-k:]
+        worst_i[c, -top.size:], worst_e[c, -top.size:] = s + top, dpsi[top]
+    if multiprocess.share()[0] > 1:
+        owner = np.arange(chunks) % multiprocess.share()[0]
+        figs, worst_i, worst_e = (multiprocess.gather_rows(a, owner)
+                                  for a in (figs, worst_i, worst_e))
+    psi_sum = 0.0
+    for c in range(chunks):   # in chunk order, as one process sums
+        psi_sum += float(figs[c, 1])
     out = {"protocol": _name(protocol), "samples": n, "order": order, "seed": seed,
-           "psi_max_deg": psi_max, "psi_mean_deg": psi_sum / n, "gamma_max_deg": g_max,
-           "d_max_rel": d_max, "e_max_abs": e_max}
+           "psi_max_deg": float(figs[:, 0].max()), "psi_mean_deg": psi_sum / n,
+           "gamma_max_deg": float(figs[:, 2].max()), "d_max_rel": float(figs[:, 3].max()),
+           "e_max_abs": float(figs[:, 4].max())}
     if ascend_from:
-        i = worst[0]
+        e, i = worst_e.ravel(), worst_i.ravel()
+        keep = np.argsort(e, kind="stable")[-k:]
+        i = i[keep[np.isfinite(e[keep])]]
         out.update(ascend(table, order, protocol, v[i], p[i], theta[i]))
     return out
 

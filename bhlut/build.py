@@ -4,9 +4,8 @@ One function builds every shape (`build_layers`: 3D tables, slabs, viewer slices
 (one mesh for every order of a preset encoding), `build_orders` (each order on its own mesh)
 and `at_viewer` (the viewer slices of a table's layers) are the common cases. Chunked over
 viewer slices and sharded over JAX devices; across processes and hosts (JAX's multi-process
-runtime, `jax.distributed.initialize`: `distributed`) each process solves every n-th chunk and
-the chunks are gathered to all (CPU collectives through gloo), so a table built by n processes
-is the one built by one.
+runtime: `bhlut.multiprocess`) each process solves every n-th chunk and the chunks are gathered
+to all (CPU collectives through gloo), so a table built by n processes is the one built by one.
 """
 
 from __future__ import annotations
@@ -17,7 +16,7 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from . import geodesic
+from . import geodesic, multiprocess
 from .bvp import solve_nodes
 from .encoding import ENCODING, Mapping
 from .mesh import FULL_VIEWER, Grid, MeshParams
@@ -75,7 +74,7 @@ def build_layers(layers, *, steps: int = 64, dtype: str = "float64",
 
     layers = list(layers)
     devices = list(jax.local_devices() if devices is None else devices)
-    n_proc, rank = jax.process_count(), jax.process_index()
+    n_proc = multiprocess.share()[0]
     sharding = None
     if len(devices) > 1:
         from jax.sharding import Mesh, NamedSharding, PartitionSpec
@@ -94,7 +93,7 @@ def build_layers(layers, *, steps: int = 64, dtype: str = "float64",
         failed = 0
         for chunk, start in enumerate(range(0, grid.nv, slices)):
             iv = np.arange(start, min(grid.nv, start + slices))
-            if chunk % n_proc != rank:
+            if not multiprocess.mine(chunk):
                 bar.update(iv.size * grid.nu * grid.nt)
                 continue
             v, p, theta, u, theta_c = lay.nodes(iv)
@@ -105,7 +104,8 @@ def build_layers(layers, *, steps: int = 64, dtype: str = "float64",
             out[iv] = vals.reshape(len(iv), grid.nu, grid.nt, 4)
             bar.update(vals.shape[0])
         if n_proc > 1:
-            out, failed = _gather_chunks(out, failed, slices, n_proc)
+            out = multiprocess.gather_rows(out, (np.arange(grid.nv) // slices) % n_proc)
+            failed = int(multiprocess.gather(np.int64(failed)).sum())
         if failed:
             raise RuntimeError(f"{failed} table nodes did not converge (order {lay.order})")
         data[lay.order] = out
@@ -113,25 +113,6 @@ def build_layers(layers, *, steps: int = 64, dtype: str = "float64",
     info = {"build_seconds": time.perf_counter() - t0, "steps": steps, "dtype": dtype,
             "devices": len(devices), "processes": n_proc}
     return Table({lay.order: lay for lay in layers}, data, info)
-
-
-def _gather_chunks(out, failed: int, slices: int, n_proc: int):
-    """Every process's chunks (chunk c solved by process c mod n_proc) in one array, on every
-    process, and the total of non-converged nodes."""
-    from jax.experimental import multihost_utils
-
-    parts = np.asarray(multihost_utils.process_allgather(out))     # (n_proc, nv, nu, nt, 4)
-    fails = np.asarray(multihost_utils.process_allgather(np.int64(failed)))
-    owner = (np.arange(out.shape[0]) // slices) % n_proc
-    return parts[owner, np.arange(out.shape[0])], int(fails.sum())
-
-
-def distributed(coordinator: str, processes: int, process_id: int) -> None:
-    """Join JAX's multi-process runtime (before any other JAX call): `coordinator` is
-    host:port of process 0, reachable by all; CPU collectives go through gloo."""
-    jax.config.update("jax_cpu_collectives_implementation", "gloo")
-    jax.distributed.initialize(coordinator_address=coordinator, num_processes=processes,
-                               process_id=process_id)
 
 
 def build(grid: Grid, params: MeshParams = MeshParams(), orders=(1, 2), *,

@@ -396,9 +396,9 @@ def _distributed(parser) -> None:
                      "(whole numbers)")
     if not (n >= 1 and 0 <= i < n):
         parser.error(f"BHLUT_PROCESS_ID must be in [0, BHLUT_PROCESSES), got {i} of {n}")
-    from .build import distributed
+    from .multiprocess import join
 
-    distributed(coord, n, i)
+    join(coord, n, i)
 
 
 def main(argv=None) -> int:

@@ -83,7 +83,20 @@ def table(layers, *, steps: int = TABLE_STEPS, quiet: bool = False, folder=None,
 def array(name: str, spec: dict, compute, folder=None) -> np.ndarray:
     """The array of an entry (`spec`: its content description), read from the store when its
     checksum holds, else `compute()`d and stored."""
-    path = Path(folder or cache_dir()) / f"{name}-{key(name, spec)}.npy"
+    arr = load_array(name, spec, folder)
+    if arr is None:
+        arr = compute()
+        save_array(name, spec, arr, folder)
+    return arr
+
+
+def _array_path(name: str, spec: dict, folder=None) -> Path:
+    return Path(folder or cache_dir()) / f"{name}-{key(name, spec)}.npy"
+
+
+def load_array(name: str, spec: dict, folder=None):
+    """The stored array of an entry, or None if it is missing or its checksum fails."""
+    path = _array_path(name, spec, folder)
     meta = path.with_suffix(".json")
     if path.is_file() and meta.is_file():
         try:
@@ -94,9 +107,15 @@ def array(name: str, spec: dict, compute, folder=None) -> np.ndarray:
                 return arr
         except (OSError, ValueError, KeyError, TypeError):
             pass   # damaged: recompute
-    arr = np.ascontiguousarray(compute())
+    return None
+
+
+def save_array(name: str, spec: dict, arr, folder=None) -> None:
+    """Store an entry's array (atomic writes: processes storing the same entry at once leave
+    one whole copy)."""
+    path = _array_path(name, spec, folder)
+    arr = np.ascontiguousarray(arr)
     atomic_write(path, lambda f: np.save(f, arr, allow_pickle=False))
-    atomic_write(meta, lambda f: json.dump({"sha256": hashlib.sha256(arr.tobytes()).hexdigest(),
-                                            "shape": list(arr.shape), "dtype": str(arr.dtype),
-                                            "spec": spec}, f), "w")
-    return arr
+    atomic_write(path.with_suffix(".json"), lambda f: json.dump(
+        {"sha256": hashlib.sha256(arr.tobytes()).hexdigest(), "shape": list(arr.shape),
+         "dtype": str(arr.dtype), "spec": spec}, f), "w")

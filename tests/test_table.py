@@ -312,32 +312,40 @@ def test_store_keys_by_content_and_rebuilds_damage(tmp_path):
 
 def test_two_processes_build_the_one_process_table(tmp_path):
     """`bhlut export` run as two processes of JAX's multi-process runtime (loopback only, CPU
-    collectives through gloo): each solves every other chunk of viewer slices, process 0 writes
-    the file once, and its table equals a one-process export node for node (that one runs
-    after, on the compilations the two left in the store's JAX cache)."""
+    collectives through gloo): each solves every other chunk of viewer slices, and of the
+    held-out errors' ground truth and lookups (150,000 samples: 3 chunks), process 0 writes
+    the file once, and its table and errors equal a one-process export's, node for node and
+    bit for bit. The one-process export runs after, with a store of its own (so it computes
+    the truth itself) but on the compilations the two left in the JAX cache."""
     import socket
 
     with socket.socket() as s:   # a free port on the loopback address
         s.bind(("127.0.0.1", 0))
         port = s.getsockname()[1]
 
-    def export(out, **env):
+    def export(out, store, **env):
         cmd = [sys.executable, "-m", "bhlut", "export", "--memory", "256KB", "--orders", "1",
-               "--quiet", "--out", str(tmp_path / out)]
-        return subprocess.Popen(cmd, env={**os.environ, "BHLUT_CACHE_DIR": str(tmp_path / "c"),
+               "--errors", "150000", "--quiet", "--out", str(tmp_path / out)]
+        return subprocess.Popen(cmd, env={**os.environ, "BHLUT_CACHE_DIR": str(tmp_path / store),
+                                          "JAX_COMPILATION_CACHE_DIR": str(tmp_path / "jax"),
                                           **env},
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
-    procs = [export("two.bhlut", BHLUT_COORDINATOR=f"127.0.0.1:{port}", BHLUT_PROCESSES="2",
-                    BHLUT_PROCESS_ID=str(i)) for i in range(2)]
+    procs = [export("two.bhlut", "c2", BHLUT_COORDINATOR=f"127.0.0.1:{port}",
+                    BHLUT_PROCESSES="2", BHLUT_PROCESS_ID=str(i)) for i in range(2)]
     results = [p.communicate(timeout=300) for p in procs]
     for p, (_, err) in zip(procs, results):
         assert p.returncode == 0, err[-2000:]
     assert "wrote" in results[0][0] and "wrote" not in results[1][0]
-    single = export("one.bhlut")
+    single = export("one.bhlut", "c1")
     _, err = single.communicate(timeout=300)
     assert single.returncode == 0, err[-2000:]
     two, one = load_table(tmp_path / "two.bhlut"), load_table(tmp_path / "one.bhlut")
     assert two.info["processes"] == 2 and one.info["processes"] == 1
     assert two.layer(1).grid.nv >= 2   # at least one chunk each
     assert np.array_equal(two.data[1], one.data[1])
+    assert two.info["errors"] == one.info["errors"]
+    assert two.info["errors"][0]["samples"] == 150_000
+    # the truth the two stored (once: the same file) is the one process's
+    a, b = (sorted((tmp_path / c).glob("truth-*.npy")) for c in ("c2", "c1"))
+    assert len(a) == len(b) == 1 and np.array_equal(np.load(a[0]), np.load(b[0]))
