@@ -166,6 +166,59 @@ def shadow_scissor(camera: Camera, cos_shadow: float, margin: float = 2.0):
     return (x0, y0, x1 - x0, y1 - y0)
 
 
+SHADOW_EDGE_POINTS = 32    # vertices a shadow polygon
+SHADOW_BAND_PX = 3.0       # the band's half width, in pixels at least
+
+
+def shadow_polygons(camera: Camera, cos_shadow: float, n: int = SHADOW_EDGE_POINTS):
+    """The hole's shadow for a static camera as (fan, band) vertex arrays in normalised device
+    coordinates (float32): `fan` (a triangle fan: the shadow's centre and an n-gon inside the
+    cone SHADOW_BAND_PX pixels inside the edge) is black everywhere, and `band` (a triangle
+    strip from that n-gon to one outside the cone as far outside the edge) holds every pixel
+    whose centre the edge can pass, drawn with the per-pixel test. So the picture is the
+    per-pixel test's everywhere, bit for bit, with that test run only along the edge. None
+    where `shadow_scissor` would not give a box (a moving camera, a cone reaching behind it or
+    out of view) or the shadow is too small.
+
+    In angle the band is +-3 / f each side of the edge (f the focal length in pixels): a pixel
+    spans at most 1 / f (at the image centre, less off it), so at least 3 pixels. A pinhole
+    maps great circles to lines, so a polygon's edge is the image of the great-circle arc
+    between its vertices: the inner n-gon's vertices lie on the cone of half-angle
+    psi_c - 3 / f (its edges inside it), the outer one's where its edges' midpoints touch the
+    cone of psi_c + 3 / f (tan a = tan(psi_c + 3 / f) / cos(pi / n))."""
+    box = shadow_scissor(camera, cos_shadow)
+    if box is None or box == "full":
+        return None
+    pos = np.asarray(camera.position, np.float64)
+    h = -pos / np.linalg.norm(pos)
+    half = float(np.arccos(np.clip(cos_shadow, -1.0, 1.0)))
+    w, hgt = camera.size
+    delta = SHADOW_BAND_PX / (0.5 * float(camera.focal[0]) * w)
+    a_in = half - delta
+    a_out = float(np.arctan(np.tan(half + delta) / np.cos(np.pi / n)))
+    if a_in <= delta or a_out >= np.radians(85.0):
+        return None
+    e1 = perpendicular(h)
+    e2 = np.cross(h, e1)
+    phi = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)[:, None]
+    ring = np.cos(phi) * e1 + np.sin(phi) * e2
+    outer_d = np.cos(a_out) * h + np.sin(a_out) * ring
+    if np.min(outer_d @ camera.basis()[:, 2]) < 0.05:
+        return None
+
+    def ndc(d):
+        xy = camera.pixel(d)
+        return np.stack([2.0 * xy[..., 0] / w - 1.0, 1.0 - 2.0 * xy[..., 1] / hgt],
+                        -1).astype(np.float32)
+
+    inner = ndc(np.cos(a_in) * h + np.sin(a_in) * ring)
+    outer = ndc(outer_d)
+    fan = np.concatenate([ndc(h)[None], inner, inner[:1]])
+    band = np.stack([np.concatenate([inner, inner[:1]]), np.concatenate([outer, outer[:1]])],
+                    1).reshape(-1, 2)
+    return fan, band
+
+
 def _mat3(m):
     return tuple(np.asarray(m, np.float64).T.ravel())   # column-major
 
@@ -391,6 +444,22 @@ class Renderer:
         for prog in self.backgrounds.values():
             put(prog, "bhlut_sky_table", 2)
             put(prog, "bhlut_sky_image", 3)
+        # the flat background's shadow as polygons (`shadow_polygons`): a black fan, and the
+        # band across the edge with the background's per-pixel test
+        self.shadow_fill = ctx.program(
+            vertex_shader=head + shader_source("shadow_vert.glsl"),
+            fragment_shader=head + shader_source("shadow_fill_frag.glsl"))
+        self.shadow_band = ctx.program(
+            vertex_shader=head + shader_source("shadow_vert.glsl"),
+            fragment_shader=header(*sky_mod.defines(), "BHLUT_FLAT_BACKGROUND 1")
+            + shader_source("bhlut_aberration.glsl") + shader_source("bhlut_sky.glsl")
+            + shader_source("background_frag.glsl"))
+        n = SHADOW_EDGE_POINTS
+        self._shadow_buf = ctx.buffer(reserve=8 * ((n + 2) + 2 * (n + 1)))
+        self._shadow_vaos = {
+            prog: ctx.vertex_array(prog, [(self._shadow_buf, "2f", "bhlut_ndc")])
+            for prog in (self.shadow_fill, self.shadow_band)}
+        self._shadow_key = None
         self.cache = cache
         self._sky_table = None
         self._sky_image = (None, None)
@@ -399,6 +468,18 @@ class Renderer:
         self._blank = (0, b"")
         self.fbo = ctx.framebuffer(color_attachments=[ctx.renderbuffer(self.size, 4)],
                                    depth_attachment=ctx.depth_renderbuffer(self.size))
+
+    def _shadow_polygons(self, camera, cos_shadow, cam_values):
+        """The fan's vertex count with the shadow's polygons (`shadow_polygons`) in the shadow
+        buffer (fan, then band), written again only when the camera or the shadow changes;
+        None where the per-pixel pass is drawn instead."""
+        key = (tuple(cam_values.values()), float(cos_shadow))
+        if key != self._shadow_key:
+            polys = shadow_polygons(camera, cos_shadow)
+            if polys is not None:
+                self._shadow_buf.write(np.concatenate(polys).astype(np.float32).tobytes())
+            self._shadow_key, self._shadow_n = key, None if polys is None else len(polys[0])
+        return self._shadow_n
 
     def _sky_textures(self, sky):
         """The sky table's texture (built or read from the store on first use) and the sky
@@ -613,9 +694,22 @@ class Renderer:
         ctx.depth_mask = False
         with timer("background"):
             if box is not None and quantity is None and not cached:
-                ctx.scissor = None if box == "full" else box
-                self.bg_vaos[flat].render(moderngl.TRIANGLES, vertices=3)
-                ctx.scissor = None
+                polys = self._shadow_polygons(camera, cos_shadow, cam_values) if flat else None
+                if polys is not None:
+                    for k, val in cam_values.items():
+                        put(self.shadow_band, k, val)
+                    put(self.shadow_band, "bhlut_background",
+                        tuple(float(c) for c in background))
+                    put(self.shadow_band, "bhlut_cos_shadow", cos_shadow)
+                    n_fan = polys
+                    self._shadow_vaos[self.shadow_fill].render(moderngl.TRIANGLE_FAN,
+                                                               vertices=n_fan)
+                    self._shadow_vaos[self.shadow_band].render(
+                        moderngl.TRIANGLE_STRIP, vertices=2 * (n_fan - 1), first=n_fan)
+                else:
+                    ctx.scissor = None if box == "full" else box
+                    self.bg_vaos[flat].render(moderngl.TRIANGLES, vertices=3)
+                    ctx.scissor = None
         ctx.depth_mask = True
         ctx.depth_func = "<"
         if read:

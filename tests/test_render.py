@@ -318,8 +318,10 @@ def test_tessellation_statistics_follow_the_rule(renderers):
 def test_background_drawn_in_the_shadow_box_only_is_the_same_image(renderers, monkeypatch,
                                                                     target):
     """The flat background is the clear colour, and the background pass draws only the
-    shadow's pixel box (`shadow_scissor`): the image must equal the full-screen pass's, bit for
-    bit, with the shadow centred, cut by the image's edge, and out of view."""
+    shadow: a black polygon inside its edge and the per-pixel test on a band across the edge
+    (`shadow_polygons`), or the test over the shadow's pixel box (`shadow_scissor`) where the
+    polygons do not apply. The image must equal the full-screen pass's, bit for bit, with the
+    shadow centred, cut by the image's edge, and out of view."""
     from renderer import pipeline
 
     size = (200, 150)
@@ -327,6 +329,8 @@ def test_background_drawn_in_the_shadow_box_only_is_the_same_image(renderers, mo
     r = renderers(size)
     item = [DrawItem(r.upload(models.apollo()), place((3.0, 0.0, 4.0), 1.0))]
     boxed = r.render(cam, item).image
+    in_view = pipeline.shadow_scissor(cam, pipeline.shadow_cos(cam)) is not None
+    assert (pipeline.shadow_polygons(cam, pipeline.shadow_cos(cam)) is not None) == in_view
     monkeypatch.setattr(pipeline, "shadow_scissor", lambda *a, **k: "full")
     full = r.render(cam, item).image
     assert np.array_equal(boxed, full)

@@ -5,8 +5,8 @@
 // star field whose stars stay points (sized by the pixel's footprint on the sky, so lensing
 // moves and multiplies them but does not smear them), or an equirectangular image. Include
 // after bhlut_aberration.glsl and bhlut_sky.glsl.
-in vec2 bg_ndc;
 out vec4 frag;
+uniform vec2 bhlut_viewport;       // image size in pixels
 uniform vec3 bhlut_viewer;
 uniform mat3 bhlut_cam;
 uniform vec2 bhlut_focal;
@@ -106,7 +106,10 @@ vec3 bhlut_image(vec3 n, vec3 dx, vec3 dy) {
 }
 
 void main() {
-    vec3 d = bhlut_aberrate(normalize(bhlut_cam * vec3(bg_ndc / bhlut_focal, 1.0)),
+    // the pixel centre's direction from the fragment's position alone, so that any primitive
+    // covering the pixel (the full-screen triangle, the shadow's edge band) gives the same bits
+    vec2 ndc = gl_FragCoord.xy / bhlut_viewport * 2.0 - 1.0;
+    vec3 d = bhlut_aberrate(normalize(bhlut_cam * vec3(ndc / bhlut_focal, 1.0)),
                             -bhlut_observer_beta).xyz;
     bool shadow = dot(d, -normalize(bhlut_viewer)) > bhlut_cos_shadow;
 #ifdef BHLUT_FLAT_BACKGROUND
