@@ -53,7 +53,7 @@ from .project import perpendicular
 from .gl import create_context, header, set_uniform, shader_source
 from .lookup_gpu import set_mesh_uniforms, upload_table
 
-COMPACT_BLOCK = 256  # triangles a workgroup of the list compaction (scene_classify.glsl)
+COMPACT_BLOCK = 256  # triangles a block of the list compaction (scene_classify.glsl)
 MAX_DEPTH = 6        # edges of at most 2^6 = 64 parts (GL's guaranteed tessellation limit)
 D_MAX = 1.0e5        # depth range of d mapped to the depth buffer (log scale)
 # Bytes between the statistics blocks of two draws: a multiple of the SSBO offset alignment
@@ -640,12 +640,13 @@ class Renderer:
             for j, b in enumerate(model.bindings(o)):
                 b.bind_to_storage_buffer(j + 1)
             nb = model.blocks_n
+            lanes = (nb + 7) // 8   # passes 4 and 6: one invocation a block, 8 a workgroup
             put(progs["pass5"], "bhlut_sub_vcap", model.sub_caps[o][0])
             put(progs["pass5"], "bhlut_sub_tcap", model.sub_caps[o][1])
             for k, count, groups in ((1, model.vertices, None), (2, model.edges, None),
                                      ("2b", model.edges, EDGE_GROUPS),
-                                     (3, model.triangles, None), (4, model.triangles, nb),
-                                     (5, nb, 1), (6, model.triangles, nb)):
+                                     (3, model.triangles, None), (4, model.triangles, lanes),
+                                     (5, nb, 1), (6, model.triangles, lanes)):
                 prog = progs[f"pass{k}"]
                 set_object(prog, i)
                 put(prog, "bhlut_count", count)

@@ -22,7 +22,11 @@
 #if BHLUT_PASS == 5
 layout(local_size_x = 1) in;
 #elif BHLUT_PASS >= 4
-layout(local_size_x = BHLUT_BLOCK) in;
+// one invocation a block of BHLUT_BLOCK triangles, which it runs through in order: no shared
+// memory and no barrier (llvmpipe runs a workgroup with a barrier as coroutines, one switch
+// an invocation a barrier: with 256-invocation blocks that cost passes 4 and 6 most of their
+// time), and 8 a workgroup, the width of this driver's SIMD lanes
+layout(local_size_x = 8) in;
 #else
 layout(local_size_x = 64) in;
 #endif
@@ -154,11 +158,6 @@ void bhlut_polar_edges(uint t, int k0, int k1, int k2) {
     bhlut_levels_all[t] = vec4(mix(l, -l, vec3(greaterThan(k, ivec3(bhlut_max_depth)))), 0.0);
 }
 
-#if BHLUT_PASS == 4 || BHLUT_PASS == 6
-shared uint bhlut_mark[BHLUT_BLOCK];
-shared uint bhlut_at[BHLUT_BLOCK];
-#endif
-
 uint bhlut_sat_add(uint a, uint b) {   // sums of sizes saturate instead of wrapping
     uint c = a + b;
     return c < a ? 0xFFFFFFFFu : c;
@@ -177,31 +176,30 @@ uvec3 bhlut_sub_sizes(uint t) {
 void main() {
     uint t = gl_GlobalInvocationID.x;
 #if BHLUT_PASS == 4
-    // marks of this block counted by one thread (a fixed order: nothing left to the race)
-    bhlut_mark[gl_LocalInvocationID.x] = t < bhlut_count ? bhlut_class[t] : BHLUT_NONE;
-    barrier();
-    if (gl_LocalInvocationID.x == 0u) {
-        uint np = 0u, nt = 0u, nq = 0u;
-        uvec3 sizes = uvec3(0u);
-        uint t0 = gl_WorkGroupID.x * uint(BHLUT_BLOCK);
-        for (uint k = 0u; k < uint(BHLUT_BLOCK); ++k) {
-            np += bhlut_mark[k] == BHLUT_PLAIN_LIST ? 1u : 0u;
-            nt += bhlut_mark[k] == BHLUT_TESS_LIST ? 1u : 0u;
-            nq += bhlut_mark[k] == BHLUT_POLAR_LIST ? 1u : 0u;
-            if (bhlut_mark[k] == BHLUT_TESS_LIST && bhlut_compute_tess > 0.5) {
-                uvec3 z = bhlut_sub_sizes(t0 + k);
-                sizes = uvec3(bhlut_sat_add(sizes.x, z.x), bhlut_sat_add(sizes.y, z.y),
-                              bhlut_sat_add(sizes.z, z.z));
-            }
+    // the marks of block t counted, in order
+    uint t0 = t * uint(BHLUT_BLOCK);
+    if (t0 >= bhlut_count) return;
+    uint t1 = min(t0 + uint(BHLUT_BLOCK), bhlut_count);
+    uint np = 0u, nt = 0u, nq = 0u;
+    uvec3 sizes = uvec3(0u);
+    for (uint k = t0; k < t1; ++k) {
+        uint m = bhlut_class[k];
+        np += m == BHLUT_PLAIN_LIST ? 1u : 0u;
+        nt += m == BHLUT_TESS_LIST ? 1u : 0u;
+        nq += m == BHLUT_POLAR_LIST ? 1u : 0u;
+        if (m == BHLUT_TESS_LIST && bhlut_compute_tess > 0.5) {
+            uvec3 z = bhlut_sub_sizes(k);
+            sizes = uvec3(bhlut_sat_add(sizes.x, z.x), bhlut_sat_add(sizes.y, z.y),
+                          bhlut_sat_add(sizes.z, z.z));
         }
-        uint b = 6u * gl_WorkGroupID.x;
-        bhlut_blocks[b] = np;
-        bhlut_blocks[b + 1u] = nt;
-        bhlut_blocks[b + 2u] = nq;
-        bhlut_blocks[b + 3u] = sizes.x;
-        bhlut_blocks[b + 4u] = sizes.y;
-        bhlut_blocks[b + 5u] = sizes.z;
     }
+    uint b = 6u * t;
+    bhlut_blocks[b] = np;
+    bhlut_blocks[b + 1u] = nt;
+    bhlut_blocks[b + 2u] = nq;
+    bhlut_blocks[b + 3u] = sizes.x;
+    bhlut_blocks[b + 4u] = sizes.y;
+    bhlut_blocks[b + 5u] = sizes.z;
     return;
 #elif BHLUT_PASS == 5
     // exclusive offsets of the blocks (bhlut_count of them), and the draw counts
@@ -244,48 +242,43 @@ void main() {
     sub_unit_groups = uint[3]((sizes.z + per - 1u) / per, 1u, 1u);
     return;
 #elif BHLUT_PASS == 6
-    uint mark = t < bhlut_count ? bhlut_class[t] : BHLUT_NONE;
-    bhlut_mark[gl_LocalInvocationID.x] = mark;
-    barrier();
-    if (gl_LocalInvocationID.x == 0u) {   // each triangle's slot, in the block's order
-        uint b = 6u * gl_WorkGroupID.x;
-        uint np = bhlut_blocks[b], nt = bhlut_blocks[b + 1u], nq = bhlut_blocks[b + 2u];
-        uvec3 base = uvec3(bhlut_blocks[b + 3u], bhlut_blocks[b + 4u], bhlut_blocks[b + 5u]);
-        uint t0 = gl_WorkGroupID.x * uint(BHLUT_BLOCK);
-        for (uint k = 0u; k < uint(BHLUT_BLOCK); ++k) {
-            uint m = bhlut_mark[k];
-            bhlut_at[k] = m == BHLUT_PLAIN_LIST ? np : (m == BHLUT_TESS_LIST ? nt : nq);
-            if (m == BHLUT_TESS_LIST && bhlut_compute_tess > 0.5) {
+    // block t's triangles written at their slots, in order, from the block's offsets
+    uint t0 = t * uint(BHLUT_BLOCK);
+    if (t0 >= bhlut_count) return;
+    uint t1 = min(t0 + uint(BHLUT_BLOCK), bhlut_count);
+    uint b = 6u * t;
+    uint np = bhlut_blocks[b], nt = bhlut_blocks[b + 1u], nq = bhlut_blocks[b + 2u];
+    uvec3 base = uvec3(bhlut_blocks[b + 3u], bhlut_blocks[b + 4u], bhlut_blocks[b + 5u]);
+    for (uint k = t0; k < t1; ++k) {
+        uint m = bhlut_class[k];
+        if (m == BHLUT_NONE) continue;
+        uint i0 = bhlut_faces[3u * k], i1 = bhlut_faces[3u * k + 1u], i2 = bhlut_faces[3u * k + 2u];
+        if (m == BHLUT_PLAIN_LIST) {
+            bhlut_plain[3u * np] = i0;
+            bhlut_plain[3u * np + 1u] = i1;
+            bhlut_plain[3u * np + 2u] = i2;
+            ++np;
+        } else if (m == BHLUT_POLAR_LIST) {   // three patches: the triangle's pieces
+            for (uint j = 0u; j < 3u; ++j) {
+                bhlut_polar[9u * nq + 3u * j] = i0;
+                bhlut_polar[9u * nq + 3u * j + 1u] = i1;
+                bhlut_polar[9u * nq + 3u * j + 2u] = i2;
+            }
+            bhlut_polar_levels[nq] = bhlut_levels_all[k];
+            ++nq;
+        } else {
+            if (bhlut_compute_tess > 0.5) {
                 bhlut_sub_base[nt] = uvec4(base, 0u);
-                uvec3 z = bhlut_sub_sizes(t0 + k);
+                uvec3 z = bhlut_sub_sizes(k);
                 base = uvec3(bhlut_sat_add(base.x, z.x), bhlut_sat_add(base.y, z.y),
                              bhlut_sat_add(base.z, z.z));
             }
-            np += m == BHLUT_PLAIN_LIST ? 1u : 0u;
-            nt += m == BHLUT_TESS_LIST ? 1u : 0u;
-            nq += m == BHLUT_POLAR_LIST ? 1u : 0u;
+            bhlut_tess[3u * nt] = i0;
+            bhlut_tess[3u * nt + 1u] = i1;
+            bhlut_tess[3u * nt + 2u] = i2;
+            bhlut_levels[nt] = bhlut_levels_all[k];
+            ++nt;
         }
-    }
-    barrier();
-    if (mark == BHLUT_NONE) return;
-    uint s = bhlut_at[gl_LocalInvocationID.x];
-    uint i0 = bhlut_faces[3u * t], i1 = bhlut_faces[3u * t + 1u], i2 = bhlut_faces[3u * t + 2u];
-    if (mark == BHLUT_PLAIN_LIST) {
-        bhlut_plain[3u * s] = i0;
-        bhlut_plain[3u * s + 1u] = i1;
-        bhlut_plain[3u * s + 2u] = i2;
-    } else if (mark == BHLUT_POLAR_LIST) {   // three patches: the triangle's pieces
-        for (uint k = 0u; k < 3u; ++k) {
-            bhlut_polar[9u * s + 3u * k] = i0;
-            bhlut_polar[9u * s + 3u * k + 1u] = i1;
-            bhlut_polar[9u * s + 3u * k + 2u] = i2;
-        }
-        bhlut_polar_levels[s] = bhlut_levels_all[t];
-    } else {
-        bhlut_tess[3u * s] = i0;
-        bhlut_tess[3u * s + 1u] = i1;
-        bhlut_tess[3u * s + 2u] = i2;
-        bhlut_levels[s] = bhlut_levels_all[t];
     }
     return;
 #endif
