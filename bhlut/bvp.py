@@ -167,28 +167,40 @@ def _solve_two_pass(x: Inputs, newton_steps, kw, guess=None, first_pass=None):
                  coarse_steps=_coarse(kw["steps"]) if guess is None else ())
     sol, q = _solve(x, guess, **first, **kw)
     bad = np.flatnonzero(~np.asarray(sol.converged))
-    start = 0
+    if not bad.size:
+        return Solution(*(a.reshape(shape) for a in sol))
+    parts, start = [], 0
     while start < bad.size:
-        # blocks of a few sizes (each new shape costs a compilation, about 1 s): the largest
-        # that the rest fills, the last one padded
-        left = bad.size - start
-        n = next((s for s in _SECOND_PASS_SIZES[::-1] if s <= left), _SECOND_PASS_SIZES[0])
+        # blocks of a few sizes (each new shape costs a compilation, about 1 s), the last one
+        # padded: the size that covers the rest at the least cost
+        n = _block_size(bad.size - start)
         part = bad[start:start + n]
         start += n
         idx = jnp.asarray(np.concatenate([part, np.full(n - part.size, part[0])]))
-        sol = _merge(sol, _solve(*_gather(x, q, idx), newton_steps=newton_steps, **kw)[0],
-                     jnp.asarray(part))
-    return Solution(*(a.reshape(shape) for a in sol))
+        parts.append((part, _solve(*_gather(x, q, idx), newton_steps=newton_steps, **kw)[0]))
+    # merged once, on the host (merged on the device block by block, every block had copied
+    # the whole batch's arrays)
+    out = [np.array(a) for a in sol]
+    for part, sub in parts:
+        for o, b in zip(out, sub):
+            o[part] = np.asarray(b)[:part.size]
+    return Solution(*(jnp.asarray(o).reshape(shape) for o in out))
+
+
+# A second-pass block's cost, measured (log-uniform order 2, 200,000 rays): about 1.1 us an
+# element and 1.1 ms a block, i.e. a block costs as much as this many more elements
+_BLOCK_OVERHEAD = 1000
+
+
+def _block_size(left: int) -> int:
+    """The second-pass block size that covers `left` elements (in blocks of that size) at the
+    least cost: 22,800 left of 200,000 were 5 blocks of 4,096 and 9 of 256, now 6 of 4,096."""
+    return min(_SECOND_PASS_SIZES, key=lambda s: -(-left // s) * (s + _BLOCK_OVERHEAD))
 
 
 @jax.jit
 def _gather(x, q, idx):
     return Inputs(*(a[idx] for a in x)), q[idx]
-
-
-@jax.jit
-def _merge(sol, sub, at):
-    return Solution(*(a.at[at].set(b[: at.size]) for a, b in zip(sol, sub)))
 
 
 # A float64 node starts from the float32 root (`solve_nodes`) and is accepted when the Newton
