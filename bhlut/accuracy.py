@@ -111,8 +111,7 @@ def truth(protocol: str, n: int, order: int, seed: int = 2014, *, progress: bool
         if not bool(np.all(sol.converged)):
             raise RuntimeError("ground truth solver did not converge")
         out[s] = np.stack([np.asarray(x) for x in sol[:4]], -1)
-    n_proc = multiprocess.share()[0]
-    out = multiprocess.gather_rows(out, (np.arange(n) // TRUTH_CHUNK) % n_proc)
+    out = multiprocess.gather_chunks(out, np.arange(n) // TRUTH_CHUNK)
     if ref is None:
         store.save_array("truth", spec, out)
     return out
@@ -148,10 +147,8 @@ def evaluate(table, protocol="paper", n: int = 5_000_000, order: int = 1,
                    (err[:, 2] / np.maximum(r[:, 2], 1e-3)).max(), err[:, 3].max())
         top = np.argsort(dpsi)[-k:]
         worst_i[c, -top.size:], worst_e[c, -top.size:] = s + top, dpsi[top]
-    if multiprocess.share()[0] > 1:
-        owner = np.arange(chunks) % multiprocess.share()[0]
-        figs, worst_i, worst_e = (multiprocess.gather_rows(a, owner)
-                                  for a in (figs, worst_i, worst_e))
+    figs, worst_i, worst_e = (multiprocess.gather_chunks(a, np.arange(chunks))
+                              for a in (figs, worst_i, worst_e))
     psi_sum = 0.0
     for c in range(chunks):   # in chunk order, as one process sums
         psi_sum += float(figs[c, 1])

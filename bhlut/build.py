@@ -22,10 +22,10 @@ from .encoding import ENCODING, Mapping
 from .mesh import FULL_VIEWER, Grid, MeshParams
 from .table import Layer, Table
 
-SLICE_REFINE = 2
+SLICE_REFINE = 2   # a viewer slice's plane axes are 2**refine times its table's
 
 # (compiled whole: op by op each operation of a new shape is a compilation of its own)
-_base_at_nodes = jax.jit(lambda base, *nodes: base.at_nodes(*nodes), static_argnums=0)   # a viewer slice's plane axes are 2**refine times its table's
+_base_at_nodes = jax.jit(lambda base, *nodes: base.at_nodes(*nodes), static_argnums=0)
 
 
 def node_values(layer: Layer, v, p, theta, u, theta_c, steps: int, dtype: str):
@@ -103,9 +103,8 @@ def build_layers(layers, *, steps: int = 64, dtype: str = "float64",
             failed += int(np.sum(~ok))
             out[iv] = vals.reshape(len(iv), grid.nu, grid.nt, 4)
             bar.update(vals.shape[0])
-        if n_proc > 1:
-            out = multiprocess.gather_rows(out, (np.arange(grid.nv) // slices) % n_proc)
-            failed = int(multiprocess.gather(np.int64(failed)).sum())
+        out = multiprocess.gather_chunks(out, np.arange(grid.nv) // slices)
+        failed = int(multiprocess.gather(np.int64(failed)).sum())
         if failed:
             raise RuntimeError(f"{failed} table nodes did not converge (order {lay.order})")
         data[lay.order] = out

@@ -176,15 +176,25 @@ def _solve_two_pass(x: Inputs, newton_steps, kw, guess=None, first_pass=None):
         n = _block_size(bad.size - start)
         part = bad[start:start + n]
         start += n
-        idx = jnp.asarray(np.concatenate([part, np.full(n - part.size, part[0])]))
+        idx = jnp.asarray(_padded(part, n))
         parts.append((part, _solve(*_gather(x, q, idx), newton_steps=newton_steps, **kw)[0]))
     # merged once, on the host (merged on the device block by block, every block had copied
     # the whole batch's arrays)
-    out = [np.array(a) for a in sol]
+    out = Solution(*(np.array(a) for a in sol))
     for part, sub in parts:
-        for o, b in zip(out, sub):
-            o[part] = np.asarray(b)[:part.size]
+        _put(out, part, sub)
     return Solution(*(jnp.asarray(o).reshape(shape) for o in out))
+
+
+def _padded(part, n: int) -> np.ndarray:
+    """Indices `part` padded to a block of n with repeats of the first."""
+    return np.concatenate([part, np.full(n - part.size, part[0])])
+
+
+def _put(out: Solution, part, sub: Solution) -> None:
+    """Write the solution of a padded block `sub` at indices `part` of `out` (numpy arrays)."""
+    for o, b in zip(out, sub):
+        o[part] = np.asarray(b)[:part.size]
 
 
 # A second-pass block's cost, measured (log-uniform order 2, 200,000 rays): about 1.1 us an
@@ -216,10 +226,11 @@ def solve_nodes(v, p, theta, order: int, *, steps: int = 64, dtype="float32",
     """As `solve(throw=False)`, for table nodes: vertex radii up to `r_max` are allowed.
 
     In float64 the nodes are first solved in float32 (RK4 arithmetic at twice the speed), then
-    one float64 Newton step from that root gives the float64 root and its values in the same
-    forward-mode pass (`_polish`). The few nodes whose step is not yet small (about 1 %) take
-    up to `_POLISH_ROUNDS` more such steps in blocks of one size (one compilation), and any
-    left after those the safeguarded solver from their last step."""
+    one float64 Newton step from that root, taken with the float32 derivative, gives the
+    float64 root; the ray traced at its end gives the values and checks the step (`_polish`).
+    The few nodes that fail the check (0-0.4 % on a 256 MB table's chunks) take up to
+    `_POLISH_ROUNDS` more (secant) steps in blocks of one size (one compilation), and any left
+    after those the safeguarded solver from their last step."""
     kw = dict(order=order, steps=int(steps), r_max=float(r_max))
     x = _inputs(v, p, theta, jnp.dtype(dtype))
     if x.v.dtype != jnp.float64 or x.v.size < 4 * _SECOND_PASS_SIZES[0]:
@@ -236,21 +247,17 @@ def solve_nodes(v, p, theta, order: int, *, steps: int = 64, dtype="float32",
         bad = np.flatnonzero(~sol.converged)
         for start in range(0, bad.size, block):
             part = bad[start:start + block]
-            yield part, np.concatenate([part, np.full(block - part.size, part[0])])
-
-    def put(part, sub):
-        for a, b in zip(sol, sub):
-            a[part] = np.asarray(b)[:part.size]
+            yield part, _padded(part, block)
 
     for _ in range(_POLISH_ROUNDS):
         for part, idx in blocks():
             sub, q_sub, df_sub = _polish(Inputs(*(a[idx] for a in x)), q[idx], df[idx], **kw)
-            put(part, sub)
+            _put(sol, part, sub)
             q[part] = np.asarray(q_sub)[:part.size]
             df[part] = np.asarray(df_sub)[:part.size]
     for part, idx in blocks():   # the safeguarded solver for what is left, from q
-        put(part, _solve(Inputs(*(a[idx] for a in x)), jnp.asarray(q[idx]), newton_steps=40,
-                         rtol=_NODE_RTOL, **kw)[0])
+        _put(sol, part, _solve(Inputs(*(a[idx] for a in x)), jnp.asarray(q[idx]),
+                               newton_steps=40, rtol=_NODE_RTOL, **kw)[0])
     return Solution(*(jnp.asarray(a).reshape(shape) for a in sol))
 
 
@@ -282,6 +289,11 @@ def shooting_residual(q, v, p, sweep, steps: int, vm1=None, vmp=None):
     u0 = 1 / v
     k0 = u0 * jnp.sqrt(vm1 / v)  # u'(0) = k0 cot(psi)
     du, _w = geodesic.shoot(u0, k0 * q, sweep, steps)
+    return _end_residual(du, v, p, vmp)
+
+
+def _end_residual(du, v, p, vmp):
+    """The shooting residual of a ray whose end has u - u_v = du (`shooting_residual`)."""
     return (du - vmp / (v * p)) / (1 / p)  # u_p - u_v formed without cancellation
 
 
@@ -397,6 +409,7 @@ def _solve(x: Inputs, guess=None, *, order, steps, newton_steps, r_max=R_MAX, co
 
     if guess is None:
         guess = _start(pr, order, coarse_steps)
+
     def psi_resolution(q):
         # two units in the last place of psi, in q: dpsi = -dq / (1 + q^2); psi within a
         # factor 2 from t = tan(psi / 2) for q >= 0 (2 t) and pi - 2 t for q < 0
@@ -464,7 +477,7 @@ def _polish(x: Inputs, q0, df, *, order, steps, r_max=R_MAX):
     q = jnp.where(ok & jnp.isfinite(q), q, q0)
     du, w_end, t_bounded = geodesic.shoot_with_time(pr.u0, pr.k0 * q, _impact(pr, q), pr.sweep,
                                                     steps)
-    f1 = (du - pr.vmp / (pr.v * pr.p)) * pr.p           # `shooting_residual` at q
+    f1 = _end_residual(du, pr.v, pr.p, pr.vmp)
     moved = q != q0
     secant = (f1 - f0) / jnp.where(moved, q - q0, 1.0)
     agree = moved & (jnp.abs(secant - df) <= _SECANT_AGREE * jnp.abs(df))

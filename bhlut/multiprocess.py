@@ -2,7 +2,7 @@
 error evaluation): joining it, and the few collectives they need.
 
 Work is split in chunks, chunk c done by process c mod n (`mine`); the chunks' results are
-gathered to every process (`gather_rows`, `gather`), so every process holds what one process
+gathered to every process (`gather_chunks`, `gather`), so every process holds what one process
 alone would have computed, in the same order: results do not depend on the number of
 processes. CPU collectives go through gloo; GPUs' through their own runtime. With one process
 (the default, no `join`) everything here is a no-op.
@@ -42,13 +42,14 @@ def gather(x) -> np.ndarray:
     return np.asarray(multihost_utils.process_allgather(np.asarray(x)))
 
 
-def gather_rows(out, owner) -> np.ndarray:
-    """`out` with each row i taken from process owner[i]'s `out` (every process fills its
-    own rows; the others may hold anything)."""
-    if share()[0] == 1:
+def gather_chunks(out, chunk) -> np.ndarray:
+    """`out` with each row i taken from the process whose chunk is `chunk[i]` (`mine`: every
+    process fills the rows of its own chunks; the others may hold anything)."""
+    n = share()[0]
+    if n == 1:
         return out
     parts = gather(out)
-    return parts[np.asarray(owner), np.arange(len(owner))]
+    return parts[np.asarray(chunk) % n, np.arange(len(chunk))]
 
 
 def everywhere(flag: bool) -> bool:

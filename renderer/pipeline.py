@@ -137,6 +137,17 @@ def _shadow_cos(v: float) -> float:   # (a JAX call: once per viewer distance, n
     return float(np.cos(float(shadow_psi(v))))
 
 
+def _shadow_cone(camera: Camera, cos_shadow: float, n: int):
+    """(direction to the hole, the shadow's angular radius, n unit vectors round the
+    direction, perpendicular to it) for a camera."""
+    pos = np.asarray(camera.position, np.float64)
+    h = -pos / np.linalg.norm(pos)
+    e1 = perpendicular(h)
+    e2 = np.cross(h, e1)
+    phi = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)[:, None]
+    return h, float(np.arccos(np.clip(cos_shadow, -1.0, 1.0))), np.cos(phi) * e1 + np.sin(phi) * e2
+
+
 def shadow_scissor(camera: Camera, cos_shadow: float, margin: float = 2.0):
     """The pixel box (x, y, w, h; GL's origin at the bottom left) that holds the hole's shadow
     (the cone of directions within acos(cos_shadow) of the hole), for a static camera: "full"
@@ -145,15 +156,9 @@ def shadow_scissor(camera: Camera, cos_shadow: float, margin: float = 2.0):
     projected conic bulges by under 1e-4 of its size, inside the margin of 2 px."""
     if any(float(b) != 0.0 for b in camera.velocity):
         return "full"
-    pos = np.asarray(camera.position, np.float64)
-    h = -pos / np.linalg.norm(pos)
-    half = float(np.arccos(np.clip(cos_shadow, -1.0, 1.0)))
-    e1 = perpendicular(h)
-    e2 = np.cross(h, e1)
-    phi = np.linspace(0.0, 2.0 * np.pi, 256, endpoint=False)[:, None]
-    d = np.cos(half) * h + np.sin(half) * (np.cos(phi) * e1 + np.sin(phi) * e2)
-    fwd = camera.basis()[:, 2]
-    if half > np.radians(80.0) or np.min(d @ fwd) < 0.05:
+    h, half, ring = _shadow_cone(camera, cos_shadow, 256)
+    d = np.cos(half) * h + np.sin(half) * ring
+    if half > np.radians(80.0) or np.min(d @ camera.basis()[:, 2]) < 0.05:
         return "full"
     xy = camera.pixel(d)
     w, hgt = camera.size
@@ -189,19 +194,13 @@ def shadow_polygons(camera: Camera, cos_shadow: float, n: int = SHADOW_EDGE_POIN
     box = shadow_scissor(camera, cos_shadow)
     if box is None or box == "full":
         return None
-    pos = np.asarray(camera.position, np.float64)
-    h = -pos / np.linalg.norm(pos)
-    half = float(np.arccos(np.clip(cos_shadow, -1.0, 1.0)))
+    h, half, ring = _shadow_cone(camera, cos_shadow, n)
     w, hgt = camera.size
     delta = SHADOW_BAND_PX / (0.5 * float(camera.focal[0]) * w)
     a_in = half - delta
     a_out = float(np.arctan(np.tan(half + delta) / np.cos(np.pi / n)))
     if a_in <= delta or a_out >= np.radians(85.0):
         return None
-    e1 = perpendicular(h)
-    e2 = np.cross(h, e1)
-    phi = np.linspace(0.0, 2.0 * np.pi, n, endpoint=False)[:, None]
-    ring = np.cos(phi) * e1 + np.sin(phi) * e2
     outer_d = np.cos(a_out) * h + np.sin(a_out) * ring
     if np.min(outer_d @ camera.basis()[:, 2]) < 0.05:
         return None
@@ -435,12 +434,14 @@ class Renderer:
         # the background with a sky, and compiled for the flat colour alone (llvmpipe runs
         # every branch of a 4x4 pixel block, so the flat colour paid for the sky's code:
         # 13 ms a frame at 800x600 against 1-2)
+        def background_frag(flat: bool) -> str:
+            return (header(*sky_mod.defines(), *(("BHLUT_FLAT_BACKGROUND 1",) if flat else ()))
+                    + shader_source("bhlut_aberration.glsl") + shader_source("bhlut_sky.glsl")
+                    + shader_source("background_frag.glsl"))
+
         self.backgrounds = {flat: ctx.program(
             vertex_shader=head + shader_source("background_vert.glsl"),
-            fragment_shader=header(*sky_mod.defines(), *(("BHLUT_FLAT_BACKGROUND 1",) if flat
-                                                          else ()))
-            + shader_source("bhlut_aberration.glsl") + shader_source("bhlut_sky.glsl")
-            + shader_source("background_frag.glsl")) for flat in (False, True)}
+            fragment_shader=background_frag(flat)) for flat in (False, True)}
         for prog in self.backgrounds.values():
             put(prog, "bhlut_sky_table", 2)
             put(prog, "bhlut_sky_image", 3)
@@ -451,15 +452,13 @@ class Renderer:
             fragment_shader=head + shader_source("shadow_fill_frag.glsl"))
         self.shadow_band = ctx.program(
             vertex_shader=head + shader_source("shadow_vert.glsl"),
-            fragment_shader=header(*sky_mod.defines(), "BHLUT_FLAT_BACKGROUND 1")
-            + shader_source("bhlut_aberration.glsl") + shader_source("bhlut_sky.glsl")
-            + shader_source("background_frag.glsl"))
+            fragment_shader=background_frag(True))
         n = SHADOW_EDGE_POINTS
         self._shadow_buf = ctx.buffer(reserve=8 * ((n + 2) + 2 * (n + 1)))
         self._shadow_vaos = {
             prog: ctx.vertex_array(prog, [(self._shadow_buf, "2f", "bhlut_ndc")])
             for prog in (self.shadow_fill, self.shadow_band)}
-        self._shadow_key = None
+        self._shadow_key, self._shadow_n = None, None
         self.cache = cache
         self._sky_table = None
         self._sky_image = (None, None)
@@ -695,14 +694,13 @@ class Renderer:
         ctx.depth_mask = False
         with timer("background"):
             if box is not None and quantity is None and not cached:
-                polys = self._shadow_polygons(camera, cos_shadow, cam_values) if flat else None
-                if polys is not None:
+                n_fan = self._shadow_polygons(camera, cos_shadow, cam_values) if flat else None
+                if n_fan is not None:
                     for k, val in cam_values.items():
                         put(self.shadow_band, k, val)
                     put(self.shadow_band, "bhlut_background",
                         tuple(float(c) for c in background))
                     put(self.shadow_band, "bhlut_cos_shadow", cos_shadow)
-                    n_fan = polys
                     self._shadow_vaos[self.shadow_fill].render(moderngl.TRIANGLE_FAN,
                                                                vertices=n_fan)
                     self._shadow_vaos[self.shadow_band].render(
