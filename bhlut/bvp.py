@@ -19,9 +19,12 @@ The end point u(sweep) increases monotonically in q, so the real line brackets t
 element-wise safeguarded Newton solver (`bhlut.rootfind.SafeguardedNewton`, an `optimistix`
 root finder) takes Newton steps in q and falls back to bisection, starting from the
 flat-space direction (order 1) or the critical angle of the photon sphere (order 2), first
-with rays of 4 and steps / 5 RK4 steps (cheap, and close), then with the full rays. Every
-element is an independent scalar problem, so one forward-mode JVP gives all derivatives.
-Float64 table nodes start from the float32 root (`solve_nodes`).
+with rays of a few and of steps / 5 RK4 steps (cheap, and close), then with the full rays.
+Every element is an independent scalar problem, so one forward-mode JVP gives all
+derivatives. Batches of 1,024 and more step the full rays with the coarse rays' derivative
+(a chord iteration, `_chord_pass`: no forward-mode pass over the full rays), each step
+checked after the fact by the ray traced for the values; elements whose check fails get the
+safeguarded solver. Float64 table nodes start from the float32 root (`solve_nodes`).
 """
 
 from __future__ import annotations
@@ -36,7 +39,7 @@ import optimistix as optx
 
 from . import geodesic
 from .constants import P_MAX, R_MAX
-from .rootfind import SafeguardedNewton
+from .rootfind import SafeguardedNewton, unrolled_steps
 
 jax.config.update("jax_enable_x64", True)
 
@@ -102,8 +105,8 @@ def solve(v, p, theta, order: int = 1, *, steps: int = 64, dtype="float32",
     x = _inputs(v, p, theta, dt)
     kw = dict(order=order, steps=int(steps))
     if isinstance(x.v, jax.core.Tracer) or x.v.size < 4 * _SECOND_PASS_SIZES[0]:
-        return _solve(x, newton_steps=int(newton_steps), coarse_steps=_coarse(kw["steps"]),
-                      **kw)[0]
+        return _solve(x, newton_steps=int(newton_steps),
+                      coarse_steps=_coarse(kw["steps"], order), **kw)[0]
     return _solve_two_pass(x, int(newton_steps), kw)
 
 
@@ -142,48 +145,76 @@ def _differences(v, p, theta, hi, dt) -> Inputs:
 _differences_jit = jax.jit(partial(_differences, hi=jnp.float64), static_argnames="dt")
 
 
-# Newton iterations of the first pass over all elements, after the coarse solves (`_coarse`);
-# the few elements that need more (rays that graze the photon sphere) are gathered and
-# finished in a second, small batch, so the whole batch does not wait for its slowest element.
-# Measured on 200,000 points (float32; v, p uniform / log-uniform): 0.2 / 0.02 % of primary
-# rays remain, 0.01 / 11 % of secondary ones. (From the flat or critical direction alone, 3
-# iterations left 8 / 60 % of primary rays and 8 iterations 0.3 % of secondary ones.)
+# Newton iterations of the first pass over all elements for rays of fewer than 32 steps (no
+# coarse solves, no chord iteration: `_chord_pass`); the few elements that need more are
+# gathered and finished in a second, small batch, so the whole batch does not wait for its
+# slowest element.
 _FIRST_PASS = {1: 2, 2: 2}
 _SECOND_PASS_SIZES = (256, 4096, 65536)   # the first: batches below 4x it get no second pass
 
 
-def _coarse(steps):
-    """(RK4 steps, most Newton iterations) of the coarse solves before the full one: 4 steps
-    a ray (1/16 of the cost) bring the start close, steps / 5 within their truncation error
-    (about 1e-5 relative). Tuned on 200,000 points, timed against (steps / 4, 6-8 its) and
-    three-level variants with Richardson extrapolation, which gained nothing."""
-    return ((4, 4), (max(8, steps // 5), 3)) if steps >= 32 else ()
+def _coarse(steps, order):
+    """(RK4 steps, most Newton iterations) of the coarse solves before the full one: a few
+    steps a ray bring the start close, steps / 5 (order 1) or / 4 (order 2) within their
+    truncation error (about 1e-5 relative). Measured on the speed benchmark's 200,000 rays
+    (`_chord_pass`; elements left for the second pass, uniform / log-uniform): order 1 with
+    (4, 4), (12, 2): 1.4 / 1.4 %; order 2 with (4, 4), (12, 3): 0.06 / 20 % (viewers next to the
+    horizon, where 4-step rays are far off), with (8, 4), (16, 3): 0.13 / 3.9 %. The stages
+    are written out unrolled (`rootfind.unrolled_steps`); some other counts compiled to code
+    30-250x slower (6 iterations of 4-step rays, 4 of 6-step rays: not understood), so a change
+    here must be timed."""
+    if steps < 32:
+        return ()
+    if order == 1:
+        return ((4, 4), (max(8, steps // 5), 2))
+    return ((8, 4), (max(8, steps // 4), 3))
 
 
-def _solve_two_pass(x: Inputs, newton_steps, kw, guess=None, first_pass=None):
+def _solve_two_pass(x: Inputs, newton_steps, kw):
     shape = x.v.shape
     x = Inputs(*(a.ravel() for a in x))
-    first = dict(newton_steps=_FIRST_PASS[kw["order"]] if first_pass is None else first_pass,
-                 coarse_steps=_coarse(kw["steps"]) if guess is None else ())
-    sol, q = _solve(x, guess, **first, **kw)
+    chord = bool(_coarse(kw["steps"], kw["order"]))
+    if chord:
+        sol, ch = _chord_pass(x, **kw)
+        q = ch.q
+    else:
+        sol, q = _solve(x, newton_steps=_FIRST_PASS[kw["order"]], **kw)
     bad = np.flatnonzero(~np.asarray(sol.converged))
     if not bad.size:
         return Solution(*(a.reshape(shape) for a in sol))
-    parts, start = [], 0
+    out = Solution(*(np.array(a) for a in sol))
+    if chord:
+        # the chord iteration's next step for the elements left, then the safeguarded solver
+        # for those still left, from the iteration's last q
+        ch = _Chord(*(np.array(a) for a in ch))
+        for _ in range(_CHORD_ROUNDS):
+            for part, idx in _blocks(bad):
+                sub, ch_sub = _chord_next(*_gather(x, ch, idx), **kw)
+                _put(out, part, sub)
+                _put(ch, part, ch_sub)
+            bad = np.flatnonzero(~out.converged)
+        q = ch.q
+    # blocks merged once, on the host (merged on the device block by block, every block had
+    # copied the whole batch's arrays)
+    for part, idx in _blocks(bad):
+        _put(out, part, _solve(*_gather(x, q, idx), newton_steps=newton_steps, **kw)[0])
+    return Solution(*(jnp.asarray(o).reshape(shape) for o in out))
+
+
+# the chord iteration's steps after the first pass's, for the elements left
+_CHORD_ROUNDS = 2
+
+
+def _blocks(bad):
+    """(indices, padded block indices) covering the indices `bad` in blocks of a few sizes
+    (each new shape costs a compilation, about 1 s), the last one padded: the size that covers
+    the rest at the least cost (`_block_size`)."""
+    start = 0
     while start < bad.size:
-        # blocks of a few sizes (each new shape costs a compilation, about 1 s), the last one
-        # padded: the size that covers the rest at the least cost
         n = _block_size(bad.size - start)
         part = bad[start:start + n]
         start += n
-        idx = jnp.asarray(_padded(part, n))
-        parts.append((part, _solve(*_gather(x, q, idx), newton_steps=newton_steps, **kw)[0]))
-    # merged once, on the host (merged on the device block by block, every block had copied
-    # the whole batch's arrays)
-    out = Solution(*(np.array(a) for a in sol))
-    for part, sub in parts:
-        _put(out, part, sub)
-    return Solution(*(jnp.asarray(o).reshape(shape) for o in out))
+        yield part, jnp.asarray(_padded(part, n))
 
 
 def _padded(part, n: int) -> np.ndarray:
@@ -191,8 +222,9 @@ def _padded(part, n: int) -> np.ndarray:
     return np.concatenate([part, np.full(n - part.size, part[0])])
 
 
-def _put(out: Solution, part, sub: Solution) -> None:
-    """Write the solution of a padded block `sub` at indices `part` of `out` (numpy arrays)."""
+def _put(out, part, sub) -> None:
+    """Write the results of a padded block `sub` (a tuple of arrays: a Solution) at indices
+    `part` of `out` (the same tuple, of numpy arrays)."""
     for o, b in zip(out, sub):
         o[part] = np.asarray(b)[:part.size]
 
@@ -210,7 +242,7 @@ def _block_size(left: int) -> int:
 
 @jax.jit
 def _gather(x, q, idx):
-    return Inputs(*(a[idx] for a in x)), q[idx]
+    return Inputs(*(a[idx] for a in x)), jax.tree_util.tree_map(lambda a: a[idx], q)
 
 
 # A float64 node starts from the float32 root (`solve_nodes`) and is accepted when the Newton
@@ -387,10 +419,8 @@ def _start(pr: _Problem, order, coarse_steps):
     # the coarse rays' truncation error, from which one or two Newton steps converge.
     coarse = SafeguardedNewton(rtol=float(jnp.finfo(dt).eps) ** 0.5, atol=0.0, increasing=True)
     for c_steps, c_its in coarse_steps:
-        c_sol = optx.root_find(_residual(pr, c_steps), coarse, guess,
-                               options=dict(lower=-jnp.inf, upper=jnp.inf),
-                               max_steps=c_its, throw=False)
-        guess = c_sol.value
+        guess = unrolled_steps(coarse, lambda q, c_steps=c_steps: _residual(pr, c_steps)(q, None),
+                               guess, c_its, dict(lower=-jnp.inf, upper=jnp.inf))
     return guess
 
 
@@ -410,16 +440,8 @@ def _solve(x: Inputs, guess=None, *, order, steps, newton_steps, r_max=R_MAX, co
     if guess is None:
         guess = _start(pr, order, coarse_steps)
 
-    def psi_resolution(q):
-        # two units in the last place of psi, in q: dpsi = -dq / (1 + q^2); psi within a
-        # factor 2 from t = tan(psi / 2) for q >= 0 (2 t) and pi - 2 t for q < 0
-        a = jnp.abs(q)
-        r = jnp.where(a > 1, a * jnp.sqrt(1 + 1 / jnp.maximum(a, 1) ** 2), jnp.sqrt(1 + q * q))
-        t = 1 / (a + r)
-        return 2 * eps * jnp.where(q >= 0, 2 * r * (r * t), (np.pi - 2 * t) * r * r)
-
     solver = SafeguardedNewton(rtol=_rtol(dt, rtol), atol=float(tiny), increasing=True,
-                               resolution=psi_resolution)
+                               resolution=partial(_psi_resolution, eps=eps))
     sol = optx.root_find(_residual(pr, steps), solver, guess,
                          options=dict(lower=-jnp.inf, upper=jnp.inf), max_steps=newton_steps,
                          throw=False)
@@ -429,6 +451,15 @@ def _solve(x: Inputs, guess=None, *, order, steps, newton_steps, r_max=R_MAX, co
     _du, w_end, t_bounded = geodesic.shoot_with_time(pr.u0, pr.k0 * q, _impact(pr, q),
                                                      pr.sweep, steps)
     return _values(x, pr, q, w_end, t_bounded, sol.stats["converged"]), q
+
+
+def _psi_resolution(q, eps):
+    """Two units in the last place of psi = acot(q), expressed in q: dpsi = -dq / (1 + q^2);
+    psi within a factor 2 from t = tan(psi / 2) for q >= 0 (2 t) and pi - 2 t for q < 0."""
+    a = jnp.abs(q)
+    r = jnp.where(a > 1, a * jnp.sqrt(1 + 1 / jnp.maximum(a, 1) ** 2), jnp.sqrt(1 + q * q))
+    t = 1 / (a + r)
+    return 2 * eps * jnp.where(q >= 0, 2 * r * (r * t), (np.pi - 2 * t) * r * r)
 
 
 def _impact(pr: _Problem, q):
@@ -443,13 +474,153 @@ def _node_start(x: Inputs, *, order, steps, r_max):
     q (`_polish` reuses it; NaN where the float32 problem is a stand-in for another)."""
     x = Inputs(*(a.astype(jnp.float32) for a in x))
     pr = _problem(x, order, r_max)
-    q = _start(pr, order, _coarse(steps))
+    q = _start(pr, order, _coarse(steps, order))
     for _ in range(_NODE_START_STEPS[order]):
-        f, df = jax.jvp(lambda q: _residual(pr, steps)(q, None), (q,), (jnp.ones_like(q),))
-        step = q - f / jnp.where(df > 0, df, 1.0)
-        q = jnp.where((df > 0) & jnp.isfinite(step), step, q)
+        q, df = _newton_step(pr, q, steps)
     stand_in = pr.radial | ~pr.in_domain
     return q, jnp.where(stand_in, jnp.nan, df)
+
+
+def _newton_step(pr: _Problem, q, steps):
+    """(q after one Newton step of the `steps`-step residual, the derivative it was taken
+    with); q is kept where the derivative is not positive or the step not finite."""
+    f, df = jax.jvp(lambda q: _residual(pr, steps)(q, None), (q,), (jnp.ones_like(q),))
+    step = q - f / jnp.where(df > 0, df, 1.0)
+    return jnp.where((df > 0) & jnp.isfinite(step), step, q), df
+
+
+class _Chord(NamedTuple):
+    """The chord iteration's state after a step (`_chord_pass`): an element's last q (whose
+    ray was traced), the next step from it (its residual over the derivative `df`), the
+    signed ratio of that step to the one before, the contraction measured with the coarse
+    rays' derivative (which also measures the error of `dw` and `dt`), and the derivatives
+    in q of u' and of the bounded time at the ray's end (the coarse rays')."""
+
+    q: jax.Array
+    step: jax.Array
+    df: jax.Array
+    ratio: jax.Array
+    rho_coarse: jax.Array
+    dw: jax.Array
+    dt: jax.Array
+
+
+# the chord iteration's measured contraction accepted: the derivative it steps with is then
+# within a factor 2 of the full rays' own (the steps' ratio is 1 - f'_full / f'_coarse), so
+# a step's size bounds the error of q before it to within that factor
+_CHORD_CONTRACTION = 0.5
+
+
+def _traced(pr: _Problem, q, steps):
+    """(residual, u' at the end, bounded time) of the rays with cot(psi) = q."""
+    du, w_end, t_bounded = geodesic.shoot_with_time(pr.u0, pr.k0 * q, _impact(pr, q),
+                                                    pr.sweep, steps)
+    return _end_residual(du, pr.v, pr.p, pr.vmp), w_end, t_bounded
+
+
+def _chord_trace(x: Inputs, pr: _Problem, ch: _Chord, q, steps):
+    """(values of the ray with cot(psi) = q + the next step, unflagged; the next step from q,
+    NaN where not finite), from one traced ray at q. The step's end is formed from the step
+    with the chord derivative, and the values there: psi, b and the vertex's u' in closed form
+    (`_values`), u' and the time at the ray's end from the traced ray's, moved along the step
+    with the coarse rays' derivatives. What is left is the step's error (the derivative's error,
+    measured by the contraction, times the step) times the values' derivatives."""
+    f, w_end, t_bounded = _traced(pr, q, steps)
+    step = -f / ch.df
+    step = jnp.where(jnp.isfinite(step), step, jnp.nan)
+    s = jnp.where(jnp.isfinite(step), step, 0.0)
+    w = w_end + s * ch.dw
+    sol = _values(x, pr, q + s, w, t_bounded + s * ch.dt, jnp.ones_like(q, bool))
+    # the values' own tolerance: the moves' errors (at most the contraction times the moves)
+    # below 4 units in the last place of gamma (through the end's u', which gives gamma next
+    # to a turning point) and of d
+    a_p = pr.up * jnp.sqrt(pr.pm1 / pr.p)
+    eps = float(jnp.finfo(q.dtype).eps)
+    move_ok = lambda rho: ((rho * a_p * jnp.abs(s * ch.dw) <= 4 * eps * (a_p * a_p + w * w))
+                           & (rho * jnp.abs(s * ch.dt) <= 4 * eps * sol.d))
+    return sol, step, move_ok
+
+
+def _chord_tolerances(q, step, eps):
+    """(two units in the last place of psi in q at both ends of the step, the Newton solver's
+    own tolerance: that or eps^0.75 relative)."""
+    res = jnp.minimum(_psi_resolution(q, eps), _psi_resolution(q + step, eps))
+    return res, jnp.maximum(res, eps ** 0.75 * (1 + jnp.abs(q)))
+
+
+def _chord_accepted(step, rho, res, tol):
+    """The chord iteration has converged: the step is below the Newton solver's tolerance and
+    q's error after it, at most the contraction times the step, below two units in the last
+    place of psi (or q was already that close before the step)."""
+    a = jnp.abs(step)
+    return (a <= tol) & (rho <= _CHORD_CONTRACTION) & ((rho * a <= res) | (a <= res))
+
+
+@partial(jax.jit, static_argnames=("order", "steps", "r_max"))
+def _chord_pass(x: Inputs, *, order, steps, r_max=R_MAX):
+    """(Solution, _Chord) of a batch from the coarse solves (`_coarse`) and the chord
+    iteration on the full rays: Newton steps taken with the derivative of the last coarse rays
+    (steps / 5 steps: within 1e-3 relative of the full rays' on 99 % of the speed benchmark's
+    rays, 25 % at most), so the full rays need no forward-mode pass.
+
+    One step from the coarse root q0 to q1; the ray traced at q1 for its values also gives the
+    residual there and with it the next step (`_chord_trace`), whose ratio to the first
+    measures the derivative's error (their ratio is 1 - f'_full / f'_coarse where the error of
+    q is not rounding noise). Converged by `_chord_accepted`; the rest take the next step
+    (`_chord_next`)."""
+    pr = _problem(x, order, r_max)
+    eps = float(jnp.finfo(x.v.dtype).eps)
+    *coarse, (c_steps, c_its) = _coarse(steps, order)
+    q0 = _start(pr, order, (*coarse, (c_steps, c_its - 1)))
+    # the last coarse iteration, with the derivatives of the residual and of the values
+    (f, w_end, t_bounded), (df, dw, dt) = jax.jvp(lambda q: _traced(pr, q, c_steps), (q0,),
+                                                  (jnp.ones_like(q0),))
+    ok = (df > 0) & jnp.isfinite(df) & jnp.isfinite(dw) & jnp.isfinite(dt)
+    df = jnp.where(ok, df, 1.0)
+    q0 = jnp.where(ok, q0 - f / df, q0)
+    first = -_residual(pr, steps)(q0, None) / df
+    ok = ok & jnp.isfinite(first)
+    q1 = jnp.where(ok, q0 + first, q0)
+    z = jnp.zeros_like(q1)
+    ch = _Chord(q1, first, df, z, z, jnp.where(ok, dw, 0.0), jnp.where(ok, dt, 0.0))
+    sol, step, move_ok = _chord_trace(x, pr, ch, q1, steps)
+    rho = jnp.where(ok, jnp.abs(step) / jnp.abs(first), jnp.inf)
+    res, tol = _chord_tolerances(q1, step, eps)
+    # (both steps below the resolution: q0 was that close already, noise decides the ratio)
+    converged = ok & ((_chord_accepted(step, rho, res, tol) & move_ok(rho))
+                      | ((jnp.abs(first) <= res) & (jnp.abs(step) <= res) & move_ok(1.0)))
+    sol = sol._replace(converged=sol.converged & (converged | pr.radial))
+    ratio = jnp.where(ok, step / first, jnp.nan)
+    return sol, ch._replace(step=step, ratio=ratio, rho_coarse=rho)
+
+
+# a secant update of the derivative (`_chord_next`) where the last two steps' ratio is at
+# most this (beyond it the steps are rounding noise rather than an error of q)
+_SECANT_RATIO = 0.9
+
+
+@partial(jax.jit, static_argnames=("order", "steps", "r_max"))
+def _chord_next(x: Inputs, ch: _Chord, *, order, steps, r_max=R_MAX):
+    """(Solution, _Chord) after the iteration's next step from `ch` (`_chord_pass`), accepted
+    as there. The derivative is first updated to the secant of the last two residuals,
+    df (1 - ratio) (the iteration then converges superlinearly where the coarse derivative
+    was far off), and the step with it."""
+    pr = _problem(x, order, r_max)
+    eps = float(jnp.finfo(x.v.dtype).eps)
+    ok = jnp.isfinite(ch.step)
+    secant = jnp.isfinite(ch.ratio) & (jnp.abs(ch.ratio) <= _SECANT_RATIO)
+    scale = jnp.where(secant, 1 - ch.ratio, 1.0)
+    df = ch.df * scale
+    last = ch.step / scale
+    q = jnp.where(ok, ch.q + last, ch.q)
+    ch = ch._replace(df=df)
+    sol, step, move_ok = _chord_trace(x, pr, ch, q, steps)
+    ratio = step / last
+    res, tol = _chord_tolerances(q, step, eps)
+    converged = ok & _chord_accepted(step, jnp.abs(ratio), res, tol) & move_ok(
+        jnp.maximum(jnp.abs(ratio), ch.rho_coarse))
+    sol = sol._replace(converged=sol.converged & (converged | pr.radial))
+    return sol, ch._replace(q=q, step=step, ratio=jnp.where(ok, ratio, jnp.nan))
 
 
 # float32 Newton steps of the full rays in `_node_start`, by order
@@ -487,16 +658,19 @@ def _polish(x: Inputs, q0, df, *, order, steps, r_max=R_MAX):
     return _values(x, pr, q, w_end, t_bounded, small), q, jnp.where(valid, secant, df)
 
 
+def _pi_below(dt):
+    """The largest value not above pi, psi's upper bound (float32's pi rounds up, and atan2's
+    float32 result can be that rounded pi)."""
+    return jnp.asarray(np.pi if np.dtype(dt) == np.float64 else
+                       np.nextafter(np.float32(np.pi), np.float32(0)), dt)
+
+
 def _values(x: Inputs, pr: _Problem, q, w_end, t_bounded, converged) -> Solution:
     """The Solution of rays with cot(psi) = q whose end has u' = w_end and bounded time
     t_bounded (`geodesic.shoot_with_time`); `converged`: the root finder's flags."""
     dt = x.v.dtype
     pi = jnp.asarray(np.pi, dt)
-    # the largest value not above pi, psi's upper bound (float32's pi rounds up, and atan2's
-    # float32 result can be that rounded pi)
-    pi_lo = jnp.asarray(np.pi if np.dtype(dt) == np.float64 else
-                        np.nextafter(np.float32(np.pi), np.float32(0)), dt)
-    psi = jnp.minimum(jnp.arctan2(jnp.ones_like(q), q), pi_lo)
+    psi = jnp.minimum(jnp.arctan2(jnp.ones_like(q), q), _pi_below(dt))
     w0 = pr.k0 * q
     b = _impact(pr, q)
     # gamma = atan2(A, u'(vertex)), A = u_p sqrt(1 - u_p). Away from a turning point at the

@@ -42,6 +42,39 @@ def test_default_float32_matches_closed_form(ref):
     assert float(np.min(sol.gamma)) >= 0 and float(np.max(sol.gamma)) <= np.float32(np.pi)
 
 
+@pytest.mark.parametrize("order", [1, 2])
+def test_float32_gamma_and_depth_as_good_as_the_newton_solver(order):
+    # Batches of 1,024 and more take the chord iteration (`bvp._chord_pass`: full rays
+    # stepped with the coarse rays' derivative, the values' ray checking the step); smaller
+    # ones the safeguarded Newton solver alone. Both in float32 against the float64 solver on
+    # 20,000 log-uniform rays (the hard half: viewers next to the horizon, where the coarse
+    # derivative is up to 25 % off and gamma moves 1e4 deg per unit of cot psi). The chord
+    # path's worst gamma and d may not exceed the Newton solver's by more than 25 % plus one
+    # float32 unit (both are limited by the float32 rays' rounding there; without its values'
+    # check the chord path was 0.17 deg off in gamma against 5e-3).
+    from bhlut import bvp
+
+    rng = np.random.default_rng(21)
+    v, p = 1 + np.exp(rng.uniform(np.log(1e-3), np.log(999.0), (2, 20_000)))
+    t = rng.uniform(0, np.pi, 20_000)
+    ref = bhlut.solve(v, p, t, order, dtype="float64")
+    chord = bhlut.solve(v, p, t, order)
+    x = bvp._inputs(v, p, t, np.float32)
+    newton = bvp._solve(x, order=order, steps=64, newton_steps=40,
+                        coarse_steps=bvp._coarse(64, order))[0]
+    assert bool(np.all(chord.converged)) and bool(np.all(newton.converged))
+
+    def worst(sol):
+        d_rel = np.abs(np.asarray(sol.d, float) - np.asarray(ref.d)) / np.asarray(ref.d)
+        return max_abs_deg(sol.gamma, ref.gamma), float(np.max(d_rel))
+
+    (g_c, d_c), (g_n, d_n) = worst(chord), worst(newton)
+    ulp = float(np.finfo(np.float32).eps)
+    assert g_c <= 1.25 * g_n + np.degrees(ulp * np.pi), (g_c, g_n)
+    assert d_c <= 1.25 * d_n + ulp, (d_c, d_n)
+    assert max_abs_deg(chord.psi, ref.psi) < 1e-4
+
+
 def _sigma_rhs(_s, y):
     # An independent parameterisation and integrator: static-frame angle alpha between the
     # integration direction and the outward radial, d(proper length) = r sqrt(1 - 1/r) dsigma.
