@@ -102,6 +102,23 @@ def speed(rounds=3):
     return out
 
 
+def speed_errors():
+    """{case: worst psi and gamma error (deg) and d error (relative)} of the float32 solve on
+    the speed sets against the float64 solver (64 steps: the float32 arithmetic's share)."""
+    out = {}
+    for name, (v, p, t) in speed_inputs().items():
+        for order in (1, 2):
+            ref = bhlut.solve(v, p, t, order, dtype="float64")
+            sol = bhlut.solve(v, p, t, order)
+            deg = lambda a, b: float(np.degrees(np.max(np.abs(np.asarray(a, float)  # noqa: E731
+                                                               - np.asarray(b)))))
+            d_rel = np.abs(np.asarray(sol.d, float) - np.asarray(ref.d)) / np.asarray(ref.d)
+            out[f"solve {name} order {order}"] = dict(
+                psi_err_deg=deg(sol.psi, ref.psi), gamma_err_deg=deg(sol.gamma, ref.gamma),
+                d_err_rel=float(np.max(d_rel)))
+    return out
+
+
 def speed_table(baseline: str, rounds=3):
     """Current and `baseline` code timed alternately, best of `rounds` each."""
     import json
@@ -113,8 +130,9 @@ def speed_table(baseline: str, rounds=3):
         for k, val in run_at_revision(baseline, ["bvp.py", "--speed-json"]).items():
             base[k] = max(base.get(k, 0), val)
     shooter = cur["bisection shooter uniform order 1"]
+    errs = speed_errors()
     rows = [dict(case=k, solves_per_s=cur[k], baseline_solves_per_s=base.get(k),
-                 vs_shooter=cur[k] / shooter) for k in cur]
+                 vs_shooter=cur[k] / shooter, **errs.get(k, {})) for k in cur]
     print(json.dumps(rows, indent=1), flush=True)
     return rows
 
@@ -136,12 +154,16 @@ def main(argv=None):
     speed_md = ["## Speed (issue 17)", "",
                 f"float32, 64 RK4 steps, {SPEED_N:,} rays a batch, best of 3 rounds; baseline: "
                 f"the package at `{args.baseline}`, timed alternately in the same run.", "",
-                "| case | solves/s | baseline solves/s | x plain bisection shooter |",
-                "|---|---|---|---|"]
+                "| case | solves/s | baseline solves/s | x plain bisection shooter | "
+                "max psi / gamma err (deg), d err (rel) against float64 |",
+                "|---|---|---|---|---|"]
     for r in speed_rows:
         b = r["baseline_solves_per_s"]
+        err = (f"{r['psi_err_deg']:.1e} / {r['gamma_err_deg']:.1e}, {r['d_err_rel']:.1e}"
+               if "psi_err_deg" in r else "-")
         speed_md.append(f"| {r['case']} | {r['solves_per_s']:,.0f} | "
-                        f"{'-' if b is None else f'{b:,.0f}'} | {r['vs_shooter']:.1f} |")
+                        f"{'-' if b is None else f'{b:,.0f}'} | {r['vs_shooter']:.1f} | "
+                        f"{err} |")
     speed_md.append("")
     if args.speed_only:
         write("bvp_speed", {"baseline": args.baseline, "rows": speed_rows}, "\n".join(
