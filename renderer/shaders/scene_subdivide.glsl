@@ -198,20 +198,26 @@ vec4 bhlut_colour(uint i) {
 void bhlut_generated_vertex(BhlutPatch T, uint g) {
     uint q = g - T.base.x, grid = bhlut_grid_count(T.n);
     uint at = 3u * g;
-    if (q >= grid) {   // near the axis: a generated edge's midpoint
+    // The point first, then one lookup for midpoints and grid points alike: llvmpipe runs 8
+    // invocations in step, and with a lookup in each branch a group holding both kinds ran both
+    bool mid = q >= grid;
+    vec3 P, w = vec3(0.0);
+    int corner = -1;
+    if (mid) {   // near the axis: a generated edge's midpoint
         uvec3 a, b;
         bhlut_grid_edge(q - grid, T.n, a, b);
-        vec3 P = 0.5 * (bhlut_grid_world(T, a) + bhlut_grid_world(T, b));
-        BhlutImage img = bhlut_image(P);
+        P = 0.5 * (bhlut_grid_world(T, a) + bhlut_grid_world(T, b));
+    } else {
+        uvec3 k = bhlut_grid_point(q, T.n);
+        P = bhlut_grid_world(T, k, w, corner);
+    }
+    BhlutImage img;
+    if (corner < 0) img = bhlut_image(P);
+    if (mid) {
         bhlut_sub[at] = img.clip;   // as it is (the rule reads w; colour and facing: pass 8)
         bhlut_sub[at + 2u] = vec4(0.0, img.ok ? 1.0 : 0.0, 0.0, 0.0);
         return;
     }
-    uvec3 k = bhlut_grid_point(q, T.n);
-    vec3 w;
-    int corner;
-    vec3 P = bhlut_grid_world(T, k, w, corner);
-    BhlutImage img;
     float shift;
     if (corner >= 0) {   // the corner's lookup from pass 1: the same point as the plain list's
         uint i = 3u * T.id[corner];
@@ -222,7 +228,6 @@ void bhlut_generated_vertex(BhlutPatch T, uint g) {
         img.emit = bhlut_vimg[i + 2u].xyz;
         shift = bhlut_vimg[i + 2u].w;
     } else {
-        img = bhlut_image(P);
         shift = bhlut_shift(P, img);
     }
     vec3 nrm = w.x * bhlut_normal(T.id[0]) + w.y * bhlut_normal(T.id[1]) + w.z * bhlut_normal(T.id[2]);
