@@ -34,7 +34,7 @@ import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 from bhlut import geodesic  # noqa: E402
 from common import RESULTS, run_at_revision, write  # noqa: E402
-from helpers import domain_points  # noqa: E402
+from helpers import domain_points, max_abs_deg  # noqa: E402
 from reference import reference_psi  # noqa: E402
 
 
@@ -110,11 +110,10 @@ def speed_errors():
         for order in (1, 2):
             ref = bhlut.solve(v, p, t, order, dtype="float64")
             sol = bhlut.solve(v, p, t, order)
-            deg = lambda a, b: float(np.degrees(np.max(np.abs(np.asarray(a, float)  # noqa: E731
-                                                               - np.asarray(b)))))
             d_rel = np.abs(np.asarray(sol.d, float) - np.asarray(ref.d)) / np.asarray(ref.d)
             out[f"solve {name} order {order}"] = dict(
-                psi_err_deg=deg(sol.psi, ref.psi), gamma_err_deg=deg(sol.gamma, ref.gamma),
+                psi_err_deg=max_abs_deg(sol.psi, ref.psi),
+                gamma_err_deg=max_abs_deg(sol.gamma, ref.gamma),
                 d_err_rel=float(np.max(d_rel)))
     return out
 

@@ -425,13 +425,13 @@ def _start(pr: _Problem, order, coarse_steps):
 
 
 @partial(jax.jit, static_argnames=("order", "steps", "newton_steps", "r_max", "coarse_steps",
-                                   "rtol", "values"))
+                                   "rtol"))
 def _solve(x: Inputs, guess=None, *, order, steps, newton_steps, r_max=R_MAX, coarse_steps=(),
-           rtol=None, values=True):
-    """(Solution, q = cot psi of the root) of a batch, or q alone if not `values`; `guess`: a
-    start in q (default: the flat-space direction or the photon sphere's, refined by the
-    `coarse_steps` solves: (RK4 steps, most iterations) each); `rtol`: the Newton step
-    accepted as converged, relative (default eps^0.75)."""
+           rtol=None):
+    """(Solution, q = cot psi of the root) of a batch; `guess`: a start in q (default: the
+    flat-space direction or the photon sphere's, refined by the `coarse_steps` solves: (RK4
+    steps, most iterations) each); `rtol`: the Newton step accepted as converged, relative
+    (default eps^0.75)."""
     pr = _problem(x, order, r_max)
     dt = x.v.dtype
     tiny = jnp.finfo(dt).tiny
@@ -446,10 +446,7 @@ def _solve(x: Inputs, guess=None, *, order, steps, newton_steps, r_max=R_MAX, co
                          options=dict(lower=-jnp.inf, upper=jnp.inf), max_steps=newton_steps,
                          throw=False)
     q = sol.value
-    if not values:
-        return q
-    _du, w_end, t_bounded = geodesic.shoot_with_time(pr.u0, pr.k0 * q, _impact(pr, q),
-                                                     pr.sweep, steps)
+    _f, w_end, t_bounded = _traced(pr, q, steps)
     return _values(x, pr, q, w_end, t_bounded, sol.stats["converged"]), q
 
 
@@ -465,6 +462,10 @@ def _psi_resolution(q, eps):
 def _impact(pr: _Problem, q):
     """The impact parameter b of the ray leaving the viewer with cot(psi) = q."""
     return 1 / (pr.k0 * jnp.sqrt(1 + q * q))
+
+
+# float32 Newton steps of the full rays in `_node_start`, by order
+_NODE_START_STEPS = {1: 1, 2: 2}
 
 
 @partial(jax.jit, static_argnames=("order", "steps", "r_max"))
@@ -520,7 +521,8 @@ def _traced(pr: _Problem, q, steps):
 
 def _chord_trace(x: Inputs, pr: _Problem, ch: _Chord, q, steps):
     """(values of the ray with cot(psi) = q + the next step, unflagged; the next step from q,
-    NaN where not finite), from one traced ray at q. The step's end is formed from the step
+    NaN where not finite; a function of the contraction: the values' moves are within their
+    tolerance), from one traced ray at q. The step's end is formed from the step
     with the chord derivative, and the values there: psi, b and the vertex's u' in closed form
     (`_values`), u' and the time at the ray's end from the traced ray's, moved along the step
     with the coarse rays' derivatives. What is left is the step's error (the derivative's error,
@@ -534,7 +536,7 @@ def _chord_trace(x: Inputs, pr: _Problem, ch: _Chord, q, steps):
     # the values' own tolerance: the moves' errors (at most the contraction times the moves)
     # below 4 units in the last place of gamma (through the end's u', which gives gamma next
     # to a turning point) and of d
-    a_p = pr.up * jnp.sqrt(pr.pm1 / pr.p)
+    a_p = _vertex_a(pr)
     eps = float(jnp.finfo(q.dtype).eps)
     move_ok = lambda rho: ((rho * a_p * jnp.abs(s * ch.dw) <= 4 * eps * (a_p * a_p + w * w))
                            & (rho * jnp.abs(s * ch.dt) <= 4 * eps * sol.d))
@@ -545,7 +547,7 @@ def _chord_tolerances(q, step, eps):
     """(two units in the last place of psi in q at both ends of the step, the Newton solver's
     own tolerance: that or eps^0.75 relative)."""
     res = jnp.minimum(_psi_resolution(q, eps), _psi_resolution(q + step, eps))
-    return res, jnp.maximum(res, eps ** 0.75 * (1 + jnp.abs(q)))
+    return res, jnp.maximum(res, _rtol(q.dtype, None) * (1 + jnp.abs(q)))
 
 
 def _chord_accepted(step, rho, res, tol):
@@ -623,10 +625,6 @@ def _chord_next(x: Inputs, ch: _Chord, *, order, steps, r_max=R_MAX):
     return sol, ch._replace(q=q, step=step, ratio=jnp.where(ok, ratio, jnp.nan))
 
 
-# float32 Newton steps of the full rays in `_node_start`, by order
-_NODE_START_STEPS = {1: 1, 2: 2}
-
-
 @partial(jax.jit, static_argnames=("order", "steps", "r_max"))
 def _polish(x: Inputs, q0, df, *, order, steps, r_max=R_MAX):
     """(Solution, q, derivative for a next step) after one Newton step from `q0`, a start next
@@ -646,9 +644,7 @@ def _polish(x: Inputs, q0, df, *, order, steps, r_max=R_MAX):
     ok = (df > 0) & jnp.isfinite(df)
     q = q0 - f0 / jnp.where(ok, df, 1.0)
     q = jnp.where(ok & jnp.isfinite(q), q, q0)
-    du, w_end, t_bounded = geodesic.shoot_with_time(pr.u0, pr.k0 * q, _impact(pr, q), pr.sweep,
-                                                    steps)
-    f1 = _end_residual(du, pr.v, pr.p, pr.vmp)
+    f1, w_end, t_bounded = _traced(pr, q, steps)
     moved = q != q0
     secant = (f1 - f0) / jnp.where(moved, q - q0, 1.0)
     agree = moved & (jnp.abs(secant - df) <= _SECANT_AGREE * jnp.abs(df))
@@ -656,6 +652,11 @@ def _polish(x: Inputs, q0, df, *, order, steps, r_max=R_MAX):
     # the next step (if one is needed) with the secant: measured on this problem in float64
     valid = moved & (secant > 0) & jnp.isfinite(secant)
     return _values(x, pr, q, w_end, t_bounded, small), q, jnp.where(valid, secant, df)
+
+
+def _vertex_a(pr: _Problem):
+    """A = u_p sqrt(1 - u_p) at the vertex: gamma = atan2(A, u'(vertex)) (`_values`)."""
+    return pr.up * jnp.sqrt(pr.pm1 / pr.p)
 
 
 def _pi_below(dt):
@@ -679,7 +680,7 @@ def _values(x: Inputs, pr: _Problem, q, w_end, t_bounded, converged) -> Solution
     # to psi's rounding (float32 gamma was 0.8 deg off for secondary rays, b is not sensitive).
     # Next to a turning point (|u'| < A, gamma within 45 deg of pi / 2) the difference would
     # cancel and the integrated u' is used.
-    a_p = pr.up * jnp.sqrt(pr.pm1 / pr.p)
+    a_p = _vertex_a(pr)
     w_first = jnp.sign(w_end) * jnp.sqrt(jnp.maximum(pr.k0 * pr.k0 * (1 + q * q) - a_p * a_p,
                                                      0.0))
     gamma = jnp.arctan2(a_p, jnp.where(jnp.abs(w_end) > a_p, w_first, w_end))

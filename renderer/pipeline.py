@@ -569,12 +569,13 @@ class Renderer:
         ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         bg = self.backgrounds[flat]
         cam_values = self._camera_values(camera)
-        for k, val in cam_values.items():
-            put(bg, k, val)
-        put(bg, "bhlut_background", tuple(float(c) for c in background))
         v_cam = float(np.linalg.norm(np.asarray(camera.position, np.float64)))
         cos_shadow = shadow_cos(camera) if lensing else float(np.sqrt(1.0 - 1.0 / v_cam ** 2))
-        put(bg, "bhlut_cos_shadow", cos_shadow)
+        shadow_uniforms = (*cam_values.items(),
+                           ("bhlut_background", tuple(float(c) for c in background)),
+                           ("bhlut_cos_shadow", cos_shadow))
+        for k, val in shadow_uniforms:
+            put(bg, k, val)
         box = shadow_scissor(camera, cos_shadow) if flat else "full"
         put(bg, "bhlut_lensing", 1.0 if lensing else 0.0)
         put(bg, "bhlut_sky_kind", sky_mod.KINDS.index(sky.kind))
@@ -696,11 +697,8 @@ class Renderer:
             if box is not None and quantity is None and not cached:
                 n_fan = self._shadow_polygons(camera, cos_shadow, cam_values) if flat else None
                 if n_fan is not None:
-                    for k, val in cam_values.items():
+                    for k, val in shadow_uniforms:   # the flat background's own
                         put(self.shadow_band, k, val)
-                    put(self.shadow_band, "bhlut_background",
-                        tuple(float(c) for c in background))
-                    put(self.shadow_band, "bhlut_cos_shadow", cos_shadow)
                     self._shadow_vaos[self.shadow_fill].render(moderngl.TRIANGLE_FAN,
                                                                vertices=n_fan)
                     self._shadow_vaos[self.shadow_band].render(
