@@ -33,6 +33,7 @@ import bhlut  # noqa: E402
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 from bhlut import geodesic  # noqa: E402
+from bhlut.jit import jit  # noqa: E402
 from common import RESULTS, run_at_revision, write  # noqa: E402
 from helpers import domain_points, max_abs_deg  # noqa: E402
 from reference import reference_psi  # noqa: E402
@@ -72,8 +73,9 @@ def _shooter_impl(v, p, theta, order, steps, iterations):
     return 0.5 * (lo + hi)
 
 
-# compiled once (a jit made inside each call was traced again at every timed call)
-_shooter = jax.jit(_shooter_impl, static_argnames=("order", "steps", "iterations"))
+# compiled once (a jit made inside each call was traced again at every timed call), with the
+# package's own compiler options (`bhlut.jit`), as the solver is
+_shooter = jit(_shooter_impl, static_argnames=("order", "steps", "iterations"))
 
 
 def best_seconds(fn, rounds):

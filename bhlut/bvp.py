@@ -39,6 +39,7 @@ import optimistix as optx
 
 from . import geodesic
 from .constants import P_MAX, R_MAX
+from .jit import jit
 from .rootfind import SafeguardedNewton, unrolled_steps
 
 jax.config.update("jax_enable_x64", True)
@@ -142,7 +143,7 @@ def _differences(v, p, theta, hi, dt) -> Inputs:
     return Inputs(*(a.astype(dt) for a in (v, p, theta, v - 1, p - 1, v - p)))
 
 
-_differences_jit = jax.jit(partial(_differences, hi=jnp.float64), static_argnames="dt")
+_differences_jit = jit(partial(_differences, hi=jnp.float64), static_argnames="dt")
 
 
 # Newton iterations of the first pass over all elements for rays of fewer than 32 steps (no
@@ -240,7 +241,7 @@ def _block_size(left: int) -> int:
     return min(_SECOND_PASS_SIZES, key=lambda s: -(-left // s) * (s + _BLOCK_OVERHEAD))
 
 
-@jax.jit
+@jit
 def _gather(x, q, idx):
     return Inputs(*(a[idx] for a in x)), jax.tree_util.tree_map(lambda a: a[idx], q)
 
@@ -424,8 +425,7 @@ def _start(pr: _Problem, order, coarse_steps):
     return guess
 
 
-@partial(jax.jit, static_argnames=("order", "steps", "newton_steps", "r_max", "coarse_steps",
-                                   "rtol"))
+@jit(static_argnames=("order", "steps", "newton_steps", "r_max", "coarse_steps", "rtol"))
 def _solve(x: Inputs, guess=None, *, order, steps, newton_steps, r_max=R_MAX, coarse_steps=(),
            rtol=None):
     """(Solution, q = cot psi of the root) of a batch; `guess`: a start in q (default: the
@@ -468,7 +468,7 @@ def _impact(pr: _Problem, q):
 _NODE_START_STEPS = {1: 1, 2: 2}
 
 
-@partial(jax.jit, static_argnames=("order", "steps", "r_max"))
+@jit(static_argnames=("order", "steps", "r_max"))
 def _node_start(x: Inputs, *, order, steps, r_max):
     """(q, dq), float32: a start for float64 nodes `x` (`solve_nodes`): the coarse solves and
     one Newton step of the full rays in float32, with that step's derivative of the residual in
@@ -558,7 +558,7 @@ def _chord_accepted(step, rho, res, tol):
     return (a <= tol) & (rho <= _CHORD_CONTRACTION) & ((rho * a <= res) | (a <= res))
 
 
-@partial(jax.jit, static_argnames=("order", "steps", "r_max"))
+@jit(static_argnames=("order", "steps", "r_max"))
 def _chord_pass(x: Inputs, *, order, steps, r_max=R_MAX):
     """(Solution, _Chord) of a batch from the coarse solves (`_coarse`) and the chord
     iteration on the full rays: Newton steps taken with the derivative of the last coarse rays
@@ -601,7 +601,7 @@ def _chord_pass(x: Inputs, *, order, steps, r_max=R_MAX):
 _SECANT_RATIO = 0.9
 
 
-@partial(jax.jit, static_argnames=("order", "steps", "r_max"))
+@jit(static_argnames=("order", "steps", "r_max"))
 def _chord_next(x: Inputs, ch: _Chord, *, order, steps, r_max=R_MAX):
     """(Solution, _Chord) after the iteration's next step from `ch` (`_chord_pass`), accepted
     as there. The derivative is first updated to the secant of the last two residuals,
@@ -625,7 +625,7 @@ def _chord_next(x: Inputs, ch: _Chord, *, order, steps, r_max=R_MAX):
     return sol, ch._replace(q=q, step=step, ratio=jnp.where(ok, ratio, jnp.nan))
 
 
-@partial(jax.jit, static_argnames=("order", "steps", "r_max"))
+@jit(static_argnames=("order", "steps", "r_max"))
 def _polish(x: Inputs, q0, df, *, order, steps, r_max=R_MAX):
     """(Solution, q, derivative for a next step) after one Newton step from `q0`, a start next
     to the root, taken with `df`, an approximate derivative of the residual in q there (the
