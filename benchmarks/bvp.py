@@ -10,9 +10,10 @@ where rounding v moves v - 1 by 1e-4 relative). Writes benchmarks/results/bvp.{j
 
 Speed (issue 17's table): solves per second of `bhlut.solve` (float32, 64 steps, 200,000
 rays; v, p uniform and log-uniform in (1, 1000]) for both orders, beside a plain bisection
-shooter (float64, 64 RK4 steps, 40 bisections of [0, pi]: psi to 3e-12 rad) and the package as
-it was at `--baseline` (a git worktree, timed in the same run, alternating with the current
-code: the machine is shared and noisy). Best of 3 rounds.
+shooter (float64, 64 RK4 steps of the package's integrator, 40 bisections of [0, pi]: psi to
+3e-12 rad; compiled with the package's options, `bhlut.jit`, and with plain `jax.jit`) and the
+package as it was at `--baseline` (a git worktree, timed in the same run, alternating with the
+current code: the machine is shared and noisy). Best of 3 rounds.
 
 Usage: python benchmarks/bvp.py [--quick] [--baseline REV] [--speed-only]
 """
@@ -33,7 +34,6 @@ import bhlut  # noqa: E402
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 from bhlut import geodesic  # noqa: E402
-from bhlut.jit import jit  # noqa: E402
 from common import RESULTS, run_at_revision, write  # noqa: E402
 from helpers import domain_points, max_abs_deg  # noqa: E402
 from reference import reference_psi  # noqa: E402
@@ -50,10 +50,11 @@ def speed_inputs(n=SPEED_N):
     return {"uniform": (*uniform, theta), "log-uniform": (*log_uniform, theta)}
 
 
-def bisection_shooter(v, p, theta, order, steps=64, iterations=40):
-    """The plain method: bisection on psi in [0, pi] of the end point of one RK4 ray, float64."""
-    return _shooter(*(np.asarray(a, np.float64) for a in (v, p, theta)), order=order,
-                    steps=steps, iterations=iterations)
+def bisection_shooter(v, p, theta, order, steps=64, iterations=40, kind="bisection shooter"):
+    """The plain method: bisection on psi in [0, pi] of the end point of one RK4 ray, float64;
+    `kind`: a key of `_SHOOTERS` (how it is compiled)."""
+    return _SHOOTERS[kind](*(np.asarray(a, np.float64) for a in (v, p, theta)), order=order,
+                           steps=steps, iterations=iterations)
 
 
 def _shooter_impl(v, p, theta, order, steps, iterations):
@@ -73,9 +74,15 @@ def _shooter_impl(v, p, theta, order, steps, iterations):
     return 0.5 * (lo + hi)
 
 
-# compiled once (a jit made inside each call was traced again at every timed call), with the
-# package's own compiler options (`bhlut.jit`), as the solver is
-_shooter = jit(_shooter_impl, static_argnames=("order", "steps", "iterations"))
+# compiled once (a jit made inside each call was traced again at every timed call): with the
+# package's own compiler options (`bhlut.jit`), as the solver is, and with plain `jax.jit`
+try:
+    from bhlut.jit import jit as _package_jit
+except ImportError:   # a baseline revision from before bhlut.jit
+    _package_jit = jax.jit
+_SHOOTERS = {"bisection shooter": _package_jit, "bisection shooter, plain jax.jit": jax.jit}
+_SHOOTERS = {k: j(_shooter_impl, static_argnames=("order", "steps", "iterations"))
+             for k, j in _SHOOTERS.items()}
 
 
 def best_seconds(fn, rounds):
@@ -99,8 +106,10 @@ def speed(rounds=3):
                                 rounds)
             out[f"solve {name} order {order}"] = v.size / secs
     v, p, t = (a[:20_000] for a in speed_inputs()["uniform"])
-    secs = best_seconds(lambda: jax.block_until_ready(bisection_shooter(v, p, t, 1)), rounds)
-    out["bisection shooter uniform order 1"] = v.size / secs
+    for kind in _SHOOTERS:
+        secs = best_seconds(
+            lambda: jax.block_until_ready(bisection_shooter(v, p, t, 1, kind=kind)), rounds)
+        out[f"{kind} uniform order 1"] = v.size / secs
     return out
 
 
@@ -131,9 +140,11 @@ def speed_table(baseline: str, rounds=3):
         for k, val in run_at_revision(baseline, ["bvp.py", "--speed-json"]).items():
             base[k] = max(base.get(k, 0), val)
     shooter = cur["bisection shooter uniform order 1"]
+    plain = cur["bisection shooter, plain jax.jit uniform order 1"]
     errs = speed_errors()
     rows = [dict(case=k, solves_per_s=cur[k], baseline_solves_per_s=base.get(k),
-                 vs_shooter=cur[k] / shooter, **errs.get(k, {})) for k in cur]
+                 vs_shooter=cur[k] / shooter, vs_plain_jit_shooter=cur[k] / plain,
+                 **errs.get(k, {})) for k in cur]
     print(json.dumps(rows, indent=1), flush=True)
     return rows
 
@@ -155,16 +166,19 @@ def main(argv=None):
     speed_md = ["## Speed (issue 17)", "",
                 f"float32, 64 RK4 steps, {SPEED_N:,} rays a batch, best of 3 rounds; baseline: "
                 f"the package at `{args.baseline}`, timed alternately in the same run.", "",
-                "| case | solves/s | baseline solves/s | x plain bisection shooter | "
+                "The bisection shooter is compiled as the solver is (`bhlut.jit`) and, in "
+                "the last column, with plain `jax.jit`; both use the package's RK4.", "",
+                "| case | solves/s | baseline solves/s | x bisection shooter | "
+                "x shooter (plain jax.jit) | "
                 "max psi / gamma err (deg), d err (rel) against float64 |",
-                "|---|---|---|---|---|"]
+                "|---|---|---|---|---|---|"]
     for r in speed_rows:
         b = r["baseline_solves_per_s"]
         err = (f"{r['psi_err_deg']:.1e} / {r['gamma_err_deg']:.1e}, {r['d_err_rel']:.1e}"
                if "psi_err_deg" in r else "-")
         speed_md.append(f"| {r['case']} | {r['solves_per_s']:,.0f} | "
                         f"{'-' if b is None else f'{b:,.0f}'} | {r['vs_shooter']:.1f} | "
-                        f"{err} |")
+                        f"{r['vs_plain_jit_shooter']:.1f} | {err} |")
     speed_md.append("")
     if args.speed_only:
         write("bvp_speed", {"baseline": args.baseline, "rows": speed_rows}, "\n".join(
