@@ -37,7 +37,7 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
-from . import geodesic
+from . import geodesic, vecmath
 from .constants import P_MAX, R_MAX
 from .jit import jit
 from .rootfind import SafeguardedNewton, unrolled_steps
@@ -671,7 +671,7 @@ def _values(x: Inputs, pr: _Problem, q, w_end, t_bounded, converged) -> Solution
     t_bounded (`geodesic.shoot_with_time`); `converged`: the root finder's flags."""
     dt = x.v.dtype
     pi = jnp.asarray(np.pi, dt)
-    psi = jnp.minimum(jnp.arctan2(jnp.ones_like(q), q), _pi_below(dt))
+    psi = jnp.minimum(vecmath.atan2(jnp.ones_like(q), q), _pi_below(dt))
     w0 = pr.k0 * q
     b = _impact(pr, q)
     # gamma = atan2(A, u'(vertex)), A = u_p sqrt(1 - u_p). Away from a turning point at the
@@ -683,7 +683,7 @@ def _values(x: Inputs, pr: _Problem, q, w_end, t_bounded, converged) -> Solution
     a_p = _vertex_a(pr)
     w_first = jnp.sign(w_end) * jnp.sqrt(jnp.maximum(pr.k0 * pr.k0 * (1 + q * q) - a_p * a_p,
                                                      0.0))
-    gamma = jnp.arctan2(a_p, jnp.where(jnp.abs(w_end) > a_p, w_first, w_end))
+    gamma = vecmath.atan2(a_p, jnp.where(jnp.abs(w_end) > a_p, w_first, w_end))
 
     rs_v = pr.v + jnp.log(pr.vm1)
     rs_p = pr.p + jnp.log(pr.pm1)

@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import jax.numpy as jnp
 
+from . import vecmath
 from .constants import B_CRIT
 from .rk4 import rk4
 
@@ -115,7 +116,7 @@ def turning_point(c, periapsis):
     steps (which restore full relative precision when c is tiny).
     """
     arg = jnp.clip(1.0 - 13.5 * c, -1.0, 1.0)
-    a = jnp.arccos(arg) / 3.0
+    a = vecmath.arccos(arg) / 3.0
     k = jnp.where(periapsis, 2.0 * jnp.pi / 3.0, 0.0)
     u = 1.0 / 3.0 + (2.0 / 3.0) * jnp.cos(a - k)
     u = jnp.where(periapsis & (c < 1e-3), jnp.sqrt(c) * (1.0 + 0.5 * jnp.sqrt(c)), u)

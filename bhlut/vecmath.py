@@ -1,0 +1,68 @@
+"""Elementary functions that XLA's CPU backend vectorises, for the solver's hot paths.
+
+XLA compiles `arctan2` and `arccos` on a CPU to a call of the C library's function for each
+element. Measured, float32, 200,000 elements: atan2 10.3 ns an element, arccos 9.5 ns, a
+polynomial arctan of a quotient 0.6 ns. In `bvp._values` the two atan2 and the turning point's
+arccos were 30 of its 33 ns, more than a 64-step ray. XLA's own vectorised `arctan` cannot stand
+in: with `bhlut.jit`'s 512-bit vectors it returns wrong values (2.4 rad off, float32 and float64,
+from 2,000 elements up; tests/test_vecmath.py checks the package's other elementary functions
+under those options). So `atan` here is a polynomial of its own (Cephes' minimax
+coefficients, after reduction to |x| <= tan(pi / 8) in float32, a rational function on
+|x| <= 0.66 in float64). The functions are within 2 units in the last place of the correctly
+rounded result (tests/test_vecmath.py).
+"""
+
+from __future__ import annotations
+
+import jax.numpy as jnp
+import numpy as np
+
+
+# Cephes' atanf (float32, |x| <= tan(pi / 8)): atan(x) = x + x z P(z), z = x^2
+_P32 = (8.05374449538e-2, -1.38776856032e-1, 1.99777106478e-1, -3.33329491539e-1)
+# Cephes' atan (float64, |x| <= 0.66): atan(x) = x + x z P(z) / Q(z), Q monic
+_P64 = (-8.750608600031904122785e-1, -1.615753718733365076637e1, -7.500855792314704667340e1,
+        -1.228866684490136173410e2, -6.485021904942025371773e1)
+_Q64 = (2.485846490142306297962e1, 1.650270098316988542046e2, 4.328810604912902668951e2,
+        4.853903996359136964868e2, 1.945506571482613964425e2)
+
+
+def _horner(z, coeffs, monic=False):
+    acc = jnp.ones_like(z) if monic else jnp.zeros_like(z)
+    for c in coeffs:
+        acc = acc * z + c
+    return acc
+
+
+def atan01(r):
+    """arctan(r) for r in [0, 1] (a polynomial: `jnp.arctan` is wrong under `bhlut.jit`)."""
+    dt = r.dtype
+    split = 0.41421356237309503 if dt == jnp.float32 else 0.66
+    big = r > split
+    x = jnp.where(big, (r - 1) / (r + 1), r)   # (r - 1) / (r + 1) in [-0.414, 0] or [-0.2, 0]
+    z = x * x
+    if dt == jnp.float32:
+        poly = z * _horner(z, _P32)
+    else:
+        poly = z * _horner(z, _P64) / _horner(z, _Q64, monic=True)
+    return jnp.where(big, jnp.asarray(np.pi / 4, dt), 0) + (x + x * poly)
+
+
+def atan2(y, x):
+    """The angle of the point (x, y) in [-pi, pi], as `jnp.arctan2` for finite input (the
+    signs of zeros included; two infinities give NaN, where `arctan2` gives a multiple of
+    pi / 4; results below the smallest normal number are flushed to zero, as XLA's CPU
+    arithmetic flushes subnormals)."""
+    ax, ay = jnp.abs(x), jnp.abs(y)
+    hi, lo = jnp.maximum(ax, ay), jnp.minimum(ax, ay)
+    a = atan01(lo / jnp.where(hi == 0, 1, hi))   # in [0, pi / 4]
+    dt = a.dtype
+    a = jnp.where(ay > ax, jnp.asarray(np.pi / 2, dt) - a, a)
+    a = jnp.where(jnp.signbit(x), jnp.asarray(np.pi, dt) - a, a)
+    return jnp.where(jnp.signbit(y), -a, a)
+
+
+def arccos(x):
+    """arccos(x) for x in [-1, 1], as the angle of (x, sqrt(1 - x^2)), 1 - x^2 formed as
+    (1 - x)(1 + x) (exact next to +-1)."""
+    return atan2(jnp.sqrt((1 - x) * (1 + x)), x)
