@@ -80,9 +80,9 @@ try:
     from bhlut.jit import jit as _package_jit
 except ImportError:   # a baseline revision from before bhlut.jit
     _package_jit = jax.jit
-_SHOOTERS = {"bisection shooter": _package_jit, "bisection shooter, plain jax.jit": jax.jit}
 _SHOOTERS = {k: j(_shooter_impl, static_argnames=("order", "steps", "iterations"))
-             for k, j in _SHOOTERS.items()}
+             for k, j in (("bisection shooter", _package_jit),
+                          ("bisection shooter, plain jax.jit", jax.jit))}
 
 
 def best_seconds(fn, rounds):

@@ -8,8 +8,8 @@ in: with `bhlut.jit`'s 512-bit vectors it returns wrong values (2.4 rad off, flo
 from 2,000 elements up; tests/test_vecmath.py checks the package's other elementary functions
 under those options). So `atan` here is a polynomial of its own (Cephes' minimax
 coefficients, after reduction to |x| <= tan(pi / 8) in float32, a rational function on
-|x| <= 0.66 in float64). The functions are within 2 units in the last place of the correctly
-rounded result (tests/test_vecmath.py).
+|x| <= 0.66 in float64). atan2 is within 3 float32 units (2.65 measured) and 2 float64 units
+(1.0) of the correctly rounded result, arccos within one unit more (tests/test_vecmath.py).
 """
 
 from __future__ import annotations

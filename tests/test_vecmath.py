@@ -16,8 +16,8 @@ ULPS = {np.float32: 3, np.float64: 2}
 
 
 def _ulps(got, want, dt):
-    dt = np.dtype(dt).type
     """|got - want| in units in the last place of want in dtype dt."""
+    dt = np.dtype(dt).type
     want = np.asarray(want, np.float64)
     ulp = np.spacing(np.abs(want).astype(dt)).astype(np.float64)
     return np.abs(np.asarray(got, np.float64) - want) / ulp
