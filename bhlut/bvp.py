@@ -174,27 +174,17 @@ def _coarse(steps, order):
 def _solve_two_pass(x: Inputs, newton_steps, kw):
     shape = x.v.shape
     x = Inputs(*(a.ravel() for a in x))
-    chord = bool(_coarse(kw["steps"], kw["order"]))
-    if chord:
+    if _coarse(kw["steps"], kw["order"]):
         sol, ch = _chord_pass(x, **kw)
-        q = ch.q
-    else:
-        sol, q = _solve(x, newton_steps=_FIRST_PASS[kw["order"]], **kw)
+        bad = np.flatnonzero(~np.asarray(sol.converged))
+        for _part, idx in _blocks(bad):   # the elements left, on the device (`_chord_tail`)
+            sol = _chord_tail(x, sol, ch, idx, newton_steps=newton_steps, **kw)
+        return Solution(*(a.reshape(shape) for a in sol))
+    sol, q = _solve(x, newton_steps=_FIRST_PASS[kw["order"]], **kw)
     bad = np.flatnonzero(~np.asarray(sol.converged))
     if not bad.size:
         return Solution(*(a.reshape(shape) for a in sol))
     out = Solution(*(np.array(a) for a in sol))
-    if chord:
-        # the chord iteration's next step for the elements left, then the safeguarded solver
-        # for those still left, from the iteration's last q
-        ch = _Chord(*(np.array(a) for a in ch))
-        for _ in range(_CHORD_ROUNDS):
-            for part, idx in _blocks(bad):
-                sub, ch_sub = _chord_next(*_gather(x, ch, idx), **kw)
-                _put(out, part, sub)
-                _put(ch, part, ch_sub)
-            bad = np.flatnonzero(~out.converged)
-        q = ch.q
     # blocks merged once, on the host (merged on the device block by block, every block had
     # copied the whole batch's arrays)
     for part, idx in _blocks(bad):
@@ -230,8 +220,9 @@ def _put(out, part, sub) -> None:
         o[part] = np.asarray(b)[:part.size]
 
 
-# A second-pass block's cost, measured (log-uniform order 2, 200,000 rays): about 1.1 us an
-# element and 1.1 ms a block, i.e. a block costs as much as this many more elements
+# A second-pass block's cost, measured (`_chord_tail`, log-uniform, 200,000 rays, both orders):
+# about 0.9 us an element and 0.9 ms a block, i.e. a block costs as much as this many more
+# elements
 _BLOCK_OVERHEAD = 1000
 
 
@@ -241,9 +232,11 @@ def _block_size(left: int) -> int:
     return min(_SECOND_PASS_SIZES, key=lambda s: -(-left // s) * (s + _BLOCK_OVERHEAD))
 
 
-@jit
-def _gather(x, q, idx):
+def _gather_impl(x, q, idx):
     return Inputs(*(a[idx] for a in x)), jax.tree_util.tree_map(lambda a: a[idx], q)
+
+
+_gather = jit(_gather_impl)
 
 
 # A float64 node starts from the float32 root (`solve_nodes`) and is accepted when the Newton
@@ -425,8 +418,7 @@ def _start(pr: _Problem, order, coarse_steps):
     return guess
 
 
-@jit(static_argnames=("order", "steps", "newton_steps", "r_max", "coarse_steps", "rtol"))
-def _solve(x: Inputs, guess=None, *, order, steps, newton_steps, r_max=R_MAX, coarse_steps=(),
+def _solve_batch(x: Inputs, guess=None, *, order, steps, newton_steps, r_max=R_MAX, coarse_steps=(),
            rtol=None):
     """(Solution, q = cot psi of the root) of a batch; `guess`: a start in q (default: the
     flat-space direction or the photon sphere's, refined by the `coarse_steps` solves: (RK4
@@ -448,6 +440,10 @@ def _solve(x: Inputs, guess=None, *, order, steps, newton_steps, r_max=R_MAX, co
     q = sol.value
     _f, w_end, t_bounded = _traced(pr, q, steps)
     return _values(x, pr, q, w_end, t_bounded, sol.stats["converged"]), q
+
+
+_solve = jit(_solve_batch, static_argnames=("order", "steps", "newton_steps", "r_max",
+                                            "coarse_steps", "rtol"))
 
 
 def _psi_resolution(q, eps):
@@ -601,7 +597,6 @@ def _chord_pass(x: Inputs, *, order, steps, r_max=R_MAX):
 _SECANT_RATIO = 0.9
 
 
-@jit(static_argnames=("order", "steps", "r_max"))
 def _chord_next(x: Inputs, ch: _Chord, *, order, steps, r_max=R_MAX):
     """(Solution, _Chord) after the iteration's next step from `ch` (`_chord_pass`), accepted
     as there. The derivative is first updated to the secant of the last two residuals,
@@ -623,6 +618,31 @@ def _chord_next(x: Inputs, ch: _Chord, *, order, steps, r_max=R_MAX):
         jnp.maximum(jnp.abs(ratio), ch.rho_coarse))
     sol = sol._replace(converged=sol.converged & (converged | pr.radial))
     return sol, ch._replace(q=q, step=step, ratio=jnp.where(ok, ratio, jnp.nan))
+
+
+def _where(keep, a, b):
+    """The pytree `a` where `keep`, `b` elsewhere, leaf by leaf."""
+    return jax.tree_util.tree_map(lambda x, y: jnp.where(keep, x, y), a, b)
+
+
+@jit(static_argnames=("order", "steps", "newton_steps", "r_max"), donate_argnames="sol")
+def _chord_tail(x: Inputs, sol: Solution, ch: _Chord, idx, *, order, steps, newton_steps,
+                r_max=R_MAX):
+    """`sol` with its elements at the indices `idx`, left by the chord pass (`_chord_pass`),
+    solved: the chord iteration's next steps (`_chord_next`, `_CHORD_ROUNDS` of them), then
+    the safeguarded solver from the last q for those still left. Gathered, solved and written
+    back in one compiled call (`idx` padded with repeats: they write the same values): done
+    block by block from the host, the dispatches, transfers and copies of the whole batch's
+    arrays had cost more than the solves (200,000 rays, order 2, 265 left: 10.6 ms against
+    the chord pass's 60)."""
+    xb, chb = _gather_impl(x, ch, idx)
+    kw = dict(order=order, steps=steps, r_max=r_max)
+    out, chb = _chord_next(xb, chb, **kw)
+    for _ in range(_CHORD_ROUNDS - 1):
+        nxt, ch_nxt = _chord_next(xb, chb, **kw)
+        out, chb = _where(out.converged, (out, chb), (nxt, ch_nxt))
+    out = _where(out.converged, out, _solve_batch(xb, chb.q, newton_steps=newton_steps, **kw)[0])
+    return Solution(*(a.at[idx].set(b) for a, b in zip(sol, out)))
 
 
 @jit(static_argnames=("order", "steps", "r_max"))
