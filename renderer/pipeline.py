@@ -546,6 +546,8 @@ class Renderer:
         (gravitational and Doppler, as the colour shift uses it; interpolated per vertex like
         the colours) as a float32 image (height, width), 0 where no object is drawn; no
         background."""
+        # this call's options, for drawing the frame again after the buffers grew (below)
+        options = {k: v for k, v in locals().items() if k not in ("self", "camera", "items")}
         if quantity not in (None, "g"):
             raise ValueError(f"quantity must be None or 'g', got {quantity!r}")
         if beaming not in (0, 3, 4):
@@ -733,10 +735,7 @@ class Renderer:
                                          counts[s, SUB_NEED_TRIANGLES])
                      for s, (o, i) in enumerate(slots) if items[i].model.compute_tess]
             if any(grown):
-                return self.render(camera, items, background=background, light=light,
-                                   ambient=ambient, colour_shift=colour_shift, read=read,
-                                   stats=stats, sky=sky, beaming=beaming, lensing=lensing,
-                                   profile=profile, quantity=quantity)
+                return self.render(camera, items, **options)
             # the list sizes are the draw commands' index counts (scene_classify.glsl)
             counts[:, STATS.index("plain")] = counts[:, CMD_PLAIN] // 3
             counts[:, STATS.index("polar")] = counts[:, CMD_POLAR] // 9
