@@ -155,6 +155,19 @@ def _warp_slope(x, c, k):
     return jnp.where(k < K_MIN, 1.0, kk / jnp.sqrt(1.0 + (kk * (x - c)) ** 2) / (a1 - a0))
 
 
+def warp_constants(params: MeshParams, axis: str) -> tuple:
+    """(k, a0, a1, k2, b0, b1): each peak's strength (0 for the identity, below `K_MIN`) and
+    ends (asinh at x = 0 and 1, `_warp_ends`) on one axis, in float64, as the GLSL lookup takes them (its uniforms
+    bhlut_warp_k, _a0, _a1, _k2, _b0, _b1: computed once instead of at every lookup)."""
+    c, k, _w, c2, k2 = (float(a) for a in axis_params(params, axis))
+    out = []
+    for cc, kk in ((c, k), (c2, k2)):
+        ke = max(kk, K_MIN)   # as `_warp_ends`, in numpy's float64
+        out += [kk if kk >= K_MIN else 0.0, float(np.arcsinh(-ke * cc)),
+                float(np.arcsinh(ke * (1.0 - cc)))]
+    return tuple(out)
+
+
 def warp2(x, c, k, w, c2, k2):
     """The two-peak warp (1 - w) warp(x; c, k) + w warp(x; c2, k2) (w = 0: `warp`)."""
     return (1.0 - w) * warp(x, c, k) + w * warp(x, c2, k2)

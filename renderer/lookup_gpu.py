@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from bhlut.mesh import viewer_log_range
+from bhlut.mesh import AXES, viewer_log_range, warp_constants
 
 from .gl import header, set_uniform, shader_source
 
@@ -38,10 +38,12 @@ def set_mesh_uniforms(prog, table, order: int) -> None:
     its mesh, viewer range and the registry codes of its mapping, base and interpolation."""
     lay = table.layer(order)
     g, p = lay.grid, lay.params
+    ends = np.array([warp_constants(p, ax) for ax in AXES]).T   # (6, axis)
     values = {
-        "bhlut_warp_c": (p.v_c, p.u_c, p.t_c), "bhlut_warp_k": (p.v_k, p.u_k, p.t_k),
-        "bhlut_warp_w": (p.v_w, p.u_w, p.t_w), "bhlut_warp_c2": (p.v_c2, p.u_c2, p.t_c2),
-        "bhlut_warp_k2": (p.v_k2, p.u_k2, p.t_k2),
+        "bhlut_warp_c": (p.v_c, p.u_c, p.t_c), "bhlut_warp_w": (p.v_w, p.u_w, p.t_w),
+        "bhlut_warp_c2": (p.v_c2, p.u_c2, p.t_c2),
+        **{f"bhlut_warp_{k}": tuple(ends[j]) for j, k in enumerate(("k", "a0", "a1", "k2", "b0",
+                                                                     "b1"))},
         "bhlut_l_range": viewer_log_range(lay.viewer),
         "bhlut_size": (g.nt, g.nu, g.nv), "bhlut_mapping": lay.mapping.code,
         "bhlut_base": lay.base.code, "bhlut_interp": lay.interpolation.code,

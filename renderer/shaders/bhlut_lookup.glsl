@@ -10,10 +10,14 @@
 // coordinate s in [0, 1].
 
 uniform vec3 bhlut_warp_c;   // density centres (viewer, u, theta_c)
-uniform vec3 bhlut_warp_k;   // density strengths (0: uniform)
+uniform vec3 bhlut_warp_k;   // density strengths (0: uniform; `bhlut.mesh.warp_constants`)
+uniform vec3 bhlut_warp_a0;  // their asinh(-k c) and asinh(k (1 - c)): the warp's ends
+uniform vec3 bhlut_warp_a1;
 uniform vec3 bhlut_warp_w;   // weights of the second peaks (0: none)
 uniform vec3 bhlut_warp_c2;  // their centres
 uniform vec3 bhlut_warp_k2;  // their strengths
+uniform vec3 bhlut_warp_b0;  // and ends
+uniform vec3 bhlut_warp_b1;
 uniform vec2 bhlut_l_range;  // log(v - 1) at the first and last viewer texel (equal: a slice)
 uniform ivec3 bhlut_size;    // (nt, nu, nv)
 uniform int bhlut_mapping;   // plane mapping: BHLUT_MAPPING_A1 (u, theta_c), _REL (y, theta)
@@ -33,19 +37,23 @@ float bhlut_asinh(float x) {
     return sign(x) * bhlut_log1p(a + a * a / (1.0 + sqrt(1.0 + a * a)));
 }
 
-const float BHLUT_K_MIN = 1e-3;
-
-float bhlut_warp(float x, float c, float k) {
-    if (k < BHLUT_K_MIN) return x;
-    float a0 = bhlut_asinh(-k * c);
-    float a1 = bhlut_asinh(k * (1.0 - c));
+// The density warp of bhlut.mesh.warp: k = 0 is the identity (the host sends 0 for strengths
+// below bhlut.mesh.K_MIN); a0, a1: its ends, computed once on the host (float64) instead of
+// twice a lookup and axis (two of the three asinh a warp took).
+float bhlut_warp(float x, float c, float k, float a0, float a1) {
+    if (k == 0.0) return x;
     return (bhlut_asinh(k * (x - c)) - a0) / (a1 - a0);
 }
 
-// The two-peak warp of bhlut.mesh.warp2.
-float bhlut_warp2(float x, float c, float k, float w, float c2, float k2) {
-    float one = bhlut_warp(x, c, k);
-    return (w == 0.0) ? one : (1.0 - w) * one + w * bhlut_warp(x, c2, k2);
+// The two-peak warp of bhlut.mesh.warp2 on axis i (0: viewer, 1: u, 2: theta_c).
+float bhlut_warp2(float x, int i) {
+    float one = bhlut_warp(x, bhlut_warp_c[i], bhlut_warp_k[i], bhlut_warp_a0[i],
+                           bhlut_warp_a1[i]);
+    float w = bhlut_warp_w[i];
+    return (w == 0.0) ? one : (1.0 - w) * one + w * bhlut_warp(x, bhlut_warp_c2[i],
+                                                               bhlut_warp_k2[i],
+                                                               bhlut_warp_b0[i],
+                                                               bhlut_warp_b1[i]);
 }
 
 float bhlut_unit_root(float A, float B, float C) {
@@ -87,12 +95,9 @@ vec3 bhlut_texcoord(float v, float p, float theta) {
         u = bhlut_plane_u(p, theta, v, BHLUT_R_BH);
         t01 = atan(v * p * abs(sin(theta)), p * (p - v * cos(theta))) / BHLUT_PI;
     }
-    vec3 s = vec3(bhlut_warp2(clamp(t01, 0.0, 1.0), bhlut_warp_c.z, bhlut_warp_k.z,
-                              bhlut_warp_w.z, bhlut_warp_c2.z, bhlut_warp_k2.z),
-                  bhlut_warp2(u, bhlut_warp_c.y, bhlut_warp_k.y,
-                              bhlut_warp_w.y, bhlut_warp_c2.y, bhlut_warp_k2.y),
-                  bhlut_warp2(clamp(l01, 0.0, 1.0), bhlut_warp_c.x, bhlut_warp_k.x,
-                              bhlut_warp_w.x, bhlut_warp_c2.x, bhlut_warp_k2.x));
+    // (a viewer slice, nv = 1, has its one texel at any viewer coordinate: no warp)
+    vec3 s = vec3(bhlut_warp2(clamp(t01, 0.0, 1.0), 2), bhlut_warp2(u, 1),
+                  bhlut_size.z == 1 ? 0.0 : bhlut_warp2(clamp(l01, 0.0, 1.0), 0));
     vec3 n = vec3(bhlut_size);
     return (0.5 + clamp(s, 0.0, 1.0) * (n - 1.0)) / n;
 }
