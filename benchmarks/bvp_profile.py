@@ -15,7 +15,7 @@ its own, with the inputs it gets inside the solve, in ns an element (best of `--
 - full traced ray: the 64-step ray with the time, traced for the values and the check;
 - values: psi, gamma, d and e from the traced ray (`bvp._values`);
 - chord pass: all of the above but the inputs, in one compiled call (XLA fuses across
-  stages, so it is not their sum);
+  stages, so it need not be their sum);
 - tail: the elements the chord pass leaves (the count beside it), finished on the device;
 - solve: `bhlut.solve` as a user calls it.
 
@@ -116,7 +116,7 @@ def plot(rows, path):
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    fig, ax = plt.subplots(figsize=(7.5, 3.6))
+    fig, ax = plt.subplots(figsize=(9.0, 3.6))
     labels = [f"{r['case']}\norder {r['order']}" for r in rows]
     y = np.arange(len(rows))
     left = np.zeros(len(rows))
@@ -130,8 +130,8 @@ def plot(rows, path):
                label="solve (measured whole)", zorder=3)
     ax.set_yticks(y, labels)
     ax.invert_yaxis()
-    ax.set_xlabel("ns an element (stages timed apart; their sum exceeds the fused chord pass)")
-    ax.legend(fontsize=7, loc="lower right", ncol=2)
+    ax.set_xlabel("ns an element (each stage timed apart)")
+    ax.legend(fontsize=7, loc="upper left", bbox_to_anchor=(1.01, 1.0))
     ax.set_title("bhlut.solve by stage: float32, 64 steps, 200,000 rays")
     fig.tight_layout()
     fig.savefig(path, dpi=110)
