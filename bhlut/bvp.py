@@ -21,10 +21,12 @@ root finder) takes Newton steps in q and falls back to bisection, starting from 
 flat-space direction (order 1) or the critical angle of the photon sphere (order 2), first
 with rays of a few and of steps / 5 RK4 steps (cheap, and close), then with the full rays.
 Every element is an independent scalar problem, so one forward-mode JVP gives all
-derivatives. Batches of 1,024 and more step the full rays with the coarse rays' derivative
-(a chord iteration, `_chord_pass`: no forward-mode pass over the full rays), each step
-checked after the fact by the ray traced for the values; elements whose check fails get the
-safeguarded solver. Float64 table nodes start from the float32 root (`solve_nodes`).
+derivatives. Float32 batches of 1,024 and more step the full rays with the coarse rays'
+derivative (a chord iteration, `_chord_pass`: no forward-mode pass over the full rays), each
+step checked after the fact by the ray traced for the values; elements whose check fails get
+the safeguarded solver (`_chord_tail`). Float64 batches take three safeguarded iterations
+after the coarse solves and finish the rest in a second pass. Float64 table nodes start from
+the float32 root (`solve_nodes`).
 """
 
 from __future__ import annotations
@@ -146,11 +148,15 @@ def _differences(v, p, theta, hi, dt) -> Inputs:
 _differences_jit = jit(partial(_differences, hi=jnp.float64), static_argnames="dt")
 
 
-# Newton iterations of the first pass over all elements for rays of fewer than 32 steps (no
-# coarse solves, no chord iteration: `_chord_pass`); the few elements that need more are
-# gathered and finished in a second, small batch, so the whole batch does not wait for its
-# slowest element.
+# Newton iterations of the first pass over all elements where there is no chord pass
+# (`_chord_pass`): rays of fewer than 32 steps (no coarse solves either) and float64 batches,
+# after the coarse solves. The few elements that need more are gathered and finished in a
+# second, small batch, so the whole batch does not wait for its slowest element. (The chord
+# iteration steps with the coarse rays' derivative, which is not within float64's tolerance in
+# its few steps: its pass left 50-100 % of float64 batches; 3 safeguarded iterations after the
+# coarse solves were 1.5-2.1x faster, 200,000 rays of each speed set, `benchmarks/bvp.py`.)
 _FIRST_PASS = {1: 2, 2: 2}
+_FIRST_PASS_COARSE = 3
 _SECOND_PASS_SIZES = (256, 4096, 65536)   # the first: batches below 4x it get no second pass
 
 
@@ -174,13 +180,15 @@ def _coarse(steps, order):
 def _solve_two_pass(x: Inputs, newton_steps, kw):
     shape = x.v.shape
     x = Inputs(*(a.ravel() for a in x))
-    if _coarse(kw["steps"], kw["order"]):
+    coarse = _coarse(kw["steps"], kw["order"])
+    if coarse and x.v.dtype == jnp.float32:
         sol, ch = _chord_pass(x, **kw)
         bad = np.flatnonzero(~np.asarray(sol.converged))
         for _part, idx in _blocks(bad):   # the elements left, on the device (`_chord_tail`)
             sol = _chord_tail(x, sol, ch, idx, newton_steps=newton_steps, **kw)
         return Solution(*(a.reshape(shape) for a in sol))
-    sol, q = _solve(x, newton_steps=_FIRST_PASS[kw["order"]], **kw)
+    first = _FIRST_PASS_COARSE if coarse else _FIRST_PASS[kw["order"]]
+    sol, q = _solve(x, newton_steps=first, coarse_steps=coarse, **kw)
     bad = np.flatnonzero(~np.asarray(sol.converged))
     if not bad.size:
         return Solution(*(a.reshape(shape) for a in sol))
