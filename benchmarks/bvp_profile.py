@@ -2,7 +2,7 @@
 
 On the speed sets of `benchmarks/bvp.py` (float32, 64 RK4 steps, 200,000 rays, v and p
 uniform or log-uniform in (1, 1000], both orders), each stage of the chord path
-(`bvp._chord_pass`, then `bvp._chord_tail` for the elements it leaves) compiled and timed on
+(`bvp._chord_pass`, then `bvp._tail` for the elements it leaves) compiled and timed on
 its own, with the inputs it gets inside the solve, in ns an element (best of `--rounds`):
 
 - inputs: v - 1, p - 1 and v - p formed in float64, then rounded (`bvp._inputs`);
@@ -102,7 +102,7 @@ def profile_case(v, p, theta, order, rounds):
     def tail():
         s = bvp.Solution(*(a.copy() for a in sol))   # (the tail takes its input's buffers)
         for _part, idx in bvp._blocks(bad):
-            s = bvp._chord_tail(x, s, ch, idx, newton_steps=40, **kw)
+            s = bvp._tail(x, s, ch, idx, newton_steps=40, **kw)
         return s
 
     out["tail"] = best_ns(tail, n, rounds) if bad.size else 0.0

@@ -24,7 +24,7 @@ Every element is an independent scalar problem, so one forward-mode JVP gives al
 derivatives. Float32 batches of 1,024 and more step the full rays with the coarse rays'
 derivative (a chord iteration, `_chord_pass`: no forward-mode pass over the full rays), each
 step checked after the fact by the ray traced for the values; elements whose check fails get
-the safeguarded solver (`_chord_tail`). Float64 batches take three safeguarded iterations
+the safeguarded solver (`_tail`). Float64 batches take three safeguarded iterations
 after the coarse solves and finish the rest in a second pass. Float64 table nodes start from
 the float32 root (`solve_nodes`).
 """
@@ -182,22 +182,14 @@ def _solve_two_pass(x: Inputs, newton_steps, kw):
     x = Inputs(*(a.ravel() for a in x))
     coarse = _coarse(kw["steps"], kw["order"])
     if coarse and x.v.dtype == jnp.float32:
-        sol, ch = _chord_pass(x, **kw)
-        bad = np.flatnonzero(~np.asarray(sol.converged))
-        for _part, idx in _blocks(bad):   # the elements left, on the device (`_chord_tail`)
-            sol = _chord_tail(x, sol, ch, idx, newton_steps=newton_steps, **kw)
-        return Solution(*(a.reshape(shape) for a in sol))
-    first = _FIRST_PASS_COARSE if coarse else _FIRST_PASS[kw["order"]]
-    sol, q = _solve(x, newton_steps=first, coarse_steps=coarse, **kw)
+        sol, last = _chord_pass(x, **kw)
+    else:
+        first = _FIRST_PASS_COARSE if coarse else _FIRST_PASS[kw["order"]]
+        sol, last = _solve(x, newton_steps=first, coarse_steps=coarse, **kw)
     bad = np.flatnonzero(~np.asarray(sol.converged))
-    if not bad.size:
-        return Solution(*(a.reshape(shape) for a in sol))
-    out = Solution(*(np.array(a) for a in sol))
-    # blocks merged once, on the host (merged on the device block by block, every block had
-    # copied the whole batch's arrays)
-    for part, idx in _blocks(bad):
-        _put(out, part, _solve(*_gather(x, q, idx), newton_steps=newton_steps, **kw)[0])
-    return Solution(*(jnp.asarray(o).reshape(shape) for o in out))
+    for _part, idx in _blocks(bad):   # the elements left, on the device (`_tail`)
+        sol = _tail(x, sol, last, idx, newton_steps=newton_steps, **kw)
+    return Solution(*(a.reshape(shape) for a in sol))
 
 
 # the chord iteration's steps after the first pass's, for the elements left
@@ -228,7 +220,7 @@ def _put(out, part, sub) -> None:
         o[part] = np.asarray(b)[:part.size]
 
 
-# A second-pass block's cost, measured (`_chord_tail`, log-uniform, 200,000 rays, both orders):
+# A second-pass block's cost, measured (`_tail` after the chord pass, log-uniform, 200,000 rays, both orders):
 # about 0.9 us an element and 0.9 ms a block, i.e. a block costs as much as this many more
 # elements
 _BLOCK_OVERHEAD = 1000
@@ -240,11 +232,8 @@ def _block_size(left: int) -> int:
     return min(_SECOND_PASS_SIZES, key=lambda s: -(-left // s) * (s + _BLOCK_OVERHEAD))
 
 
-def _gather_impl(x, q, idx):
+def _gather(x, q, idx):
     return Inputs(*(a[idx] for a in x)), jax.tree_util.tree_map(lambda a: a[idx], q)
-
-
-_gather = jit(_gather_impl)
 
 
 # A float64 node starts from the float32 root (`solve_nodes`) and is accepted when the Newton
@@ -634,23 +623,30 @@ def _where(keep, a, b):
 
 
 @jit(static_argnames=("order", "steps", "newton_steps", "r_max"), donate_argnames="sol")
-def _chord_tail(x: Inputs, sol: Solution, ch: _Chord, idx, *, order, steps, newton_steps,
-                r_max=R_MAX):
-    """`sol` with its elements at the indices `idx`, left by the chord pass (`_chord_pass`),
-    solved: the chord iteration's next steps (`_chord_next`, `_CHORD_ROUNDS` of them), then
-    the safeguarded solver from the last q for those still left. Gathered, solved and written
-    back in one compiled call (`idx` padded with repeats: they write the same values): done
-    block by block from the host, the dispatches, transfers and copies of the whole batch's
-    arrays had cost more than the solves (200,000 rays, order 2, 265 left: 10.6 ms against
-    the chord pass's 60)."""
-    xb, chb = _gather_impl(x, ch, idx)
+def _tail(x: Inputs, sol: Solution, last, idx, *, order, steps, newton_steps, r_max=R_MAX):
+    """`sol` with its elements at the indices `idx`, left by the first pass, solved. After the
+    chord pass (`_chord_pass`; `last` its `_Chord`): the chord iteration's next steps
+    (`_chord_next`, `_CHORD_ROUNDS` of them), then the safeguarded solver from the last q for
+    those still left; after a Newton pass (`last`: q): the safeguarded solver from q. Gathered,
+    solved and written back in one compiled call (`idx` padded with repeats: they write the
+    same values): done block by block from the host, the dispatches, transfers and copies of
+    the whole batch's arrays had cost more than the solves (200,000 rays, order 2, 265 left:
+    10.6 ms against the chord pass's 60)."""
+    xb, lb = _gather(x, last, idx)
     kw = dict(order=order, steps=steps, r_max=r_max)
-    out, chb = _chord_next(xb, chb, **kw)
+    if not isinstance(lb, _Chord):
+        return _scatter(sol, idx, _solve_batch(xb, lb, newton_steps=newton_steps, **kw)[0])
+    out, chb = _chord_next(xb, lb, **kw)
     for _ in range(_CHORD_ROUNDS - 1):
         nxt, ch_nxt = _chord_next(xb, chb, **kw)
         out, chb = _where(out.converged, (out, chb), (nxt, ch_nxt))
     out = _where(out.converged, out, _solve_batch(xb, chb.q, newton_steps=newton_steps, **kw)[0])
-    return Solution(*(a.at[idx].set(b) for a, b in zip(sol, out)))
+    return _scatter(sol, idx, out)
+
+
+def _scatter(sol: Solution, idx, sub: Solution) -> Solution:
+    """`sol` with `sub` written at the indices `idx`."""
+    return Solution(*(a.at[idx].set(b) for a, b in zip(sol, sub)))
 
 
 @jit(static_argnames=("order", "steps", "r_max"))
