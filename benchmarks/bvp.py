@@ -9,7 +9,7 @@ for them (a truth at float32-rounded inputs put errors of 5e-4 deg on viewers at
 where rounding v moves v - 1 by 1e-4 relative). Writes benchmarks/results/bvp.{json,md,png}.
 
 Speed (issue 17's table): solves per second of `bhlut.solve` (float32, 64 steps, 200,000
-rays; v, p uniform and log-uniform in (1, 1000]) for both orders, beside a plain bisection
+rays; v, p uniform and log-uniform in (1, 1000]; the same in float64) for both orders, beside a plain bisection
 shooter (float64, 64 RK4 steps of the package's integrator, 40 bisections of [0, pi]: psi to
 3e-12 rad; compiled with the package's options, `bhlut.jit`, and with plain `jax.jit`) and the
 package as it was at `--baseline` (a git worktree, timed in the same run, alternating with the
@@ -100,17 +100,22 @@ def best_seconds(fn, rounds):
 def speed(rounds=3):
     """{case: solves per second}, best of `rounds`, of the importable bhlut."""
     out = {}
-    for name, (v, p, t) in speed_inputs().items():
-        for order in (1, 2):
-            secs = best_seconds(lambda: bhlut.solve(v, p, t, order).psi.block_until_ready(),
-                                rounds)
-            out[f"solve {name} order {order}"] = v.size / secs
+    for dtype in ("float32", "float64"):
+        for name, (v, p, t) in speed_inputs().items():
+            for order in (1, 2):
+                secs = best_seconds(lambda: bhlut.solve(v, p, t, order, dtype=dtype)
+                                    .psi.block_until_ready(), rounds)
+                out[f"solve {name} order {order}{_DTYPE_LABEL[dtype]}"] = v.size / secs
     v, p, t = (a[:20_000] for a in speed_inputs()["uniform"])
     for kind in _SHOOTERS:
         secs = best_seconds(
             lambda: jax.block_until_ready(bisection_shooter(v, p, t, 1, kind=kind)), rounds)
         out[f"{kind} uniform order 1"] = v.size / secs
     return out
+
+
+# the case names' dtype suffix (float32, the targets' dtype, unlabelled)
+_DTYPE_LABEL = {"float32": "", "float64": ", float64"}
 
 
 def speed_errors():
@@ -164,7 +169,8 @@ def main(argv=None):
         return
     speed_rows = speed_table(args.baseline)
     speed_md = ["## Speed (issue 17)", "",
-                f"float32, 64 RK4 steps, {SPEED_N:,} rays a batch, best of 3 rounds; baseline: "
+                f"float32 (float64 where marked), 64 RK4 steps, {SPEED_N:,} rays a batch, best "
+                "of 3 rounds; baseline: "
                 f"the package at `{args.baseline}`, timed alternately in the same run.", "",
                 "The bisection shooter is compiled as the solver is (`bhlut.jit`) and, in "
                 "the last column, with plain `jax.jit`; both use the package's RK4.", "",
