@@ -386,6 +386,16 @@ def _residual(pr: _Problem, steps):
     return fn
 
 
+# The coarse solves' derivative by order: a forward difference (two plain rays; True) or the
+# forward-mode pass (a ray carrying its tangent too, in two of RK4's complex pairs instead of
+# one: about three plain rays). Measured on the speed sets (float32, 200,000 rays, two runs,
+# `benchmarks/bvp_profile.py`): order 2's chord pass 317-334 -> 237-256 ns an element, the
+# elements left unchanged (0.12-0.14 / 4.0-4.1 %); order 1's (rays of 4 and 12 steps) 197-221
+# against 203-213 ns, no gain. The difference's step is sqrt(eps) relative; its error (about
+# that, relative) is far below the coarse rays' own (they only start the full solve).
+_COARSE_DIFFERENCE = {1: False, 2: True}
+
+
 def _start(pr: _Problem, order, coarse_steps):
     """A start in q: the flat-space direction (order 1) or the photon sphere's (order 2),
     refined by the `coarse_steps` solves ((RK4 steps, most iterations) each)."""
@@ -408,7 +418,9 @@ def _start(pr: _Problem, order, coarse_steps):
     guess = jnp.clip(jnp.nan_to_num(guess, nan=0.0), -q_max, q_max)
     # Solves with few RK4 steps (a fraction of the cost) give the full solve a start within
     # the coarse rays' truncation error, from which one or two Newton steps converge.
-    coarse = SafeguardedNewton(rtol=float(jnp.finfo(dt).eps) ** 0.5, atol=0.0, increasing=True)
+    eps = float(jnp.finfo(dt).eps)
+    coarse = SafeguardedNewton(rtol=eps ** 0.5, atol=0.0, increasing=True,
+                               difference=eps ** 0.5 if _COARSE_DIFFERENCE[order] else None)
     for c_steps, c_its in coarse_steps:
         guess = unrolled_steps(coarse, lambda q, c_steps=c_steps: _residual(pr, c_steps)(q, None),
                                guess, c_its, dict(lower=-jnp.inf, upper=jnp.inf))

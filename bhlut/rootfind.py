@@ -56,6 +56,9 @@ class SafeguardedNewton(optx.AbstractRootFinder):
     - `resolution`: optional element-wise function of y: steps that the quantity finally wanted
       can no longer resolve (for the ray solver, two units in the last place of psi expressed
       in q); default none.
+    - `difference`: if given, the derivative is the forward difference over a step of this
+      size relative to 1 + |y| (two plain evaluations of f) instead of a forward-mode pass,
+      which costs three (the tangent doubles what f carries); default none.
 
     **Options:** `lower`, `upper`: the bracket (arrays like `y`, may be +-inf).
 
@@ -66,6 +69,7 @@ class SafeguardedNewton(optx.AbstractRootFinder):
     atol: float
     increasing: bool = False
     resolution: Optional[Callable] = None
+    difference: Optional[float] = None
     norm: ClassVar[Callable] = optx.max_norm
 
     def init(self, fn, y, args, options, f_struct, aux_struct, tags):
@@ -75,8 +79,14 @@ class SafeguardedNewton(optx.AbstractRootFinder):
         return _State(lower=lower, upper=upper, done=no, seen_lo=no, seen_hi=no)
 
     def step(self, fn, y, args, options, state, tags):
-        # one forward-mode pass gives f, its (diagonal) derivative and the aux output
-        f, df, aux = jax.jvp(lambda yy: fn(yy, args), (y,), (jnp.ones_like(y),), has_aux=True)
+        if self.difference is None:
+            # one forward-mode pass gives f, its (diagonal) derivative and the aux output
+            f, df, aux = jax.jvp(lambda yy: fn(yy, args), (y,), (jnp.ones_like(y),),
+                                 has_aux=True)
+        else:
+            y_h = y + self.difference * (1 + jnp.abs(y))
+            (f, aux), (f_h, _aux) = fn(y, args), fn(y_h, args)
+            df = (f_h - f) / (y_h - y)
         below = (f < 0) if self.increasing else (f > 0)   # the root lies above y
         lower = jnp.where(below, y, state.lower)
         upper = jnp.where(below, state.upper, y)

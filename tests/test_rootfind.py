@@ -45,3 +45,37 @@ def test_linear_problem_lands_in_one_step():
                          max_steps=2, throw=False)
     np.testing.assert_allclose(np.asarray(sol.value), 1 / np.asarray(c), rtol=1e-14)
     assert bool(np.all(sol.stats["converged"]))
+
+
+def test_forward_difference_derivative():
+    # `difference`: the derivative from two plain evaluations instead of a forward-mode pass.
+    # The function's forward-mode rule is made wrong on purpose (a tangent 100 times too
+    # small: Newton steps 100 times too long, clipped to the bracket and replaced by bisection),
+    # so only the difference reaches the roots within 20 steps; on the cubic of the first test,
+    # its step of 1e-7 relative (derivative error ~1e-7) leaves the roots within 1e-10.
+    import jax
+
+    @jax.custom_jvp
+    def cubic(y, a):
+        return a - y**3 - y
+
+    @cubic.defjvp
+    def _wrong_tangent(primals, tangents):
+        y, a = primals
+        dy, _da = tangents
+        return cubic(y, a), 0.01 * (-3 * y**2 - 1) * dy
+
+    a = jnp.asarray(np.linspace(-50, 50, 101))
+    roots = np.array([np.real(r[np.abs(np.imag(r)) < 1e-9][0])
+                      for r in (np.roots([1, 0, 1, -ai]) for ai in np.asarray(a))])
+
+    def solve(difference):
+        return optx.root_find(lambda y, args: cubic(y, args),
+                              SafeguardedNewton(rtol=1e-12, atol=1e-12, difference=difference),
+                              jnp.full_like(a, 9.9), a, options=dict(lower=-10.0, upper=10.0),
+                              max_steps=20, throw=False)
+
+    sol = solve(1e-7)
+    np.testing.assert_allclose(np.asarray(sol.value), roots, atol=1e-10)
+    assert bool(np.all(sol.stats["converged"]))
+    assert not bool(np.all(solve(None).stats["converged"]))   # the wrong tangent's steps
