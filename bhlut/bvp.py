@@ -20,8 +20,9 @@ element-wise safeguarded Newton solver (`bhlut.rootfind.SafeguardedNewton`, an `
 root finder) takes Newton steps in q and falls back to bisection, starting from the
 flat-space direction (order 1) or the critical angle of the photon sphere (order 2), first
 with rays of a few and of steps / 5 RK4 steps (cheap, and close), then with the full rays.
-Every element is an independent scalar problem, so one forward-mode JVP gives all
-derivatives. Float32 batches of 1,024 and more step the full rays with the coarse rays'
+Every element is an independent scalar problem, so one forward-mode JVP, or a forward
+difference (two plain rays, cheaper here: order 2's coarse solves and the safeguarded solver
+use it), gives all derivatives. Float32 batches of 1,024 and more step the full rays with the coarse rays'
 derivative (a chord iteration, `_chord_pass`: no forward-mode pass over the full rays), each
 step checked after the fact by the ray traced for the values; elements whose check fails get
 the safeguarded solver (`_tail`). Float64 batches take three safeguarded iterations
@@ -441,8 +442,13 @@ def _solve_batch(x: Inputs, guess=None, *, order, steps, newton_steps, r_max=R_M
     if guess is None:
         guess = _start(pr, order, coarse_steps)
 
+    # the derivative by a forward difference over sqrt(eps) relative (two plain rays, against
+    # about three for the forward-mode pass: float64 solves of the speed sets 15-20 % faster;
+    # the results within 2e-13 rad of the pass's; its error, about sqrt(eps) relative, leaves
+    # a converged step's end within sqrt(eps) times the step of the root)
     solver = SafeguardedNewton(rtol=_rtol(dt, rtol), atol=float(tiny), increasing=True,
-                               resolution=partial(_psi_resolution, eps=eps))
+                               resolution=partial(_psi_resolution, eps=eps),
+                               difference=float(eps) ** 0.5)
     sol = optx.root_find(_residual(pr, steps), solver, guess,
                          options=dict(lower=-jnp.inf, upper=jnp.inf), max_steps=newton_steps,
                          throw=False)

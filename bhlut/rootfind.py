@@ -2,11 +2,12 @@
 
 Every element of the unknown array is an independent scalar problem f_i(y_i) = 0 with f_i
 monotone on a known bracket [lower_i, upper_i], which may be infinite. One forward-mode JVP
-with a vector of ones gives all derivatives at once (the Jacobian is diagonal). Each step
-shrinks the bracket with the sign of f and takes a Newton step, replaced by bisection whenever
-it leaves the bracket or is not finite. So the method converges quadratically near a root and
-can never leave the bracket ("rtsafe"), and one slow element does not disturb the others (each
-keeps its own bracket and convergence flag).
+with a vector of ones (or a forward difference: `difference`) gives all derivatives at once
+(the Jacobian is diagonal). Each step shrinks the bracket with the sign of f and takes a Newton
+step, replaced by bisection whenever it leaves the bracket or is not finite. So the method
+converges quadratically near a root (with a difference's derivative, of relative error d,
+linearly with rate d) and can never leave the bracket ("rtsafe"), and one slow element does
+not disturb the others (each keeps its own bracket and convergence flag).
 
 The unknown should be the coordinate in which f is nearly linear (for the ray solver
 q = cot(psi), in which the end point is nearly linear, with the bracket (-inf, inf)); bisection
