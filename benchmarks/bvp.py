@@ -9,11 +9,11 @@ for them (a truth at float32-rounded inputs put errors of 5e-4 deg on viewers at
 where rounding v moves v - 1 by 1e-4 relative). Writes benchmarks/results/bvp.{json,md,png}.
 
 Speed (issue 17's table): solves per second of `bhlut.solve` (float32, 64 steps, 200,000
-rays; v, p uniform and log-uniform in (1, 1000]; the same in float64) for both orders, beside a plain bisection
-shooter (float64, 64 RK4 steps of the package's integrator, 40 bisections of [0, pi]: psi to
-3e-12 rad; compiled with the package's options, `bhlut.jit`, and with plain `jax.jit`) and the
-package as it was at `--baseline` (a git worktree, timed in the same run, alternating with the
-current code: the machine is shared and noisy). Best of 3 rounds.
+rays; v, p uniform and log-uniform in (1, 1000]; the same in float64) for both orders, beside
+a plain bisection shooter (float64, 64 RK4 steps of the package's integrator, 40 bisections of
+[0, pi]: psi to 3e-12 rad; compiled with the package's options, `bhlut.jit`, and with plain
+`jax.jit`) and the package as it was at `--baseline` (a git worktree, timed in the same run,
+alternating with the current code: the machine is shared and noisy). Best of 3 rounds.
 
 Usage: python benchmarks/bvp.py [--quick] [--baseline REV] [--speed-only]
 """

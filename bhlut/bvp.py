@@ -22,12 +22,12 @@ flat-space direction (order 1) or the critical angle of the photon sphere (order
 with rays of a few and of steps / 5 RK4 steps (cheap, and close), then with the full rays.
 Every element is an independent scalar problem, so one forward-mode JVP, or a forward
 difference (two plain rays, cheaper here: order 2's coarse solves and the safeguarded solver
-use it), gives all derivatives. Float32 batches of 1,024 and more step the full rays with the coarse rays'
-derivative (a chord iteration, `_chord_pass`: no forward-mode pass over the full rays), each
-step checked after the fact by the ray traced for the values; elements whose check fails get
-the safeguarded solver (`_tail`). Float64 batches take three safeguarded iterations
-after the coarse solves and finish the rest in a second pass. Float64 table nodes start from
-the float32 root (`solve_nodes`).
+use it), gives all derivatives. Float32 batches of 1,024 and more step the full rays with the
+coarse rays' derivative (a chord iteration, `_chord_pass`: no forward-mode pass over the full
+rays), each step checked after the fact by the ray traced for the values; elements whose
+check fails get the safeguarded solver (`_tail`). Float64 batches take three safeguarded
+iterations after the coarse solves and finish the rest in a second pass. Float64 table nodes
+start from the float32 root (`solve_nodes`).
 """
 
 from __future__ import annotations
@@ -155,7 +155,8 @@ _differences_jit = jit(partial(_differences, hi=jnp.float64), static_argnames="d
 # second, small batch, so the whole batch does not wait for its slowest element. (The chord
 # iteration steps with the coarse rays' derivative, which is not within float64's tolerance in
 # its few steps: its pass left 50-100 % of float64 batches; 3 safeguarded iterations after the
-# coarse solves were 1.5-2.1x faster, 200,000 rays of each speed set, `benchmarks/bvp.py`.)
+# coarse solves were 1.5-2.1x faster on 200,000 rays of each of `benchmarks/bvp.py`'s speed
+# sets, and 2 or 4 slower than 3.)
 _FIRST_PASS = {1: 2, 2: 2}
 _FIRST_PASS_COARSE = 3
 _SECOND_PASS_SIZES = (256, 4096, 65536)   # the first: batches below 4x it get no second pass
@@ -221,9 +222,9 @@ def _put(out, part, sub) -> None:
         o[part] = np.asarray(b)[:part.size]
 
 
-# A second-pass block's cost, measured (`_tail` after the chord pass, log-uniform, 200,000 rays, both orders):
-# about 0.9 us an element and 0.9 ms a block, i.e. a block costs as much as this many more
-# elements
+# A second-pass block's cost, measured (`_tail` after the chord pass, log-uniform, 200,000
+# rays, both orders): about 0.9 us an element and 0.9 ms a block, i.e. a block costs as much
+# as this many more elements
 _BLOCK_OVERHEAD = 1000
 
 
@@ -428,8 +429,8 @@ def _start(pr: _Problem, order, coarse_steps):
     return guess
 
 
-def _solve_batch(x: Inputs, guess=None, *, order, steps, newton_steps, r_max=R_MAX, coarse_steps=(),
-           rtol=None):
+def _solve_batch(x: Inputs, guess=None, *, order, steps, newton_steps, r_max=R_MAX,
+                 coarse_steps=(), rtol=None):
     """(Solution, q = cot psi of the root) of a batch; `guess`: a start in q (default: the
     flat-space direction or the photon sphere's, refined by the `coarse_steps` solves: (RK4
     steps, most iterations) each); `rtol`: the Newton step accepted as converged, relative

@@ -157,8 +157,9 @@ def _warp_slope(x, c, k):
 
 def warp_constants(params: MeshParams, axis: str) -> tuple:
     """(k, a0, a1, k2, b0, b1): each peak's strength (0 for the identity, below `K_MIN`) and
-    ends (asinh at x = 0 and 1, `_warp_ends`) on one axis, in float64, as the GLSL lookup takes them (its uniforms
-    bhlut_warp_k, _a0, _a1, _k2, _b0, _b1: computed once instead of at every lookup)."""
+    ends (asinh at x = 0 and 1, `_warp_ends`) on one axis, in float64, as the GLSL lookup takes
+    them (its uniforms bhlut_warp_k, _a0, _a1, _k2, _b0, _b1: computed once instead of at every
+    lookup)."""
     c, k, _w, c2, k2 = (float(a) for a in axis_params(params, axis))
     out = []
     for cc, kk in ((c, k), (c2, k2)):

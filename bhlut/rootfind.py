@@ -58,8 +58,9 @@ class SafeguardedNewton(optx.AbstractRootFinder):
       can no longer resolve (for the ray solver, two units in the last place of psi expressed
       in q); default none.
     - `difference`: if given, the derivative is the forward difference over a step of this
-      size relative to 1 + |y| (two plain evaluations of f) instead of a forward-mode pass,
-      which costs three (the tangent doubles what f carries); default none.
+      size relative to 1 + |y| (two plain evaluations of f) instead of a forward-mode pass
+      (for the package's rays, whose tangent doubles what they carry, about three); default
+      none.
 
     **Options:** `lower`, `upper`: the bracket (arrays like `y`, may be +-inf).
 
