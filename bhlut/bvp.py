@@ -409,8 +409,8 @@ def _start(pr: _Problem, order, coarse_steps):
         # Start from the flat-space direction, cot psi_flat (psi_flat: `geodesic.flat_psi`)
         # (|sin|: float32's pi rounds up, and sin(theta) came out negative at theta = pi,
         # a start on the wrong side: 178 deg off with 16 steps)
-        half = jnp.sin(0.5 * pr.sweep)
-        guess = (pr.vmp + 2 * pr.p * half * half) / (pr.p * jnp.abs(jnp.sin(pr.sweep)))
+        half, half_cos = vecmath.sincos(0.5 * pr.sweep)
+        guess = (pr.vmp + 2 * pr.p * half * half) / (pr.p * jnp.abs(2 * half * half_cos))
     else:
         # Secondary rays pass close to the photon sphere: start from its critical angle
         # psi_c (the bracket takes care of the logarithmic winding)
@@ -683,7 +683,7 @@ def _polish(x: Inputs, q0, df, *, order, steps, r_max=R_MAX):
     f0 = _residual(pr, steps)(q0, None)
     # no derivative (a float32 stand-in: a sweep below float32's sqrt(tiny)): that of the flat
     # Binet equation u'' = -u, exact as the sweep goes to 0
-    df = jnp.where(jnp.isfinite(df), df, pr.k0 * pr.p * jnp.sin(pr.sweep))
+    df = jnp.where(jnp.isfinite(df), df, pr.k0 * pr.p * vecmath.sin(pr.sweep))
     ok = (df > 0) & jnp.isfinite(df)
     q = q0 - f0 / jnp.where(ok, df, 1.0)
     q = jnp.where(ok & jnp.isfinite(q), q, q0)

@@ -118,7 +118,7 @@ def turning_point(c, periapsis):
     arg = jnp.clip(1.0 - 13.5 * c, -1.0, 1.0)
     a = vecmath.arccos(arg) / 3.0
     k = jnp.where(periapsis, 2.0 * jnp.pi / 3.0, 0.0)
-    u = 1.0 / 3.0 + (2.0 / 3.0) * jnp.cos(a - k)
+    u = 1.0 / 3.0 + (2.0 / 3.0) * vecmath.cos(a - k)
     u = jnp.where(periapsis & (c < 1e-3), jnp.sqrt(c) * (1.0 + 0.5 * jnp.sqrt(c)), u)
     for _ in range(2):
         g = u * u * (1.0 - u) - c

@@ -1,4 +1,4 @@
-"""The vectorised atan2 and arccos (bhlut.vecmath) against numpy's float64 functions, the
+"""The vectorised atan2, arccos, sin and cos (bhlut.vecmath) against numpy's float64 functions, the
 correctly rounded value to within a fraction of a float32 unit (numpy's float64 atan2 is
 accurate to about 1e-16: far below a float32 unit)."""
 
@@ -65,6 +65,38 @@ def test_arccos_on_its_domain(x):
     assert _ulps(got, want, np.float32) <= ULPS[np.float32] + 1
 
 
+# sin and cos (vecmath.sincos): Cephes' polynomials (under a unit) after a three-part
+# reduction by pi / 2. Measured against numpy's float64 functions: float32 1.5 units for
+# |x| <= 10 (the solver's angles are within 2 pi), 7.7 up to 1e4 (next to the multiples of pi,
+# where the reduction's absolute error shows); float64 2 units where |f| > 1e-8, and an
+# absolute 2.3e-16 at the multiples of pi / 2 themselves.
+SINCOS_ULPS = {np.float32: 2, np.float64: 2}
+
+
+def test_sincos_against_numpy():
+    rng = np.random.default_rng(7)
+    x = np.concatenate([rng.uniform(-10, 10, 100_000),
+                        rng.choice([-1.0, 1.0], 20_000) * 10.0 ** rng.uniform(-30, 1, 20_000),
+                        [0.0, np.pi / 4, np.pi / 2, np.pi, 2 * np.pi, 10.0]])
+    for dt in (np.float32, np.float64):
+        xx = x.astype(dt)
+        got = vecmath.sincos(jnp.asarray(xx))
+        for g, f in zip(got, (np.sin, np.cos)):
+            assert g.dtype == dt
+            want = f(xx.astype(np.float64))
+            resolved = np.abs(want) > (1e-8 if dt == np.float64 else 0.0)
+            assert np.max(_ulps(g, want, dt)[resolved]) <= SINCOS_ULPS[dt], f
+            if dt == np.float64:
+                assert np.max(np.abs(np.asarray(g, np.float64) - want)) <= 2.3e-16
+    # the signs of zero, and the reduction's four quadrants by their exact values
+    s, c = vecmath.sincos(jnp.asarray([-0.0, 0.0], jnp.float32))
+    assert list(np.signbit(np.asarray(s))) == [True, False] and np.all(np.asarray(c) == 1)
+    k = np.arange(-8, 9)
+    s, c = (np.asarray(a) for a in vecmath.sincos(jnp.asarray(k * np.pi / 2)))
+    np.testing.assert_allclose(s, np.sin(k * np.pi / 2), atol=3e-16)
+    np.testing.assert_allclose(c, np.cos(k * np.pi / 2), atol=3e-16)
+
+
 def test_under_the_package_options_on_vector_lengths():
     # 4,096 elements: the vectorised code, where XLA's own arctan under bhlut.jit's 512-bit
     # vectors was 2.4 rad off; the package's compiled atan2 must hold its accuracy there, and
@@ -80,6 +112,10 @@ def test_under_the_package_options_on_vector_lengths():
         got = np.asarray(jit(vecmath.atan2)(x, xp - 1.5))
         want = np.arctan2(np.asarray(x, np.float64), np.asarray(xp - 1.5, np.float64))
         assert np.max(_ulps(got, want, dt)) <= ULPS[dt]
+        for g, w, f in zip(jit(vecmath.sincos)(x), jax.jit(vecmath.sincos)(x),
+                           (np.sin, np.cos)):
+            assert np.array_equal(np.asarray(g), np.asarray(w))
+            assert np.max(_ulps(g, f(np.asarray(x, np.float64)), dt)) <= SINCOS_ULPS[dt]
         for f, a in ((jnp.log, xp), (jnp.log1p, xp), (jnp.exp, x), (jnp.sqrt, xp),
                      (jnp.sin, x), (jnp.cos, x), (jnp.tanh, x), (jnp.sinh, x), (jnp.cosh, x),
                      (jnp.arcsinh, x), (jnp.arccosh, xp + 1), (jnp.arctan2, x)):
