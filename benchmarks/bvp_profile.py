@@ -102,7 +102,8 @@ def profile_case(v, p, theta, order, rounds):
     def tail():
         s = bvp.Solution(*(a.copy() for a in sol))   # (the tail takes its input's buffers)
         for _part, idx in bvp._blocks(bad):
-            s = bvp._tail(x, s, ch, idx, newton_steps=40, **kw)
+            s = bvp._scatter(s, idx, bvp._tail(*bvp._gather(x, ch, idx), newton_steps=40,
+                                               **kw))
         return s
 
     out["tail"] = best_ns(tail, n, rounds) if bad.size else 0.0

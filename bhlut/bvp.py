@@ -190,7 +190,7 @@ def _solve_two_pass(x: Inputs, newton_steps, kw):
         sol, last = _solve(x, newton_steps=first, coarse_steps=coarse, **kw)
     bad = np.flatnonzero(~np.asarray(sol.converged))
     for _part, idx in _blocks(bad):   # the elements left, on the device (`_tail`)
-        sol = _tail(x, sol, last, idx, newton_steps=newton_steps, **kw)
+        sol = _scatter(sol, idx, _tail(*_gather(x, last, idx), newton_steps=newton_steps, **kw))
     return Solution(*(a.reshape(shape) for a in sol))
 
 
@@ -234,6 +234,7 @@ def _block_size(left: int) -> int:
     return min(_SECOND_PASS_SIZES, key=lambda s: -(-left // s) * (s + _BLOCK_OVERHEAD))
 
 
+@jit
 def _gather(x, q, idx):
     return Inputs(*(a[idx] for a in x)), jax.tree_util.tree_map(lambda a: a[idx], q)
 
@@ -641,30 +642,31 @@ def _where(keep, a, b):
     return jax.tree_util.tree_map(lambda x, y: jnp.where(keep, x, y), a, b)
 
 
-@jit(static_argnames=("order", "steps", "newton_steps", "r_max"), donate_argnames="sol")
-def _tail(x: Inputs, sol: Solution, last, idx, *, order, steps, newton_steps, r_max=R_MAX):
-    """`sol` with its elements at the indices `idx`, left by the first pass, solved. After the
-    chord pass (`_chord_pass`; `last` its `_Chord`): the chord iteration's next steps
-    (`_chord_next`, `_CHORD_ROUNDS` of them), then the safeguarded solver from the last q for
-    those still left; after a Newton pass (`last`: q): the safeguarded solver from q. Gathered,
-    solved and written back in one compiled call (`idx` padded with repeats: they write the
-    same values): done block by block from the host, the dispatches, transfers and copies of
-    the whole batch's arrays had cost more than the solves (200,000 rays, order 2, 265 left:
-    10.6 ms against the chord pass's 60)."""
-    xb, lb = _gather(x, last, idx)
+@jit(static_argnames=("order", "steps", "newton_steps", "r_max"))
+def _tail(x: Inputs, last, *, order, steps, newton_steps, r_max=R_MAX) -> Solution:
+    """The Solution of a block of elements `x` left by the first pass (gathered by `_gather`,
+    written back by `_scatter`). After the chord pass (`_chord_pass`; `last` its `_Chord`): the
+    chord iteration's next steps (`_chord_next`, `_CHORD_ROUNDS` of them), then the safeguarded
+    solver from the last q for those still left; after a Newton pass (`last`: q): the
+    safeguarded solver from q. On the device, in three compiled calls a block: done from the
+    host (results converted to numpy and written element by element, the batch moved back
+    after), the transfers and copies of the whole batch had cost more than the solves
+    (200,000 rays, order 2, 265 left: 10.6 ms against the chord pass's 60). Only gather and
+    scatter depend on the batch's size, so a new size compiles those two (cheap) alone."""
     kw = dict(order=order, steps=steps, r_max=r_max)
-    if not isinstance(lb, _Chord):
-        return _scatter(sol, idx, _solve_batch(xb, lb, newton_steps=newton_steps, **kw)[0])
-    out, chb = _chord_next(xb, lb, **kw)
+    if not isinstance(last, _Chord):
+        return _solve_batch(x, last, newton_steps=newton_steps, **kw)[0]
+    out, ch = _chord_next(x, last, **kw)
     for _ in range(_CHORD_ROUNDS - 1):
-        nxt, ch_nxt = _chord_next(xb, chb, **kw)
-        out, chb = _where(out.converged, (out, chb), (nxt, ch_nxt))
-    out = _where(out.converged, out, _solve_batch(xb, chb.q, newton_steps=newton_steps, **kw)[0])
-    return _scatter(sol, idx, out)
+        nxt, ch_nxt = _chord_next(x, ch, **kw)
+        out, ch = _where(out.converged, (out, ch), (nxt, ch_nxt))
+    return _where(out.converged, out, _solve_batch(x, ch.q, newton_steps=newton_steps, **kw)[0])
 
 
+@jit(donate_argnames="sol")
 def _scatter(sol: Solution, idx, sub: Solution) -> Solution:
-    """`sol` with `sub` written at the indices `idx`."""
+    """`sol` with `sub` written at the indices `idx` (padded with repeats, which write the same
+    values), in place (`sol` donated)."""
     return Solution(*(a.at[idx].set(b) for a, b in zip(sol, sub)))
 
 
