@@ -316,7 +316,8 @@ def test_two_processes_build_the_one_process_table(tmp_path):
     held-out errors' ground truth and lookups (150,000 samples: 3 chunks), process 0 writes
     the file once, and its table and errors equal a one-process export's, node for node and
     bit for bit. The one-process export runs after, with a store of its own (so it computes
-    the truth itself) but on the compilations the two left in the JAX cache."""
+    the truth itself). All three share the suite's JAX cache (`conftest.py`): with one of
+    their own the two processes compiled every solver variant again, about half the test."""
     import socket
 
     with socket.socket() as s:   # a free port on the loopback address
@@ -327,7 +328,6 @@ def test_two_processes_build_the_one_process_table(tmp_path):
         cmd = [sys.executable, "-m", "bhlut", "export", "--memory", "256KB", "--orders", "1",
                "--errors", "150000", "--quiet", "--out", str(tmp_path / out)]
         return subprocess.Popen(cmd, env={**os.environ, "BHLUT_CACHE_DIR": str(tmp_path / store),
-                                          "JAX_COMPILATION_CACHE_DIR": str(tmp_path / "jax"),
                                           **env},
                                 stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
 
