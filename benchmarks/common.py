@@ -12,6 +12,21 @@ from pathlib import Path
 RESULTS = Path(__file__).resolve().parent / "results"
 
 
+def cpu() -> dict:
+    """The CPU's model and widest vector extension, from /proc/cpuinfo where there is one:
+    machines of one kind here have differed (AVX-512 and AVX2 only), and the solver's speed
+    and its ratio to the shooter depend on it (`bhlut.jit`'s 512-bit vectors)."""
+    try:
+        text = Path("/proc/cpuinfo").read_text()
+    except OSError:
+        return {}
+    fields = dict(line.split(":", 1) for line in text.splitlines() if ":" in line)
+    fields = {k.strip(): v.strip() for k, v in fields.items()}
+    flags = set(fields.get("flags", "").split())
+    isa = next((f for f in ("avx512f", "avx2", "avx", "sse4_2") if f in flags), "")
+    return {"cpu": fields.get("model name", ""), "vector_isa": isa}
+
+
 def machine() -> dict:
     import jax
     import numpy
@@ -19,6 +34,7 @@ def machine() -> dict:
     return {
         "platform": platform.platform(),
         "processor": platform.processor() or platform.machine(),
+        **cpu(),
         "cpu_count": os.cpu_count(),
         "python": sys.version.split()[0],
         "jax": jax.__version__,
