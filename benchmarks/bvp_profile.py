@@ -2,7 +2,7 @@
 
 On the speed sets of `benchmarks/bvp.py` (float32, 64 RK4 steps, 200,000 rays, v and p
 uniform or log-uniform in (1, 1000], both orders), each stage of the chord path
-(`bvp._chord_pass`, then `bvp._tail` for the elements it leaves) compiled and timed on
+(`bvp._chord_pass`, then `bvp._finish` for the elements it leaves) compiled and timed on
 its own, with the inputs it gets inside the solve, in ns an element (best of `--rounds`):
 
 - inputs: v - 1, p - 1 and v - p formed in float64, then rounded (`bvp._inputs`);
@@ -99,12 +99,8 @@ def profile_case(v, p, theta, order, rounds):
     sol, ch = bvp._chord_pass(x, **kw)
     bad = np.flatnonzero(~np.asarray(sol.converged))
 
-    def tail():
-        s = bvp.Solution(*(a.copy() for a in sol))   # (the tail takes its input's buffers)
-        for _part, idx in bvp._blocks(bad):
-            s = bvp._scatter(s, idx, bvp._tail(*bvp._gather(x, ch, idx), newton_steps=40,
-                                               **kw))
-        return s
+    def tail():   # (the tail takes its input's buffers)
+        return bvp._finish(bvp.Solution(*(a.copy() for a in sol)), x, ch, 40, kw)
 
     out["tail"] = best_ns(tail, n, rounds) if bad.size else 0.0
     out["solve"] = best_ns(lambda: bhlut.solve(v, p, theta, order), n, rounds)

@@ -10,8 +10,8 @@ sphere of radius 1 at 6) at those angles, in its tessellation mode with that scr
 
 Each round runs the peer (its interactive program, built with `USE_FPS`, which prints its
 frame rate averaged over 100 frames; the last figure after `--seconds` is kept) and then our
-row (`render_fps.peer_scene`, best orbit of `render_revisions`' kind), so the two share the
-hour; the best of `--rounds` rounds is kept for each.
+row (`render_fps.peer_scene`, one orbit of `--frames` frames, as `render_revisions` times
+it), so the two share the hour; the best of `--rounds` rounds is kept for each.
 
 The peer is not a dependency: build it once, for example
     git clone https://github.com/tauzero7/GRPolyRen && cd GRPolyRen

@@ -188,10 +188,17 @@ def _solve_two_pass(x: Inputs, newton_steps, kw):
     else:
         first = _FIRST_PASS_COARSE if coarse else _FIRST_PASS[kw["order"]]
         sol, last = _solve(x, newton_steps=first, coarse_steps=coarse, **kw)
+    return Solution(*(a.reshape(shape) for a in _finish(sol, x, last, newton_steps, kw)))
+
+
+def _finish(sol: Solution, x: Inputs, last, newton_steps, kw) -> Solution:
+    """`sol` (donated) with the elements the first pass left finished on the device, in
+    blocks (`_blocks`): gathered, solved (`_tail`, from `last`: the first pass's `_Chord` or
+    q) and written back (`_scatter`)."""
     bad = np.flatnonzero(~np.asarray(sol.converged))
-    for _part, idx in _blocks(bad):   # the elements left, on the device (`_tail`)
+    for _part, idx in _blocks(bad):
         sol = _scatter(sol, idx, _tail(*_gather(x, last, idx), newton_steps=newton_steps, **kw))
-    return Solution(*(a.reshape(shape) for a in sol))
+    return sol
 
 
 # the chord iteration's steps after the first pass's, for the elements left
