@@ -54,11 +54,17 @@ class Camera:
             raise ValueError("up vector is parallel to the view direction")
 
     def basis(self) -> np.ndarray:
-        """3x3 matrix with columns right, up, forward (orthonormal, world axes)."""
-        f = _unit(self.forward, "view direction")
-        r = np.cross(f, _unit(self.up, "up vector"))
-        r /= np.linalg.norm(r)
-        return np.stack([r, np.cross(r, f), f], axis=1)
+        """3x3 matrix with columns right, up, forward (orthonormal, world axes; read-only: a
+        frame asks for it several times, so it is formed once a camera)."""
+        b = self.__dict__.get("_basis")
+        if b is None:   # (a frozen dataclass: stored past its __setattr__)
+            f = _unit(self.forward, "view direction")
+            r = np.cross(f, _unit(self.up, "up vector"))
+            r /= np.linalg.norm(r)
+            b = np.stack([r, np.cross(r, f), f], axis=1)
+            b.flags.writeable = False
+            self.__dict__["_basis"] = b
+        return b
 
     @property
     def focal(self) -> tuple:

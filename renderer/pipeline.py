@@ -6,7 +6,8 @@ Per object and ray order:
    which every part's projected midpoint is within one pixel of the midpoint of its projected
    ends; a triangle whose edge fails at the largest depth is not drawn (the Einstein-ring
    case, unless the axis pierces it: the polar list); triangles wholly off screen or inside
-   the horizon are culled. It writes a plain list (all edges straight), a tessellation list
+   the horizon are culled, and so are the straight-edged ones of a closed model whose three
+   corners face away (their fragments would all be discarded). It writes a plain list (all edges straight), a tessellation list
    with edge levels and the polar list, compacted in triangle order
    (so that a frame is the same every time);
 2. the plain list is drawn (an indirect draw whose count the classifier wrote: no read-back
@@ -36,7 +37,7 @@ from __future__ import annotations
 
 import functools
 import time
-from contextlib import contextmanager
+from contextlib import contextmanager, nullcontext
 from dataclasses import dataclass, field
 
 import moderngl
@@ -245,11 +246,11 @@ class _PassTimer:
     def __init__(self, ctx, on: bool):
         self.ctx, self.on, self.ms = ctx, on, {}
 
-    @contextmanager
     def __call__(self, name):
-        if not self.on:
-            yield
-            return
+        return self._timed(name) if self.on else nullcontext()
+
+    @contextmanager
+    def _timed(self, name):
         self.ctx.finish()
         t0 = time.perf_counter()
         yield
@@ -459,6 +460,8 @@ class Renderer:
             prog: ctx.vertex_array(prog, [(self._shadow_buf, "2f", "bhlut_ndc")])
             for prog in (self.shadow_fill, self.shadow_band)}
         self._shadow_key, self._shadow_n = None, None
+        self._box_key, self._box = None, None
+        self._frame_key = None
         self.cache = cache
         self._sky_table = None
         self._sky_image = (None, None)
@@ -479,6 +482,13 @@ class Renderer:
                 self._shadow_buf.write(np.concatenate(polys).astype(np.float32).tobytes())
             self._shadow_key, self._shadow_n = key, None if polys is None else len(polys[0])
         return self._shadow_n
+
+    def _shadow_box(self, camera, cos_shadow, cam_values):
+        """`shadow_scissor`, formed again only when the camera or the shadow changes."""
+        key = (tuple(cam_values.values()), float(cos_shadow))
+        if key != self._box_key:
+            self._box_key, self._box = key, shadow_scissor(camera, cos_shadow)
+        return self._box
 
     def _sky_textures(self, sky):
         """The sky table's texture (built or read from the store on first use) and the sky
@@ -578,7 +588,7 @@ class Renderer:
                            ("bhlut_cos_shadow", cos_shadow))
         for k, val in shadow_uniforms:
             put(bg, k, val)
-        box = shadow_scissor(camera, cos_shadow) if flat else "full"
+        box = self._shadow_box(camera, cos_shadow, cam_values) if flat else "full"
         put(bg, "bhlut_lensing", 1.0 if lensing else 0.0)
         put(bg, "bhlut_sky_kind", sky_mod.KINDS.index(sky.kind))
         if not flat:
@@ -624,11 +634,15 @@ class Renderer:
                           "bhlut_beaming": float(beaming),
                           "bhlut_quantity": 0.0 if quantity is None else 1.0,
                           "bhlut_lensing": 1.0 if lensing else 0.0}
-        for o in self.orders:
-            for prog in self.programs[o].values():
-                for vals in (cam_values, frame_uniforms):
-                    for k, val in vals.items():
-                        put(prog, k, val)
+        # (the programs hold the last frame's values: sent again only when they changed)
+        frame_key = (tuple(cam_values.values()), tuple(frame_uniforms.values()))
+        if frame_key != self._frame_key:
+            for o in self.orders:
+                for prog in self.programs[o].values():
+                    for vals in (cam_values, frame_uniforms):
+                        for k, val in vals.items():
+                            put(prog, k, val)
+            self._frame_key = frame_key
         objects = [self._object_values(it) for it in items]
 
         def set_object(prog, i):

@@ -337,6 +337,29 @@ def test_background_drawn_in_the_shadow_box_only_is_the_same_image(renderers, mo
     assert (full.max(axis=2) == 0).sum() > 0 or target[1] > 10   # the shadow is in view
 
 
+@pytest.mark.parametrize("where, velocity", [((3.0, 1.0, 2.0), (0.0, 0.0, 0.0)),
+                                             ((0.4, 0.2, 9.0), (0.0, 0.0, 0.0)),
+                                             ((3.0, 1.0, 2.0), (0.0, 0.6, 0.0))])
+def test_culled_triangles_draw_nothing(renderers, where, velocity):
+    """Pass 3 leaves out of the plain list the triangles wholly off screen and those of a
+    closed model whose three corners face away (the fragment stage would discard every
+    fragment of them: it interpolates the corners' facing). The image must equal the one
+    drawn with culling off, bit for bit: a sphere in front of the hole, one behind it (arcs,
+    both orders) and one moving at 0.6 c across the view (the facing is the moving
+    surface's); and in front of the hole about half the sphere's triangles are culled."""
+    size = (200, 150)
+    cam = looking_at((0.0, 0.0, -20.0), fov_deg=50.0, size=size)
+    culled, kept = renderers(size), renderers(size, cull=False)
+    model = models.sphere()
+    item = lambda r: [DrawItem(r.upload(model), place(where, 1.0), velocity=velocity)]
+    a = culled.render(cam, item(culled), stats=True)
+    b = kept.render(cam, item(kept), stats=True)
+    assert np.array_equal(a.image, b.image)
+    assert b.stats["culled"] == 0 and a.stats["culled"] > 0
+    if where[2] < 5.0 and velocity == (0.0, 0.0, 0.0):
+        assert a.stats["culled"] > 0.3 * a.stats["triangles"]
+
+
 def test_pass_profile_times_every_pass_and_leaves_the_image(renderers):
     """render(profile=True) reports each pass that ran (compute passes, each list's draw for
     both orders, the background; ms >= 0, the tessellation draw of a model behind the hole

@@ -10,7 +10,7 @@
 // 3. every triangle: triangles whose edges all stay straight on screen are marked for the
 //    plain list (drawn by the vertex stage alone), the others for the tessellation list with
 //    their edge levels; triangles failing at the largest depth are dropped, those wholly off
-//    screen (with straight edges) or inside the horizon culled;
+//    screen or facing away (with straight edges) or inside the horizon culled;
 // 4.-6. the lists are compacted in triangle order (4: marks counted per block of BHLUT_BLOCK
 //    triangles, 5: the blocks' offsets and the draw counts, 6: each block's triangles written
 //    at their offsets). Appending with an atomic counter instead left the order to the
@@ -91,6 +91,9 @@ layout(std430, binding = 17) writeonly buffer BhlutVshade { vec4 bhlut_vshade[];
 uniform mat3 bhlut_normal_matrix;
 uniform vec4 bhlut_tint;
 uniform float bhlut_use_tint;
+#elif BHLUT_PASS == 3
+// ... and read by pass 3 (the plain list's triangles that face away are not listed)
+layout(std430, binding = 17) readonly buffer BhlutVshade { vec4 bhlut_vshade[]; };
 #endif
 
 uniform mat4 bhlut_model;
@@ -341,7 +344,11 @@ void main() {
         return;
     }
     if (kmax == 0 && bhlut_all_tess < 0.5) {
-        if (bhlut_cull > 0.5 && bhlut_outside(a.clip, b.clip, c.clip)) {
+        // a plain triangle's fragments interpolate its corners' facing (scene_frag.glsl
+        // discards a negative one), so one whose three corners face away draws nothing
+        bool back = bhlut_vshade[i0].w < 0.0 && bhlut_vshade[i1].w < 0.0
+                    && bhlut_vshade[i2].w < 0.0;
+        if (bhlut_cull > 0.5 && (back || bhlut_outside(a.clip, b.clip, c.clip))) {
             atomicAdd(n_culled, 1u);
             return;
         }
