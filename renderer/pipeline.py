@@ -287,7 +287,7 @@ class GpuModel:
 
     PER_ORDER = ("plain", "tess", "levels", "vimg", "edge_depth", "marks", "blocks",
                  "levels_all", "polar", "polar_levels", "sub_base", "sub_verts", "sub_index",
-                 "edge_fails", "vshade")
+                 "edge_fails", "vshade", "vflags")
 
     def __init__(self, renderer, model):
         ctx = renderer.ctx
@@ -310,7 +310,7 @@ class GpuModel:
                  "edge_depth": 4 * self.edges, "marks": 4 * n, "blocks": 24 * self.blocks_n,
                  "levels_all": 16 * n, "polar": 36 * n, "polar_levels": 16 * n,
                  "sub_base": 16 * n, "sub_verts": 0, "sub_index": 0, "edge_fails": 4 * self.edges,
-                 "vshade": 16 * self.vertices}
+                 "vshade": 16 * self.vertices, "vflags": 4 * self.vertices}
         self.compute_tess = renderer.tessellator == "compute"
         start = SUB_START if self.compute_tess else 0
         self.sub_caps = {o: (start, start) for o in renderer.orders}   # vertices, triangles
@@ -366,7 +366,7 @@ class GpuModel:
                 self.vimg[order], self.edge_buf, self.tri_edges, self.edge_depth[order],
                 self.marks[order], self.blocks[order], self.levels_all[order], self.polar[order],
                 self.polar_levels[order], self.sub_base[order], self.edge_fails[order],
-                self.vshade[order]]
+                self.vshade[order], self.vflags[order]]
 
     def release(self):
         for vao in self.vaos.values():

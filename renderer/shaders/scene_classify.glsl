@@ -31,6 +31,9 @@ layout(local_size_x = 8) in;
 layout(local_size_x = 64) in;
 #endif
 const uint BHLUT_NONE = 0u, BHLUT_PLAIN_LIST = 1u, BHLUT_TESS_LIST = 2u, BHLUT_POLAR_LIST = 3u;
+// triangles in no list (pass 3's marks, counted per block by pass 4: an atomic counter a
+// triangle in pass 3 cost it 40% of its time)
+const uint BHLUT_CULLED = 4u, BHLUT_DROPPED = 5u;
 
 layout(std430, binding = 0) buffer BhlutStats {
     uint n_triangles;   // triangles submitted
@@ -68,9 +71,11 @@ layout(std430, binding = 0) buffer BhlutStats {
 };
 layout(std430, binding = 1) readonly buffer BhlutVerts { float bhlut_verts[]; };  // 10 a vertex
 layout(std430, binding = 2) readonly buffer BhlutFaces { uint bhlut_faces[]; };
+#if BHLUT_PASS == 6
 layout(std430, binding = 3) writeonly buffer BhlutPlain { uint bhlut_plain[]; };
 layout(std430, binding = 4) writeonly buffer BhlutTess { uint bhlut_tess[]; };
 layout(std430, binding = 5) writeonly buffer BhlutLevels { vec4 bhlut_levels[]; };
+#endif
 layout(std430, binding = 6) buffer BhlutVimg { vec4 bhlut_vimg[]; };  // clip, (dir, ok), (emit, shift)
 layout(std430, binding = 7) readonly buffer BhlutEdges { uint bhlut_edges[]; };  // 2 an edge
 layout(std430, binding = 8) readonly buffer BhlutTriEdges { uint bhlut_tri_edges[]; };
@@ -78,10 +83,10 @@ layout(std430, binding = 9) buffer BhlutEdgeDepth { int bhlut_edge_depths[]; };
 layout(std430, binding = 10) buffer BhlutClass { uint bhlut_class[]; };   // a triangle's list
 layout(std430, binding = 11) buffer BhlutBlocks { uint bhlut_blocks[]; }; // 3 a block
 layout(std430, binding = 12) buffer BhlutLevelsAll { vec4 bhlut_levels_all[]; };
-layout(std430, binding = 13) writeonly buffer BhlutPolar { uint bhlut_polar[]; };  // 9 a triangle
-layout(std430, binding = 14) writeonly buffer BhlutPolarLevels { vec4 bhlut_polar_levels[]; };
 // (this driver counts every declared block, used or not: at most 16 a shader)
 #if BHLUT_PASS == 6
+layout(std430, binding = 13) writeonly buffer BhlutPolar { uint bhlut_polar[]; };  // 9 a triangle
+layout(std430, binding = 14) writeonly buffer BhlutPolarLevels { vec4 bhlut_polar_levels[]; };
 layout(std430, binding = 15) writeonly buffer BhlutSubBase { uvec4 bhlut_sub_base[]; };
 #elif BHLUT_PASS == 2
 layout(std430, binding = 16) buffer BhlutEdgeFails { uint bhlut_edge_fails[]; };
@@ -91,10 +96,32 @@ layout(std430, binding = 17) writeonly buffer BhlutVshade { vec4 bhlut_vshade[];
 uniform mat3 bhlut_normal_matrix;
 uniform vec4 bhlut_tint;
 uniform float bhlut_use_tint;
-#elif BHLUT_PASS == 3
-// ... and read by pass 3 (the plain list's triangles that face away are not listed)
-layout(std430, binding = 17) readonly buffer BhlutVshade { vec4 bhlut_vshade[]; };
 #endif
+#if BHLUT_PASS <= 3
+// a vertex's flags (pass 1; BHLUT_V_*): what passes 2 and 3 need of its image and shading
+// in one word (this driver loads a buffer value lane by lane: a triangle's three stored
+// images and shadings were 3 x 12 loads, most of pass 3's time)
+layout(std430, binding = 18) buffer BhlutVflags { uint bhlut_vflags[]; };
+#endif
+const uint BHLUT_V_OK = 1u;         // drawn (outside the horizon)
+const uint BHLUT_V_OUT = 62u;       // beyond the clip planes x = w, x = -w, y = w, y = -w, and
+                                    // w <= 0 (bits 1-5): a triangle all of whose corners are
+                                    // beyond one of them is wholly off screen
+const uint BHLUT_V_BACK = 64u;      // a closed model's vertex facing away (bhlut_facing < 0)
+const uint BHLUT_V_SIDES = 1920u;   // strictly on the + / - side of the planes through the
+                                    // axis normal to e1 and to e2 (bits 7-10, bhlut_axis_sides)
+
+// The bits of BHLUT_V_SIDES for world point P: the axis (the line through the hole along the
+// viewer's direction) lies in both planes, so a triangle whose corners share a bit misses it
+// (a margin of 1e-6 |P| leaves the rounding to bhlut_pierced's exact test).
+uint bhlut_axis_sides(vec3 P) {
+    vec3 axis = normalize(bhlut_viewer);
+    vec3 e1 = bhlut_any_perp(axis);
+    vec3 e2 = cross(axis, e1);
+    float m = 1e-6 * length(P), s1 = dot(P, e1), s2 = dot(P, e2);
+    return (s1 > m ? 128u : 0u) | (s1 < -m ? 256u : 0u) | (s2 > m ? 512u : 0u)
+           | (s2 < -m ? 1024u : 0u);
+}
 
 uniform mat4 bhlut_model;
 uniform uint bhlut_count;     // vertices, edges or triangles of the pass
@@ -144,12 +171,6 @@ float bhlut_ray_distance(vec3 P, vec3 d) {
     return t > 0.0 ? length(P - t * d) : length(P);
 }
 
-bool bhlut_outside(vec4 a, vec4 b, vec4 c) {
-    return (a.x > a.w && b.x > b.w && c.x > c.w) || (a.x < -a.w && b.x < -b.w && c.x < -c.w)
-        || (a.y > a.w && b.y > b.w && c.y > c.w) || (a.y < -a.w && b.y < -b.w && c.y < -c.w)
-        || (a.w <= 0.0 && b.w <= 0.0 && c.w <= 0.0);
-}
-
 // A triangle for the polar list, its edges' levels; those failing at the largest depth are
 // stored negative, cut at the largest depth uniformly in azimuth (bhlut_polar.glsl: the
 // triangle across such an edge is not drawn, so nothing needs the same points).
@@ -183,19 +204,27 @@ void main() {
     uint t0 = t * uint(BHLUT_BLOCK);
     if (t0 >= bhlut_count) return;
     uint t1 = min(t0 + uint(BHLUT_BLOCK), bhlut_count);
-    uint np = 0u, nt = 0u, nq = 0u;
+    uint np = 0u, nt = 0u, nq = 0u, nc = 0u, nd = 0u, ds = 0u;
     uvec3 sizes = uvec3(0u);
     for (uint k = t0; k < t1; ++k) {
         uint m = bhlut_class[k];
         np += m == BHLUT_PLAIN_LIST ? 1u : 0u;
         nt += m == BHLUT_TESS_LIST ? 1u : 0u;
         nq += m == BHLUT_POLAR_LIST ? 1u : 0u;
+        nc += m == BHLUT_CULLED ? 1u : 0u;
+        nd += m == BHLUT_DROPPED ? 1u : 0u;
+        // the largest edge depth: the inner level is 2^kmax (its sign: checked near the axis)
+        if (m == BHLUT_TESS_LIST) ds += uint(findMSB(uint(abs(bhlut_levels_all[k].w))));
         if (m == BHLUT_TESS_LIST && bhlut_compute_tess > 0.5) {
             uvec3 z = bhlut_sub_sizes(k);
             sizes = uvec3(bhlut_sat_add(sizes.x, z.x), bhlut_sat_add(sizes.y, z.y),
                           bhlut_sat_add(sizes.z, z.z));
         }
     }
+    atomicAdd(n_triangles, t1 - t0);
+    if (nc > 0u) atomicAdd(n_culled, nc);
+    if (nd > 0u) atomicAdd(n_dropped, nd);
+    if (ds > 0u) atomicAdd(depth_sum, ds);
     uint b = 6u * t;
     bhlut_blocks[b] = np;
     bhlut_blocks[b + 1u] = nt;
@@ -254,7 +283,7 @@ void main() {
     uvec3 base = uvec3(bhlut_blocks[b + 3u], bhlut_blocks[b + 4u], bhlut_blocks[b + 5u]);
     for (uint k = t0; k < t1; ++k) {
         uint m = bhlut_class[k];
-        if (m == BHLUT_NONE) continue;
+        if (m == BHLUT_NONE || m >= BHLUT_CULLED) continue;
         uint i0 = bhlut_faces[3u * k], i1 = bhlut_faces[3u * k + 1u], i2 = bhlut_faces[3u * k + 2u];
         if (m == BHLUT_PLAIN_LIST) {
             bhlut_plain[3u * np] = i0;
@@ -298,8 +327,12 @@ void main() {
                                                   bhlut_verts[b + 5u]));
     vec4 c = bhlut_use_tint > 0.5 ? bhlut_tint : vec4(bhlut_verts[b + 6u], bhlut_verts[b + 7u],
                                                       bhlut_verts[b + 8u], bhlut_verts[b + 9u]);
-    bhlut_vshade[t] = vec4(bhlut_shade(P, n, c, im.emit, shift, im.ok).rgb,
-                           bhlut_facing(n, im.emit, P));
+    float facing = bhlut_facing(n, im.emit, P);
+    bhlut_vshade[t] = vec4(bhlut_shade(P, n, c, im.emit, shift, im.ok).rgb, facing);
+    vec4 q = im.clip;
+    bhlut_vflags[t] = (im.ok ? BHLUT_V_OK : 0u) | (q.x > q.w ? 2u : 0u) | (q.x < -q.w ? 4u : 0u)
+                      | (q.y > q.w ? 8u : 0u) | (q.y < -q.w ? 16u : 0u) | (q.w <= 0.0 ? 32u : 0u)
+                      | (facing < 0.0 ? BHLUT_V_BACK : 0u) | bhlut_axis_sides(P);
 #elif BHLUT_PASS == 2 && defined(BHLUT_EDGE_SEARCH)
     // pass 2b: the depth search for the edges pass 2 found bent
     if (t >= edge_fails) return;
@@ -318,15 +351,23 @@ void main() {
     }
 #elif BHLUT_PASS == 3
     uint i0 = bhlut_faces[3u * t], i1 = bhlut_faces[3u * t + 1u], i2 = bhlut_faces[3u * t + 2u];
-    BhlutImage a = bhlut_stored(i0), b = bhlut_stored(i1), c = bhlut_stored(i2);
-    atomicAdd(n_triangles, 1u);
-    bhlut_class[t] = BHLUT_NONE;
-    if (!(a.ok || b.ok || c.ok)) { atomicAdd(n_culled, 1u); return; }
+    uint f0 = bhlut_vflags[i0], f1 = bhlut_vflags[i1], f2 = bhlut_vflags[i2];
+    uint all3 = f0 & f1 & f2;   // a flag all three corners have
+    if (((f0 | f1 | f2) & BHLUT_V_OK) == 0u) { bhlut_class[t] = BHLUT_CULLED; return; }
     // edge e is opposite corner e (GL's outer tessellation level order)
     int k0 = bhlut_edge_depths[bhlut_tri_edges[3u * t]];
     int k1 = bhlut_edge_depths[bhlut_tri_edges[3u * t + 1u]];
     int k2 = bhlut_edge_depths[bhlut_tri_edges[3u * t + 2u]];
     int kmax = max(k0, max(k1, k2));
+    // Wholly outside one clip plane, or (a plain triangle's fragments interpolate its corners'
+    // facing, which scene_frag.glsl discards where negative) facing away at all three corners:
+    // a plain triangle that would draw nothing.
+    bool unseen = bhlut_cull > 0.5 && (all3 & (BHLUT_V_OUT | BHLUT_V_BACK)) != 0u;
+    if (kmax == 0 && bhlut_all_tess < 0.5 && (all3 & BHLUT_V_SIDES) != 0u) {
+        // (the common case: straight edges and clear of the axis, no position needed)
+        bhlut_class[t] = unseen ? BHLUT_CULLED : BHLUT_PLAIN_LIST;
+        return;
+    }
     // A triangle round the axis (behind the hole for both orders, in front of it as well for
     // order 2) maps to an annulus round the Einstein ring: its edges stay arcs of the ring at
     // any depth, so the paper's recursion never ends for it; the paper drops it, this draws
@@ -340,19 +381,11 @@ void main() {
             bhlut_polar_edges(t, k0, k1, k2);
             return;
         }
-        atomicAdd(n_dropped, 1u);
+        bhlut_class[t] = BHLUT_DROPPED;
         return;
     }
     if (kmax == 0 && bhlut_all_tess < 0.5) {
-        // a plain triangle's fragments interpolate its corners' facing (scene_frag.glsl
-        // discards a negative one), so one whose three corners face away draws nothing
-        bool back = bhlut_vshade[i0].w < 0.0 && bhlut_vshade[i1].w < 0.0
-                    && bhlut_vshade[i2].w < 0.0;
-        if (bhlut_cull > 0.5 && (back || bhlut_outside(a.clip, b.clip, c.clip))) {
-            atomicAdd(n_culled, 1u);
-            return;
-        }
-        bhlut_class[t] = BHLUT_PLAIN_LIST;
+        bhlut_class[t] = unseen ? BHLUT_CULLED : BHLUT_PLAIN_LIST;
         return;
     }
     // Near the axis the map bends faster inside a triangle than along its edges: only there
@@ -365,7 +398,6 @@ void main() {
         if (bhlut_order == 2) near = min(near, bhlut_ray_distance(Q[q], axis));
     }
     bhlut_class[t] = BHLUT_TESS_LIST;
-    atomicAdd(depth_sum, uint(kmax));
     bool check = bhlut_sub_check > 0.5 && near < BHLUT_NEAR_AXIS * size;
     float inner = float(1 << kmax) * (check ? -1.0 : 1.0);
     bhlut_levels_all[t] = vec4(float(1 << k0), float(1 << k1), float(1 << k2), inner);
