@@ -322,9 +322,12 @@ class GpuModel:
         self._fmt = (self.vbo, "3f 3f 4f", "in_pos", "in_normal", "in_colour")
         self.vaos = {}
         for o, progs in renderer.programs.items():
-            # no attributes: the vertex stage fetches the stored image and shading by index
-            self.vaos[o, "plain"] = ctx.vertex_array(progs["plain"], [], self.plain[o],
-                                                     index_element_size=4)
+            # the stored image (clip position, then the ok flag after the direction) and
+            # shading as attributes
+            self.vaos[o, "plain"] = ctx.vertex_array(
+                progs["plain"], [(self.vimg[o], "4f 12x 1f 16x", "in_clip", "in_ok"),
+                                 (self.vshade[o], "4f", "in_shade")],
+                self.plain[o], index_element_size=4)
             self.vaos[o, "polar"] = ctx.vertex_array(progs["polar"], [self._fmt], self.polar[o])
             self._tess_vao(o)
 
@@ -332,9 +335,11 @@ class GpuModel:
         ctx, progs = self._renderer.ctx, self._renderer.programs[o]
         if (o, "tess") in self.vaos:
             self.vaos[o, "tess"].release()
-        if self.compute_tess:   # no attributes: the vertex stage fetches by index
-            self.vaos[o, "tess"] = ctx.vertex_array(progs["tess"], [], self.sub_index[o],
-                                                    index_element_size=4)
+        if self.compute_tess:   # a generated vertex's clip position, colour and facing
+            self.vaos[o, "tess"] = ctx.vertex_array(
+                progs["tess"], [(self.sub_verts[o], "4f 4f 1f 12x", "in_clip", "in_colour",
+                                 "in_facing")],
+                self.sub_index[o], index_element_size=4)
         else:
             self.vaos[o, "tess"] = ctx.vertex_array(progs["tess"], [self._fmt], self.tess[o])
 
@@ -691,9 +696,6 @@ class Renderer:
             self.stats_buf.bind_to_storage_buffer(0, offset=s * stride, size=stride)
             model.levels[o].bind_to_storage_buffer(5)
             model.polar_levels[o].bind_to_storage_buffer(14)
-            model.vimg[o].bind_to_storage_buffer(6)
-            model.vshade[o].bind_to_storage_buffer(17)
-            model.sub_verts[o].bind_to_storage_buffer(15)
             for kind, mode, cmd in (("plain", moderngl.TRIANGLES, CMD_PLAIN),
                                     ("tess", tess_mode, CMD_TESS),
                                     ("polar", moderngl.PATCHES, CMD_POLAR)):

@@ -1,7 +1,7 @@
 // Vertex stage: model to world and the vertex's image. Two variants: with BHLUT_PLAIN defined
-// (the plain list: triangles whose edges stay straight on screen) it reads the image and the
-// shading the first compute pass stored (scene_classify.glsl) and feeds the fragment stage
-// (no attributes: the vertex's number is its index); without it it looks the vertex up itself
+// (the plain list: triangles whose edges stay straight on screen) it takes the image and the
+// shading the first compute pass stored (scene_classify.glsl) as its attributes and feeds the
+// fragment stage; without it it looks the vertex up itself
 // and feeds the tessellation stages, which reuse the lookup at the triangle's corners.
 in vec3 in_pos;
 in vec3 in_normal;
@@ -13,8 +13,11 @@ uniform vec4 bhlut_tint;        // the object's colour and temperature, where it
 uniform float bhlut_use_tint;   // 1: bhlut_tint, 0: the model's vertex colours
 
 #ifdef BHLUT_PLAIN
-layout(std430, binding = 6) readonly buffer BhlutVimg { vec4 bhlut_vimg[]; };
-layout(std430, binding = 17) readonly buffer BhlutVshade { vec4 bhlut_vshade[]; };
+// the first compute pass's image and shading of the vertex, fetched as vertex attributes
+// (this driver's vertex fetch is vectorised; a buffer load in the stage runs lane by lane)
+in vec4 in_clip;
+in float in_ok;                 // 1: drawn (outside the horizon)
+in vec4 in_shade;               // shaded colour and facing
 out vec4 te_colour;             // shaded (bhlut_shade.glsl); alpha 0: not drawn
 out float te_facing;
 #else
@@ -28,12 +31,10 @@ out vec4 vs_emit;               // emission direction, and e
 
 void main() {
 #ifdef BHLUT_PLAIN
-    uint i = 3u * uint(gl_VertexID);
-    bool ok = bhlut_vimg[i + 1u].w > 0.5;
-    vec4 sh = bhlut_vshade[gl_VertexID];
-    te_colour = vec4(sh.rgb, ok ? 1.0 : 0.0);
-    te_facing = sh.w;
-    gl_Position = ok ? bhlut_vimg[i] : vec4(0.0, 0.0, 0.0, 1.0);
+    bool ok = in_ok > 0.5;
+    te_colour = vec4(in_shade.rgb, ok ? 1.0 : 0.0);
+    te_facing = in_shade.w;
+    gl_Position = ok ? in_clip : vec4(0.0, 0.0, 0.0, 1.0);
 #else
     vec3 P = (bhlut_model * vec4(in_pos, 1.0)).xyz;
     vec3 n = normalize(bhlut_normal_matrix * in_normal);
