@@ -70,6 +70,8 @@ SUB_VERTEX_GROUPS, SUB_UNIT_GROUPS, SUB_NEED_VERTICES, SUB_NEED_TRIANGLES = 25, 
 EDGE_GROUPS = 34   # ... and of the edge rule's depth search (pass 2b)
 SUB_VERTEX_BYTES, SUB_TRIANGLE_BYTES = 48, 12   # a generated vertex (3 vec4), index triangle
 SUB_PER = 8            # generated vertices or triangles an invocation (scene_subdivide.glsl)
+TEX_WIDTH = 4096        # texels a row of the classifier's textures and images (element i at
+                        # texel i: scene_classify.glsl's bhlut_texel)
 SUB_START = 1 << 15     # the compute tessellator's first capacity (vertices, index triangles)
 SUB_MAX = 1 << 23       # and its largest (400 MB of vertices): beyond, the frame draws no patches
 TESSELLATORS = ("compute", "stages", "geometry")
@@ -118,7 +120,7 @@ def _programs(ctx, tessellator: str = "compute", light_time: bool = False) -> di
         search = ("BHLUT_EDGE_SEARCH 1",) if k == "2b" else ()
         progs[f"pass{k}"] = ctx.compute_shader(
             header(f"BHLUT_PASS {str(k)[0]}", f"BHLUT_BLOCK {COMPACT_BLOCK}",
-                   f"BHLUT_SUB_PER {SUB_PER}", *search, *extra) + _lib() + edge + shade
+                   f"BHLUT_SUB_PER {SUB_PER}", f"BHLUT_TEX_WIDTH {TEX_WIDTH}", *search, *extra) + _lib() + edge + shade
             + shader_source("bhlut_polar.glsl") + shader_source("scene_classify.glsl"))
     for k in (7, 8) if tessellator == "compute" else ():
         progs[f"pass{k}"] = ctx.compute_shader(
@@ -269,6 +271,19 @@ class Frame:
     profile: dict = field(default_factory=dict)  # ms per pass (render(profile=True))
 
 
+def _linear_texture(ctx, rows: np.ndarray, dtype: str):
+    """A 2D texture of TEX_WIDTH texels a row holding `rows` (n, components) in order, row i at
+    texel i (nearest texel: integer formats have no other; fetched by texelFetch or
+    imageLoad)."""
+    n, comps = rows.shape
+    h = max(1, -(-n // TEX_WIDTH))
+    full = np.zeros((h * TEX_WIDTH, comps), rows.dtype)
+    full[:n] = rows
+    tex = ctx.texture((TEX_WIDTH, h), comps, np.ascontiguousarray(full).tobytes(), dtype=dtype)
+    tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+    return tex
+
+
 def edge_lists(faces) -> tuple:
     """Unique edges (m, 2) of a triangle list and, per triangle, the edge opposite each
     corner (n, 3)."""
@@ -285,9 +300,16 @@ class GpuModel:
     outputs (plain and tessellation lists, edge levels, vertex images, edge depths) and the
     vertex arrays drawing them."""
 
-    PER_ORDER = ("plain", "tess", "levels", "vimg", "edge_depth", "marks", "blocks",
+    PER_ORDER = ("plain", "tess", "levels", "vimg", "marks", "blocks",
                  "levels_all", "polar", "polar_levels", "sub_base", "sub_verts", "sub_index",
-                 "edge_fails", "vshade", "vflags")
+                 "edge_fails", "vshade")
+    # what passes 1-3 hand on as images (scene_classify.glsl: image unit, components, dtype,
+    # per vertex or per edge)
+    IMAGES = {"vclip": (0, 4, "f4", "vertices"), "vdir": (1, 4, "f4", "vertices"),
+              "vflags": (2, 1, "u4", "vertices"), "edge_depth": (3, 1, "i4", "edges")}
+    # the model's textures (texture unit); the table is unit 0, the blackbody colours 1, the
+    # sky 2 and 3
+    MODEL_TEXTURES = {"vertex_tex": 4, "edge_tex": 5, "face_tex": 6, "tri_edge_tex": 7}
 
     def __init__(self, renderer, model):
         ctx = renderer.ctx
@@ -302,15 +324,23 @@ class GpuModel:
         edges, tri_edges = edge_lists(model.faces)
         self.edges = int(len(edges))
         self.vbo = ctx.buffer(np.ascontiguousarray(data).tobytes())
-        self.ibo = ctx.buffer(np.ascontiguousarray(model.faces, np.uint32).tobytes())
-        self.edge_buf = ctx.buffer(np.ascontiguousarray(edges, np.uint32).tobytes())
-        self.tri_edges = ctx.buffer(np.ascontiguousarray(tri_edges, np.uint32).tobytes())
+        pad = np.zeros((n, 1), np.uint32)
+        self.vertex_tex = _linear_texture(ctx, np.concatenate(
+            [data[:, 0:3], np.ones((len(data), 1), np.float32), data[:, 3:6],
+             np.zeros((len(data), 1), np.float32), data[:, 6:10]], 1).reshape(-1, 4), "f4")
+        self.edge_tex = _linear_texture(ctx, edges.astype(np.uint32), "u4")
+        self.face_tex = _linear_texture(ctx, np.c_[np.asarray(model.faces, np.uint32), pad], "u4")
+        self.tri_edge_tex = _linear_texture(ctx, np.c_[tri_edges.astype(np.uint32), pad], "u4")
+        for name, (_, comps, dtype, per) in self.IMAGES.items():
+            setattr(self, name, {o: _linear_texture(ctx, np.zeros((getattr(self, per), comps),
+                                                                  dtype), dtype)
+                                 for o in renderer.orders})
         self.blocks_n = (n + COMPACT_BLOCK - 1) // COMPACT_BLOCK
         sizes = {"plain": 12 * n, "tess": 12 * n, "levels": 16 * n, "vimg": 48 * self.vertices,
-                 "edge_depth": 4 * self.edges, "marks": 4 * n, "blocks": 24 * self.blocks_n,
+                 "marks": 4 * n, "blocks": 24 * self.blocks_n,
                  "levels_all": 16 * n, "polar": 36 * n, "polar_levels": 16 * n,
                  "sub_base": 16 * n, "sub_verts": 0, "sub_index": 0, "edge_fails": 4 * self.edges,
-                 "vshade": 16 * self.vertices, "vflags": 4 * self.vertices}
+                 "vshade": 16 * self.vertices}
         self.compute_tess = renderer.tessellator == "compute"
         start = SUB_START if self.compute_tess else 0
         self.sub_caps = {o: (start, start) for o in renderer.orders}   # vertices, triangles
@@ -365,20 +395,28 @@ class GpuModel:
         return [self.vbo, self.tess[order], self.levels[order], self.vimg[order],
                 self.sub_base[order], self.sub_verts[order], self.sub_index[order]]
 
-    def bindings(self, order: int) -> list:
-        """Storage buffers in the binding order of scene_classify.glsl (from binding 1)."""
-        return [self.vbo, self.ibo, self.plain[order], self.tess[order], self.levels[order],
-                self.vimg[order], self.edge_buf, self.tri_edges, self.edge_depth[order],
-                self.marks[order], self.blocks[order], self.levels_all[order], self.polar[order],
-                self.polar_levels[order], self.sub_base[order], self.edge_fails[order],
-                self.vshade[order], self.vflags[order]]
+    def bindings(self, order: int) -> dict:
+        """{binding: storage buffer} of scene_classify.glsl."""
+        return {3: self.plain[order], 4: self.tess[order], 5: self.levels[order],
+                6: self.vimg[order], 10: self.marks[order], 11: self.blocks[order],
+                12: self.levels_all[order], 13: self.polar[order], 14: self.polar_levels[order],
+                15: self.sub_base[order], 16: self.edge_fails[order], 17: self.vshade[order]}
+
+    def bind_classify(self, order: int) -> None:
+        """The storage buffers, textures and images of scene_classify.glsl."""
+        for k, b in self.bindings(order).items():
+            b.bind_to_storage_buffer(k)
+        for name, unit in self.MODEL_TEXTURES.items():
+            getattr(self, name).use(unit)
+        for name, (unit, *_) in self.IMAGES.items():
+            getattr(self, name)[order].bind_to_image(unit, read=True, write=True)
 
     def release(self):
         for vao in self.vaos.values():
             vao.release()
-        for b in (self.vbo, self.ibo, self.edge_buf, self.tri_edges):
+        for b in (self.vbo, *(getattr(self, t) for t in self.MODEL_TEXTURES)):
             b.release()
-        for name in self.PER_ORDER:
+        for name in (*self.PER_ORDER, *self.IMAGES):
             for b in getattr(self, name).values():
                 b.release()
 
@@ -436,6 +474,8 @@ class Renderer:
                 put(prog, "bhlut_bb_log_range", rng)
                 put(prog, "bhlut_table", 0)
                 put(prog, "bhlut_blackbody", 1)
+                for name, unit in GpuModel.MODEL_TEXTURES.items():
+                    put(prog, f"bhlut_{name}", unit)
         head = header()
         # the background with a sky, and compiled for the flat colour alone (llvmpipe runs
         # every branch of a 4x4 pixel block, so the flat colour paid for the sky's code:
@@ -658,8 +698,7 @@ class Renderer:
             progs, model = self.programs[o], items[i].model
             self.textures[o].use(0)
             self.stats_buf.bind_to_storage_buffer(0, offset=s * stride, size=stride)
-            for j, b in enumerate(model.bindings(o)):
-                b.bind_to_storage_buffer(j + 1)
+            model.bind_classify(o)
             nb = model.blocks_n
             lanes = (nb + 7) // 8   # passes 4 and 6: one invocation a block, 8 a workgroup
             put(progs["pass5"], "bhlut_sub_vcap", model.sub_caps[o][0])

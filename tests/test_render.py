@@ -278,7 +278,7 @@ def test_edge_rule_matches_host_twin(gl, renderers, render_table):
     r = renderers(size, orders=(1,))
     mesh = r.upload(model)
     frame = r.render(cam, [DrawItem(mesh, m)], stats=True)
-    gpu = np.frombuffer(mesh.edge_depth[1].read(), np.int32)
+    gpu = np.frombuffer(mesh.edge_depth[1].read(), np.int32)[:mesh.edges]   # (a texture)
     edges, _ = edge_lists(model.faces)
     W = (np.c_[model.vertices, np.ones(len(model.vertices))] @ m.T)[:, :3]
     A, B = W[edges[:, 0]], W[edges[:, 1]]

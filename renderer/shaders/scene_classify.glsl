@@ -69,17 +69,38 @@ layout(std430, binding = 0) buffer BhlutStats {
     uint edge_groups[3];
     uint edge_fails;
 };
-layout(std430, binding = 1) readonly buffer BhlutVerts { float bhlut_verts[]; };  // 10 a vertex
-layout(std430, binding = 2) readonly buffer BhlutFaces { uint bhlut_faces[]; };
+// The model (static: uploaded once) and what passes 1-3 hand on, as textures and images of
+// BHLUT_TEX_WIDTH texels a row, element i at texel i (bhlut_texel): this driver loads a storage
+// buffer's value lane by lane (about 8 ns each), a texel for all lanes at once (1-2 ns).
+// The model: per vertex 3 texels, (position, 1), (normal, 0), (linear RGB, temperature);
+// per edge its two vertices; per triangle its three vertices and its three edges (edge e
+// opposite corner e).
+uniform sampler2D bhlut_vertex_tex;
+uniform usampler2D bhlut_edge_tex;
+uniform usampler2D bhlut_face_tex;
+uniform usampler2D bhlut_tri_edge_tex;
+#if BHLUT_PASS <= 3
+// per vertex (pass 1): its clip position; its direction and ok flag (as in bhlut_vimg); its
+// flags (BHLUT_V_*); per edge (passes 2 and 2b): its depth
+layout(rgba32f, binding = 0) uniform image2D bhlut_vclip_img;
+layout(rgba32f, binding = 1) uniform image2D bhlut_vdir_img;
+layout(r32ui, binding = 2) uniform uimage2D bhlut_vflags_img;
+layout(r32i, binding = 3) uniform iimage2D bhlut_edge_depth_img;
+#endif
+
+ivec2 bhlut_texel(uint i) {
+    return ivec2(int(i % uint(BHLUT_TEX_WIDTH)), int(i / uint(BHLUT_TEX_WIDTH)));
+}
+
+uvec3 bhlut_face(uint t) {
+    return texelFetch(bhlut_face_tex, bhlut_texel(t), 0).xyz;
+}
 #if BHLUT_PASS == 6
 layout(std430, binding = 3) writeonly buffer BhlutPlain { uint bhlut_plain[]; };
 layout(std430, binding = 4) writeonly buffer BhlutTess { uint bhlut_tess[]; };
 layout(std430, binding = 5) writeonly buffer BhlutLevels { vec4 bhlut_levels[]; };
 #endif
 layout(std430, binding = 6) buffer BhlutVimg { vec4 bhlut_vimg[]; };  // clip, (dir, ok), (emit, shift)
-layout(std430, binding = 7) readonly buffer BhlutEdges { uint bhlut_edges[]; };  // 2 an edge
-layout(std430, binding = 8) readonly buffer BhlutTriEdges { uint bhlut_tri_edges[]; };
-layout(std430, binding = 9) buffer BhlutEdgeDepth { int bhlut_edge_depths[]; };
 layout(std430, binding = 10) buffer BhlutClass { uint bhlut_class[]; };   // a triangle's list
 layout(std430, binding = 11) buffer BhlutBlocks { uint bhlut_blocks[]; }; // 3 a block
 layout(std430, binding = 12) buffer BhlutLevelsAll { vec4 bhlut_levels_all[]; };
@@ -97,12 +118,8 @@ uniform mat3 bhlut_normal_matrix;
 uniform vec4 bhlut_tint;
 uniform float bhlut_use_tint;
 #endif
-#if BHLUT_PASS <= 3
-// a vertex's flags (pass 1; BHLUT_V_*): what passes 2 and 3 need of its image and shading
-// in one word (this driver loads a buffer value lane by lane: a triangle's three stored
-// images and shadings were 3 x 12 loads, most of pass 3's time)
-layout(std430, binding = 18) buffer BhlutVflags { uint bhlut_vflags[]; };
-#endif
+// a vertex's flags (pass 1, bhlut_vflags_img): what pass 3 needs of its image and shading
+// in one word
 const uint BHLUT_V_OK = 1u;         // drawn (outside the horizon)
 const uint BHLUT_V_OUT = 62u;       // beyond the clip planes x = w, x = -w, y = w, y = -w, and
                                     // w <= 0 (bits 1-5): a triangle all of whose corners are
@@ -135,19 +152,24 @@ uniform uint bhlut_sub_tcap;
 // triangles checked by the geometry stage
 const float BHLUT_NEAR_AXIS = 16.0;
 
-vec3 bhlut_vertex(uint i) {
-    uint b = 10u * i;
-    return (bhlut_model * vec4(bhlut_verts[b], bhlut_verts[b + 1u], bhlut_verts[b + 2u], 1.0)).xyz;
+vec4 bhlut_model_texel(uint i, uint k) {   // texel k of vertex i in bhlut_vertex_tex
+    return texelFetch(bhlut_vertex_tex, bhlut_texel(3u * i + k), 0);
 }
 
+vec3 bhlut_vertex(uint i) {
+    return (bhlut_model * vec4(bhlut_model_texel(i, 0u).xyz, 1.0)).xyz;
+}
+
+#if BHLUT_PASS <= 3
 BhlutImage bhlut_stored(uint i) {
     BhlutImage im;
-    im.clip = bhlut_vimg[3u * i];
-    vec4 d = bhlut_vimg[3u * i + 1u];
+    im.clip = imageLoad(bhlut_vclip_img, bhlut_texel(i));
+    vec4 d = imageLoad(bhlut_vdir_img, bhlut_texel(i));
     im.dir = d.xyz;
     im.ok = d.w > 0.5;
     return im;
 }
+#endif
 
 // Does the half-line from the hole's centre along d pierce triangle abc (Moller-Trumbore)?
 bool bhlut_pierced(vec3 a, vec3 b, vec3 c, vec3 d) {
@@ -284,7 +306,8 @@ void main() {
     for (uint k = t0; k < t1; ++k) {
         uint m = bhlut_class[k];
         if (m == BHLUT_NONE || m >= BHLUT_CULLED) continue;
-        uint i0 = bhlut_faces[3u * k], i1 = bhlut_faces[3u * k + 1u], i2 = bhlut_faces[3u * k + 2u];
+        uvec3 f = bhlut_face(k);
+        uint i0 = f.x, i1 = f.y, i2 = f.z;
         if (m == BHLUT_PLAIN_LIST) {
             bhlut_plain[3u * np] = i0;
             bhlut_plain[3u * np + 1u] = i1;
@@ -318,46 +341,54 @@ void main() {
 #if BHLUT_PASS == 1
     vec3 P = bhlut_vertex(t);
     BhlutImage im = bhlut_image(P);
+    vec4 dir_ok = vec4(im.dir, im.ok ? 1.0 : 0.0);
     bhlut_vimg[3u * t] = im.clip;
-    bhlut_vimg[3u * t + 1u] = vec4(im.dir, im.ok ? 1.0 : 0.0);
+    bhlut_vimg[3u * t + 1u] = dir_ok;
+    imageStore(bhlut_vclip_img, bhlut_texel(t), im.clip);
+    imageStore(bhlut_vdir_img, bhlut_texel(t), dir_ok);
     float shift = bhlut_shift(P, im);
     bhlut_vimg[3u * t + 2u] = vec4(im.emit, shift);
-    uint b = 10u * t;
-    vec3 n = normalize(bhlut_normal_matrix * vec3(bhlut_verts[b + 3u], bhlut_verts[b + 4u],
-                                                  bhlut_verts[b + 5u]));
-    vec4 c = bhlut_use_tint > 0.5 ? bhlut_tint : vec4(bhlut_verts[b + 6u], bhlut_verts[b + 7u],
-                                                      bhlut_verts[b + 8u], bhlut_verts[b + 9u]);
+    vec3 n = normalize(bhlut_normal_matrix * bhlut_model_texel(t, 1u).xyz);
+    vec4 c = bhlut_use_tint > 0.5 ? bhlut_tint : bhlut_model_texel(t, 2u);
     float facing = bhlut_facing(n, im.emit, P);
     bhlut_vshade[t] = vec4(bhlut_shade(P, n, c, im.emit, shift, im.ok).rgb, facing);
     vec4 q = im.clip;
-    bhlut_vflags[t] = (im.ok ? BHLUT_V_OK : 0u) | (q.x > q.w ? 2u : 0u) | (q.x < -q.w ? 4u : 0u)
-                      | (q.y > q.w ? 8u : 0u) | (q.y < -q.w ? 16u : 0u) | (q.w <= 0.0 ? 32u : 0u)
-                      | (facing < 0.0 ? BHLUT_V_BACK : 0u) | bhlut_axis_sides(P);
+    uint flags = (im.ok ? BHLUT_V_OK : 0u) | (q.x > q.w ? 2u : 0u) | (q.x < -q.w ? 4u : 0u)
+                 | (q.y > q.w ? 8u : 0u) | (q.y < -q.w ? 16u : 0u) | (q.w <= 0.0 ? 32u : 0u)
+                 | (facing < 0.0 ? BHLUT_V_BACK : 0u) | bhlut_axis_sides(P);
+    imageStore(bhlut_vflags_img, bhlut_texel(t), uvec4(flags));
 #elif BHLUT_PASS == 2 && defined(BHLUT_EDGE_SEARCH)
     // pass 2b: the depth search for the edges pass 2 found bent
     if (t >= edge_fails) return;
     uint e = bhlut_edge_fails[t];
-    uint a = bhlut_edges[2u * e], b = bhlut_edges[2u * e + 1u];
-    bhlut_edge_depths[e] = bhlut_edge_depth(bhlut_vertex(a), bhlut_vertex(b), bhlut_stored(a),
-                                            bhlut_stored(b));
+    uvec2 ab = texelFetch(bhlut_edge_tex, bhlut_texel(e), 0).xy;
+    uint a = ab.x, b = ab.y;
+    imageStore(bhlut_edge_depth_img, bhlut_texel(e),
+               ivec4(bhlut_edge_depth(bhlut_vertex(a), bhlut_vertex(b), bhlut_stored(a),
+                                      bhlut_stored(b))));
 #elif BHLUT_PASS == 2
-    uint a = bhlut_edges[2u * t], b = bhlut_edges[2u * t + 1u];
+    uvec2 ab = texelFetch(bhlut_edge_tex, bhlut_texel(t), 0).xy;
+    uint a = ab.x, b = ab.y;
     if (bhlut_edge_straight(bhlut_vertex(a), bhlut_vertex(b), bhlut_stored(a), bhlut_stored(b))) {
-        bhlut_edge_depths[t] = 0;
+        imageStore(bhlut_edge_depth_img, bhlut_texel(t), ivec4(0));
     } else {
         uint i = atomicAdd(edge_fails, 1u);
         bhlut_edge_fails[i] = t;
         atomicMax(edge_groups[0], i / 64u + 1u);
     }
 #elif BHLUT_PASS == 3
-    uint i0 = bhlut_faces[3u * t], i1 = bhlut_faces[3u * t + 1u], i2 = bhlut_faces[3u * t + 2u];
-    uint f0 = bhlut_vflags[i0], f1 = bhlut_vflags[i1], f2 = bhlut_vflags[i2];
+    uvec3 f = bhlut_face(t);
+    uint i0 = f.x, i1 = f.y, i2 = f.z;
+    uint f0 = imageLoad(bhlut_vflags_img, bhlut_texel(i0)).x;
+    uint f1 = imageLoad(bhlut_vflags_img, bhlut_texel(i1)).x;
+    uint f2 = imageLoad(bhlut_vflags_img, bhlut_texel(i2)).x;
     uint all3 = f0 & f1 & f2;   // a flag all three corners have
     if (((f0 | f1 | f2) & BHLUT_V_OK) == 0u) { bhlut_class[t] = BHLUT_CULLED; return; }
     // edge e is opposite corner e (GL's outer tessellation level order)
-    int k0 = bhlut_edge_depths[bhlut_tri_edges[3u * t]];
-    int k1 = bhlut_edge_depths[bhlut_tri_edges[3u * t + 1u]];
-    int k2 = bhlut_edge_depths[bhlut_tri_edges[3u * t + 2u]];
+    uvec3 te = texelFetch(bhlut_tri_edge_tex, bhlut_texel(t), 0).xyz;
+    int k0 = imageLoad(bhlut_edge_depth_img, bhlut_texel(te.x)).x;
+    int k1 = imageLoad(bhlut_edge_depth_img, bhlut_texel(te.y)).x;
+    int k2 = imageLoad(bhlut_edge_depth_img, bhlut_texel(te.z)).x;
     int kmax = max(k0, max(k1, k2));
     // Wholly outside one clip plane, or (a plain triangle's fragments interpolate its corners'
     // facing, which scene_frag.glsl discards where negative) facing away at all three corners:
