@@ -52,6 +52,15 @@ def set_mesh_uniforms(prog, table, order: int) -> None:
         set_uniform(prog, name, value)
 
 
+def layer_defines(table, order: int) -> tuple:
+    """`#define`s that compile the layer's mapping, base, interpolation and viewer-texel count
+    into bhlut_lookup.glsl (the renderer's programs: one table each) in place of uniforms, so
+    the lookup carries no branch on them; the same values either way."""
+    lay = table.layer(order)
+    return (f"BHLUT_LAYER_MAPPING {lay.mapping.code}", f"BHLUT_LAYER_BASE {lay.base.code}",
+            f"BHLUT_LAYER_INTERP {lay.interpolation.code}", f"BHLUT_LAYER_NV {lay.grid.nv}")
+
+
 def upload_table(ctx, table, order: int, *, linear: bool = True):
     """A 3D RGBA32F texture of one order (width nt, height nu, depth nv), clamped to edge."""
     g = table.mesh(order)[0]
@@ -65,12 +74,14 @@ def upload_table(ctx, table, order: int, *, linear: bool = True):
     return tex
 
 
-def gpu_lookup(ctx, table, order: int, v, p, theta):
+def gpu_lookup(ctx, table, order: int, v, p, theta, *, compiled: bool = False):
     """Texture coordinates, shader lookup, and the fixed-function `texture()` value minus the
-    texelFetch trilinear one (bhlut_trilinear), float32."""
+    texelFetch trilinear one (bhlut_trilinear), float32. `compiled`: the layer's codes compiled
+    in (`layer_defines`, as the renderer does) instead of set as uniforms."""
     v, p, theta = np.broadcast_arrays(*(np.asarray(x, np.float32) for x in (v, p, theta)))
     n = v.size
-    src = header() + _COMPUTE % shader_source("bhlut_lookup.glsl")
+    defines = layer_defines(table, order) if compiled else ()
+    src = header(*defines) + _COMPUTE % shader_source("bhlut_lookup.glsl")
     prog = ctx.compute_shader(src)
     set_mesh_uniforms(prog, table, order)
     tex = upload_table(ctx, table, order)

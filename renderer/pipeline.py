@@ -52,7 +52,7 @@ from .camera import Camera
 from .model import outward
 from .project import perpendicular
 from .gl import create_context, header, set_uniform, shader_source
-from .lookup_gpu import set_mesh_uniforms, upload_table
+from .lookup_gpu import layer_defines, set_mesh_uniforms, upload_table
 
 COMPACT_BLOCK = 256  # triangles a block of the list compaction (scene_classify.glsl)
 MAX_DEPTH = 6        # edges of at most 2^6 = 64 parts (GL's guaranteed tessellation limit)
@@ -83,10 +83,12 @@ def _lib() -> str:
             + shader_source("bhlut_project.glsl"))
 
 
-def _programs(ctx, tessellator: str = "compute", light_time: bool = False) -> dict:
+def _programs(ctx, tessellator: str = "compute", light_time: bool = False,
+              layer: tuple = ()) -> dict:
     """The programs of one ray order: the compute passes (1-6 classify, 7-8 the compute
-    tessellator), and the draws: "plain", "polar" and the tessellation list's "tess"."""
-    extra = ("BHLUT_LIGHT_TIME 1",) if light_time else ()
+    tessellator), and the draws: "plain", "polar" and the tessellation list's "tess".
+    `layer`: the order's table layer compiled in (`lookup_gpu.layer_defines`)."""
+    extra = (*layer, *(("BHLUT_LIGHT_TIME 1",) if light_time else ()))
     head = header(*extra)
     lib = head + _lib()
     shade = shader_source("bhlut_shade.glsl")
@@ -116,15 +118,18 @@ def _programs(ctx, tessellator: str = "compute", light_time: bool = False) -> di
                              tess_evaluation_shader=polar + shade
                              + shader_source("scene_polar_tese.glsl"),
                              fragment_shader=frag)}
+    model_tex = shader_source("bhlut_model_tex.glsl")
     for k in (1, 2, "2b", 3, 4, 5, 6):
         search = ("BHLUT_EDGE_SEARCH 1",) if k == "2b" else ()
         progs[f"pass{k}"] = ctx.compute_shader(
             header(f"BHLUT_PASS {str(k)[0]}", f"BHLUT_BLOCK {COMPACT_BLOCK}",
-                   f"BHLUT_SUB_PER {SUB_PER}", f"BHLUT_TEX_WIDTH {TEX_WIDTH}", *search, *extra) + _lib() + edge + shade
-            + shader_source("bhlut_polar.glsl") + shader_source("scene_classify.glsl"))
+                   f"BHLUT_SUB_PER {SUB_PER}", f"BHLUT_TEX_WIDTH {TEX_WIDTH}", *search, *extra)
+            + _lib() + edge + shade + shader_source("bhlut_polar.glsl") + model_tex
+            + shader_source("scene_classify.glsl"))
     for k in (7, 8) if tessellator == "compute" else ():
         progs[f"pass{k}"] = ctx.compute_shader(
-            header(f"BHLUT_PASS {k}", f"BHLUT_SUB_PER {SUB_PER}", *extra) + _lib() + edge + shade
+            header(f"BHLUT_PASS {k}", f"BHLUT_SUB_PER {SUB_PER}", f"BHLUT_TEX_WIDTH {TEX_WIDTH}",
+                   *extra) + _lib() + edge + shade + model_tex
             + shader_source("scene_subdivide.glsl"))
     return progs
 
@@ -390,10 +395,11 @@ class GpuModel:
         self._tess_vao(order)
         return True
 
-    def sub_bindings(self, order: int) -> list:
-        """Storage buffers in the binding order of scene_subdivide.glsl (from binding 1)."""
-        return [self.vbo, self.tess[order], self.levels[order], self.vimg[order],
-                self.sub_base[order], self.sub_verts[order], self.sub_index[order]]
+    def sub_bindings(self, order: int) -> dict:
+        """{binding: storage buffer} of scene_subdivide.glsl (its textures and images are
+        those `bind_classify` bound)."""
+        return {2: self.tess[order], 3: self.levels[order], 4: self.vimg[order],
+                5: self.sub_base[order], 6: self.sub_verts[order], 7: self.sub_index[order]}
 
     def bindings(self, order: int) -> dict:
         """{binding: storage buffer} of scene_classify.glsl."""
@@ -454,7 +460,8 @@ class Renderer:
             raise ValueError(f"tessellator must be one of {TESSELLATORS}, got {tessellator!r}")
         self.tessellator = tessellator
         self.indirect = bool(indirect)
-        self.programs = {o: _programs(ctx, tessellator, light_time) for o in self.orders}
+        self.programs = {o: _programs(ctx, tessellator, light_time, layer_defines(table, o))
+                         for o in self.orders}
         self.textures = {o: upload_table(ctx, table, o, linear=False) for o in self.orders}
         rgb, rng = colour.table()
         self.blackbody = ctx.texture((len(rgb), 1), 3, rgb.tobytes(), dtype="f4")
@@ -717,8 +724,8 @@ class Renderer:
                         prog.run(group_x=(count + 63) // 64 if groups is None else groups)
                     ctx.memory_barrier()
             if model.compute_tess:   # the compute tessellator, sized by pass 5 (indirect)
-                for j, b in enumerate(model.sub_bindings(o)):
-                    b.bind_to_storage_buffer(j + 1)
+                for k, b in model.sub_bindings(o).items():
+                    b.bind_to_storage_buffer(k)
                 for k, at in ((7, SUB_VERTEX_GROUPS), (8, SUB_UNIT_GROUPS)):
                     prog = progs[f"pass{k}"]
                     set_object(prog, i)

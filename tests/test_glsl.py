@@ -142,3 +142,34 @@ def test_older_encodings_agree_with_jax(gl):
             seen |= {lay.mapping, lay.base, lay.interpolation}
             _assert_matches_sample(gl, table, order, v, p, t)
     assert {Base.RAW, Base.FLAT, Base.SHADOW} <= seen
+
+
+def test_layer_compiled_in_gives_the_uniform_lookup(gl, small_table):
+    """The renderer compiles each order's layer (mapping, base, interpolation, viewer-texel
+    count: `layer_defines`) into the lookup instead of branching on uniforms; over every kind
+    of layer here (the default encoding, a viewer slice, both read-only presets) the texture
+    coordinates and gamma, d, e must be the uniform version's bit for bit, and psi within
+    2 float32 ulps of pi (4.8e-7 rad): GLSL lets the compiler fuse a multiply and an add
+    (nothing is `precise`), and with the branch gone it fuses the sum of the stored psi and
+    its base (each at most pi) differently (seen: 1 ulp of the sum, in a quarter of the
+    samples of some layers)."""
+    import bhlut
+
+    prm = bhlut.MeshParams(v_c=0.3, v_k=2.0, u_c=0.5, u_k=4.0, t_c=0.0, t_k=3.0)
+    tables = [small_table, bhlut.at_viewer(small_table.layers.values(), 7.5, refine=0,
+                                           progress=False)]
+    tables += [bhlut.build(bhlut.Grid(8, 32, 32), prm, (1, 2), encoding=enc, progress=False)
+               for enc in ("flat1", "flat1cv-rel2")]
+    v, p, t = _samples(5_000, 8)
+    kinds = set()
+    for table in tables:
+        for order in (1, 2):
+            lay = table.layer(order)
+            kinds.add((lay.mapping, lay.base, lay.interpolation, lay.grid.nv == 1))
+            vv = np.full_like(v, lay.viewer[0]) if lay.grid.nv == 1 else v
+            tc_u, val_u, _ = gpu_lookup(gl, table, order, vv, p, t)
+            tc_c, val_c, _ = gpu_lookup(gl, table, order, vv, p, t, compiled=True)
+            assert np.array_equal(tc_u, tc_c)
+            assert np.array_equal(val_u[:, 1:], val_c[:, 1:])
+            assert np.max(np.abs(val_u[:, 0] - val_c[:, 0])) <= 2 * np.spacing(np.float32(np.pi))
+    assert len(kinds) >= 4

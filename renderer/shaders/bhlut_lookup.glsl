@@ -20,9 +20,22 @@ uniform vec3 bhlut_warp_b0;  // and ends
 uniform vec3 bhlut_warp_b1;
 uniform vec2 bhlut_l_range;  // log(v - 1) at the first and last viewer texel (equal: a slice)
 uniform ivec3 bhlut_size;    // (nt, nu, nv)
+#ifdef BHLUT_LAYER_MAPPING
+// The layer's codes compiled in (renderer.lookup_gpu.layer_defines, the renderer's programs):
+// this driver runs both sides of a branch for every lane, so a branch on a uniform cost the
+// lookup the code of every mapping, base and interpolation (88 against 55 ns a lookup).
+const int bhlut_mapping = BHLUT_LAYER_MAPPING;
+const int bhlut_base = BHLUT_LAYER_BASE;
+const int bhlut_interp = BHLUT_LAYER_INTERP;
+const bool bhlut_slice = BHLUT_LAYER_NV == 1;   // a viewer slice, nv = 1
+const bool bhlut_nv3 = BHLUT_LAYER_NV > 2;      // three viewer texels or more
+#else
 uniform int bhlut_mapping;   // plane mapping: BHLUT_MAPPING_A1 (u, theta_c), _REL (y, theta)
 uniform int bhlut_base;      // psi stored minus: BHLUT_BASE_RAW, _FLAT, _SHADOW, _BENT
 uniform int bhlut_interp;    // BHLUT_INTERPOLATION_LINEAR, _CUBIC_V, _CUBIC_V_EX
+#define bhlut_slice (bhlut_size.z == 1)
+#define bhlut_nv3 (bhlut_size.z > 2)
+#endif
 
 const float BHLUT_PI = 3.14159265358979;
 
@@ -97,7 +110,7 @@ vec3 bhlut_texcoord(float v, float p, float theta) {
     }
     // (a viewer slice, nv = 1, has its one texel at any viewer coordinate: no warp)
     vec3 s = vec3(bhlut_warp2(clamp(t01, 0.0, 1.0), 2), bhlut_warp2(u, 1),
-                  bhlut_size.z == 1 ? 0.0 : bhlut_warp2(clamp(l01, 0.0, 1.0), 0));
+                  bhlut_slice ? 0.0 : bhlut_warp2(clamp(l01, 0.0, 1.0), 0));
     vec3 n = vec3(bhlut_size);
     return (0.5 + clamp(s, 0.0, 1.0) * (n - 1.0)) / n;
 }
@@ -122,7 +135,7 @@ vec4 bhlut_trilinear(sampler3D tex, vec3 tc) {
     ivec3 i0 = clamp(ivec3(i0f), ivec3(0), hi);
     ivec3 i1 = clamp(ivec3(i0f) + 1, ivec3(0), hi);
     vec4 b0 = bhlut_plane(tex, i0.xy, i1.xy, f.xy, i0.z);
-    if (bhlut_size.z == 1) return b0;
+    if (bhlut_slice) return b0;
     return b0 * (1.0 - f.z) + bhlut_plane(tex, i0.xy, i1.xy, f.xy, i1.z) * f.z;
 }
 
@@ -159,10 +172,9 @@ vec4 bhlut_cubic_v(sampler3D tex, vec3 tc, bool ends) {
 vec4 bhlut_interpolate(sampler3D tex, vec3 tc) {
     // (a viewer slice, nv = 1, is bilinear either way: the four-fetch path; "cubic-v-ex" needs
     // three slices, with two it clamps as "cubic-v")
-    if (bhlut_interp == BHLUT_INTERPOLATION_LINEAR || bhlut_size.z == 1)
+    if (bhlut_interp == BHLUT_INTERPOLATION_LINEAR || bhlut_slice)
         return bhlut_trilinear(tex, tc);
-    return bhlut_cubic_v(tex, tc, bhlut_interp == BHLUT_INTERPOLATION_CUBIC_V_EX
-                                  && bhlut_size.z > 2);
+    return bhlut_cubic_v(tex, tc, bhlut_interp == BHLUT_INTERPOLATION_CUBIC_V_EX && bhlut_nv3);
 }
 
 // e = nu_observed / nu_emitted for a static emitter at p and a static viewer at v.

@@ -18,7 +18,7 @@
 //    same scene rendered differently at thousands of pixels from run to run. With the compute
 //    tessellator (scene_subdivide.glsl) passes 4-6 also lay out its output: per tessellation-list
 //    triangle its generated vertices, index triangles and work units, offsets in the same order.
-// Include after bhlut_polar.glsl.
+// Include after bhlut_polar.glsl and bhlut_model_tex.glsl.
 #if BHLUT_PASS == 5
 layout(local_size_x = 1) in;
 #elif BHLUT_PASS >= 4
@@ -69,28 +69,15 @@ layout(std430, binding = 0) buffer BhlutStats {
     uint edge_groups[3];
     uint edge_fails;
 };
-// The model (static: uploaded once) and what passes 1-3 hand on, as textures and images of
-// BHLUT_TEX_WIDTH texels a row, element i at texel i (bhlut_texel): this driver loads a storage
-// buffer's value lane by lane (about 8 ns each), a texel for all lanes at once (1-2 ns).
-// The model: per vertex 3 texels, (position, 1), (normal, 0), (linear RGB, temperature);
-// per edge its two vertices; per triangle its three vertices and its three edges (edge e
-// opposite corner e).
-uniform sampler2D bhlut_vertex_tex;
-uniform usampler2D bhlut_edge_tex;
-uniform usampler2D bhlut_face_tex;
-uniform usampler2D bhlut_tri_edge_tex;
 #if BHLUT_PASS <= 3
-// per vertex (pass 1): its clip position; its direction and ok flag (as in bhlut_vimg); its
-// flags (BHLUT_V_*); per edge (passes 2 and 2b): its depth
+// What passes 1-3 hand on, as images laid out as bhlut_model_tex.glsl's textures (loaded for
+// all lanes at once): per vertex (pass 1) its clip position, its direction and ok flag (as in
+// bhlut_vimg), its flags (BHLUT_V_*); per edge (passes 2 and 2b) its depth.
 layout(rgba32f, binding = 0) uniform image2D bhlut_vclip_img;
 layout(rgba32f, binding = 1) uniform image2D bhlut_vdir_img;
 layout(r32ui, binding = 2) uniform uimage2D bhlut_vflags_img;
 layout(r32i, binding = 3) uniform iimage2D bhlut_edge_depth_img;
 #endif
-
-ivec2 bhlut_texel(uint i) {
-    return ivec2(int(i % uint(BHLUT_TEX_WIDTH)), int(i / uint(BHLUT_TEX_WIDTH)));
-}
 
 uvec3 bhlut_face(uint t) {
     return texelFetch(bhlut_face_tex, bhlut_texel(t), 0).xyz;
@@ -151,10 +138,6 @@ uniform uint bhlut_sub_tcap;
 // a tessellated triangle closer to the axis than this many times its size has its generated
 // triangles checked by the geometry stage
 const float BHLUT_NEAR_AXIS = 16.0;
-
-vec4 bhlut_model_texel(uint i, uint k) {   // texel k of vertex i in bhlut_vertex_tex
-    return texelFetch(bhlut_vertex_tex, bhlut_texel(3u * i + k), 0);
-}
 
 vec3 bhlut_vertex(uint i) {
     return (bhlut_model * vec4(bhlut_model_texel(i, 0u).xyz, 1.0)).xyz;

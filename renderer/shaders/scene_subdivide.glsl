@@ -19,16 +19,18 @@
 // one a generated triangle: its index triangles (and near the axis the rule, and the extra
 // points' colours). The layout (offsets per list triangle) comes from passes 4-6, the
 // invocation counts from pass 5 through indirect dispatch: nothing is read back.
-// Include after bhlut_edge.glsl and bhlut_shade.glsl.
+// Include after bhlut_edge.glsl, bhlut_shade.glsl and bhlut_model_tex.glsl.
 layout(local_size_x = 64) in;
 
 layout(std430, binding = 0) buffer BhlutStats { uint bhlut_stats[]; };  // see scene_classify
 const uint BHLUT_STAT_TESSELLATED = 1u, BHLUT_STAT_SUB_DRAWN = 6u, BHLUT_STAT_SUB_DROPPED = 7u,
            BHLUT_STAT_SUB_CUT = 9u, BHLUT_STAT_SUB_NEED_VERTICES = 31u, BHLUT_STAT_SUB_UNITS = 33u;
-layout(std430, binding = 1) readonly buffer BhlutVerts { float bhlut_verts[]; };  // 10 a vertex
 layout(std430, binding = 2) readonly buffer BhlutTess { uint bhlut_tess[]; };     // 3 a triangle
 layout(std430, binding = 3) readonly buffer BhlutLevels { vec4 bhlut_levels[]; };
 layout(std430, binding = 4) readonly buffer BhlutVimg { vec4 bhlut_vimg[]; };
+// pass 1's clip positions and directions (scene_classify.glsl), as images
+layout(rgba32f, binding = 0) readonly uniform image2D bhlut_vclip_img;
+layout(rgba32f, binding = 1) readonly uniform image2D bhlut_vdir_img;
 layout(std430, binding = 5) readonly buffer BhlutSubBase { uvec4 bhlut_sub_base[]; };
 // 3 a generated vertex: clip position, shaded colour (alpha 0: not drawn), (facing, ok, 0, 0)
 layout(std430, binding = 6) buffer BhlutSub { vec4 bhlut_sub[]; };
@@ -57,8 +59,7 @@ struct BhlutPatch {
 };
 
 vec3 bhlut_world(uint i) {
-    uint b = 10u * i;
-    return (bhlut_model * vec4(bhlut_verts[b], bhlut_verts[b + 1u], bhlut_verts[b + 2u], 1.0)).xyz;
+    return (bhlut_model * vec4(bhlut_model_texel(i, 0u).xyz, 1.0)).xyz;
 }
 
 // The list triangle whose range of generated vertices (c = 0) or work units (c = 2) holds g.
@@ -182,15 +183,11 @@ vec3 bhlut_grid_world(BhlutPatch T, uvec3 k) {
 }
 
 vec3 bhlut_normal(uint i) {
-    uint b = 10u * i + 3u;
-    return normalize(bhlut_normal_matrix * vec3(bhlut_verts[b], bhlut_verts[b + 1u],
-                                                bhlut_verts[b + 2u]));
+    return normalize(bhlut_normal_matrix * bhlut_model_texel(i, 1u).xyz);
 }
 
 vec4 bhlut_colour(uint i) {
-    uint b = 10u * i + 6u;
-    return bhlut_use_tint > 0.5 ? bhlut_tint
-        : vec4(bhlut_verts[b], bhlut_verts[b + 1u], bhlut_verts[b + 2u], bhlut_verts[b + 3u]);
+    return bhlut_use_tint > 0.5 ? bhlut_tint : bhlut_model_texel(i, 2u);
 }
 
 #if BHLUT_PASS == 7
@@ -221,8 +218,8 @@ void bhlut_generated_vertex(BhlutPatch T, uint g) {
     float shift;
     if (corner >= 0) {   // the corner's lookup from pass 1: the same point as the plain list's
         uint i = 3u * T.id[corner];
-        img.clip = bhlut_vimg[i];
-        vec4 d = bhlut_vimg[i + 1u];
+        img.clip = imageLoad(bhlut_vclip_img, bhlut_texel(T.id[corner]));
+        vec4 d = imageLoad(bhlut_vdir_img, bhlut_texel(T.id[corner]));
         img.dir = d.xyz;
         img.ok = d.w > 0.5;
         img.emit = bhlut_vimg[i + 2u].xyz;
