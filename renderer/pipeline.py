@@ -289,6 +289,13 @@ def _linear_texture(ctx, rows: np.ndarray, dtype: str):
     return tex
 
 
+def _sub_image(ctx, vertices: int):
+    """The compute tessellator's image of `vertices` generated vertices (2 texels each)."""
+    tex = ctx.texture((TEX_WIDTH, max(1, -(-2 * vertices // TEX_WIDTH))), 4, dtype="f4")
+    tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
+    return tex
+
+
 def edge_lists(faces) -> tuple:
     """Unique edges (m, 2) of a triangle list and, per triangle, the edge opposite each
     corner (n, 3)."""
@@ -353,6 +360,9 @@ class GpuModel:
         for name in self.PER_ORDER:
             setattr(self, name, {o: ctx.buffer(reserve=max(sizes[name], 16))
                                  for o in renderer.orders})
+        # the compute tessellator's generated vertices near the axis as the rule reads them
+        # (scene_subdivide.glsl's bhlut_sub_img: 2 texels each), sized with its buffers
+        self.sub_img = {o: _sub_image(ctx, start) for o in renderer.orders}
         self._renderer = renderer
         self._fmt = (self.vbo, "3f 3f 4f", "in_pos", "in_normal", "in_colour")
         self.vaos = {}
@@ -391,6 +401,8 @@ class GpuModel:
         for name, size in (("sub_verts", SUB_VERTEX_BYTES * nv), ("sub_index", SUB_TRIANGLE_BYTES * nt)):
             getattr(self, name)[order].release()
             getattr(self, name)[order] = ctx.buffer(reserve=size)
+        self.sub_img[order].release()
+        self.sub_img[order] = _sub_image(ctx, nv)
         self.sub_caps[order] = (nv, nt)
         self._tess_vao(order)
         return True
@@ -422,7 +434,7 @@ class GpuModel:
             vao.release()
         for b in (self.vbo, *(getattr(self, t) for t in self.MODEL_TEXTURES)):
             b.release()
-        for name in (*self.PER_ORDER, *self.IMAGES):
+        for name in (*self.PER_ORDER, *self.IMAGES, "sub_img"):
             for b in getattr(self, name).values():
                 b.release()
 
@@ -726,6 +738,7 @@ class Renderer:
             if model.compute_tess:   # the compute tessellator, sized by pass 5 (indirect)
                 for k, b in model.sub_bindings(o).items():
                     b.bind_to_storage_buffer(k)
+                model.sub_img[o].bind_to_image(4, read=True, write=True)
                 for k, at in ((7, SUB_VERTEX_GROUPS), (8, SUB_UNIT_GROUPS)):
                     prog = progs[f"pass{k}"]
                     set_object(prog, i)

@@ -31,6 +31,10 @@ layout(std430, binding = 4) readonly buffer BhlutVimg { vec4 bhlut_vimg[]; };
 // pass 1's clip positions and directions (scene_classify.glsl), as images
 layout(rgba32f, binding = 0) readonly uniform image2D bhlut_vclip_img;
 layout(rgba32f, binding = 1) readonly uniform image2D bhlut_vdir_img;
+// a generated vertex of a patch near the axis (pass 7), 2 texels: its clip position as in
+// bhlut_sub, and (ok, 0, 0, 0); pass 8's rule reads them (an image loads for all lanes at
+// once, bhlut_sub lane by lane: 2.2 of its 5.6 ms at the peer's scene near alignment)
+layout(rgba32f, binding = 4) uniform image2D bhlut_sub_img;
 layout(std430, binding = 5) readonly buffer BhlutSubBase { uvec4 bhlut_sub_base[]; };
 // 3 a generated vertex: clip position, shaded colour (alpha 0: not drawn), (facing, ok, 0, 0)
 layout(std430, binding = 6) buffer BhlutSub { vec4 bhlut_sub[]; };
@@ -213,6 +217,8 @@ void bhlut_generated_vertex(BhlutPatch T, uint g) {
     if (mid) {
         bhlut_sub[at] = img.clip;   // as it is (the rule reads w; colour and facing: pass 8)
         bhlut_sub[at + 2u] = vec4(0.0, img.ok ? 1.0 : 0.0, 0.0, 0.0);
+        imageStore(bhlut_sub_img, bhlut_texel(2u * g), img.clip);   // (midpoints: near only)
+        imageStore(bhlut_sub_img, bhlut_texel(2u * g + 1u), vec4(img.ok ? 1.0 : 0.0));
         return;
     }
     float shift;
@@ -229,13 +235,25 @@ void bhlut_generated_vertex(BhlutPatch T, uint g) {
     }
     vec3 nrm = w.x * bhlut_normal(T.id[0]) + w.y * bhlut_normal(T.id[1]) + w.z * bhlut_normal(T.id[2]);
     vec4 c = w.x * bhlut_colour(T.id[0]) + w.y * bhlut_colour(T.id[1]) + w.z * bhlut_colour(T.id[2]);
-    bhlut_sub[at] = img.ok ? img.clip : vec4(0.0, 0.0, 0.0, 1.0);
+    vec4 clip = img.ok ? img.clip : vec4(0.0, 0.0, 0.0, 1.0);
+    bhlut_sub[at] = clip;
+    if (T.near) {
+        imageStore(bhlut_sub_img, bhlut_texel(2u * g), clip);
+        imageStore(bhlut_sub_img, bhlut_texel(2u * g + 1u), vec4(img.ok ? 1.0 : 0.0));
+    }
     bhlut_sub[at + 1u] = bhlut_shade(P, nrm, c, img.emit, shift, img.ok);
     bhlut_sub[at + 2u] = vec4(bhlut_facing(nrm, img.emit, P), img.ok ? 1.0 : 0.0, 0.0, 0.0);
 }
 #else
-// One generated triangle, number g (in patch T).
-void bhlut_generated_triangle(BhlutPatch T, uint g) {
+BhlutPoint bhlut_sub_point(uint i) {   // generated vertex i as the rule reads it
+    return BhlutPoint(imageLoad(bhlut_sub_img, bhlut_texel(2u * i)),
+                      vec3(imageLoad(bhlut_sub_img, bhlut_texel(2u * i + 1u)).x));
+}
+
+// One generated triangle, number g (in patch T); adds to `counts` (cut, dropped) the
+// invocation's statistics (counted once an invocation: an atomic counter a triangle cost pass
+// 8 a seventh of its time).
+void bhlut_generated_triangle(BhlutPatch T, uint g, inout uvec2 counts) {
     uint u = g - T.base.z;
     uvec3 k[3];
     uint e[3];
@@ -258,13 +276,12 @@ void bhlut_generated_triangle(BhlutPatch T, uint g) {
     uint x = T.base.x + bhlut_grid_count(T.n);   // the generated edges' midpoints
     BhlutPoint p[3];
     for (int i = 0; i < 3; ++i)
-        p[i] = BhlutPoint(bhlut_sub[3u * c[i]], vec3(bhlut_sub[3u * c[i] + 2u].y));
+        p[i] = bhlut_sub_point(c[i]);
     bool cut[3] = bool[3](false, false, false);
     bool drop = false;
     for (int i = 0; i < 3; ++i) {
         int a = i, b = (i + 1) % 3;
-        uint mi = 3u * (x + e[i]);
-        BhlutPoint m = BhlutPoint(bhlut_sub[mi], vec3(bhlut_sub[mi + 2u].y));
+        BhlutPoint m = bhlut_sub_point(x + e[i]);
         if (!(p[a].clip.w > 1e-4 && p[b].clip.w > 1e-4 && m.clip.w > 1e-4)) continue;
         float dev = m.dir == vec3(0.0) ? 1e30 : bhlut_deviation(p[a], m, p[b]);
         // an edge on the patch's boundary is the neighbour's too, which does not cut it
@@ -279,14 +296,13 @@ void bhlut_generated_triangle(BhlutPatch T, uint g) {
     for (int j = 0; j < 12; ++j) tri[j] = c[0];   // empty triangles
     int ncut = int(cut[0]) + int(cut[1]) + int(cut[2]);
     if (drop) {
-        atomicAdd(bhlut_stats[BHLUT_STAT_SUB_DRAWN], 0xFFFFFFFFu);   // less one
-        atomicAdd(bhlut_stats[BHLUT_STAT_SUB_DROPPED], 1u);
+        counts.y += 1u;
     } else if (ncut == 0) {
         tri[0] = c[0];
         tri[1] = c[1];
         tri[2] = c[2];
     } else {
-        atomicAdd(bhlut_stats[BHLUT_STAT_SUB_CUT], 1u);
+        counts.x += 1u;
         // the cut edges' midpoints: colour and facing interpolated as the geometry stage did
         // (the triangles on both sides of an edge write the same values)
         uint m[3];
@@ -334,6 +350,7 @@ void main() {
     uint s = bhlut_slot(g0, c);
     BhlutPatch T = bhlut_patch(s);
     uint end = s + 1u < n ? bhlut_sub_base[s + 1u][c] : total;
+    uvec2 counts = uvec2(0u);   // pass 8: generated triangles cut, dropped
     for (uint g = g0; g < min(g0 + uint(BHLUT_SUB_PER), total); ++g) {
         while (g >= end) {
             ++s;
@@ -343,7 +360,12 @@ void main() {
 #if BHLUT_PASS == 7
         bhlut_generated_vertex(T, g);
 #else
-        bhlut_generated_triangle(T, g);
+        bhlut_generated_triangle(T, g, counts);
 #endif
+    }
+    if (counts.x > 0u) atomicAdd(bhlut_stats[BHLUT_STAT_SUB_CUT], counts.x);
+    if (counts.y > 0u) {
+        atomicAdd(bhlut_stats[BHLUT_STAT_SUB_DRAWN], uint(-int(counts.y)));   // less those
+        atomicAdd(bhlut_stats[BHLUT_STAT_SUB_DROPPED], counts.y);
     }
 }
