@@ -27,7 +27,16 @@ Per object and ray order:
 Shading (Lambert and the colour-temperature shift, `bhlut_shade.glsl`) is per vertex; the
 fragment stage (`scene_frag.glsl`) interpolates.
 The depth test on d sorts the images of both orders. A background pass draws the hole's
-shadow. Splitting the work this way is measured in benchmarks/render_fps.py: Mesa's
+shadow.
+
+Data on llvmpipe, measured (benchmarks/results/render_passes.md): a storage-buffer load at a
+computed address runs lane by lane (about 8-14 ns), a texel fetch or image load for all lanes
+at once (1-2 ns), and a branch runs both sides wherever the 8 lanes of a vector disagree. So
+the compute passes read the model from textures (`bhlut_model_tex.glsl`) and hand on per
+vertex and per edge what the next pass reads through images; the draws take the stored
+images as vertex attributes; each order's table layer is compiled into its programs
+(`lookup_gpu.layer_defines`); and counts are summed per block or invocation, not by an atomic
+a triangle. Splitting the work this way is measured in benchmarks/render_fps.py: Mesa's
 tessellation stages run on one thread (about 5 us a patch even with no cuts, 1.6 us a generated
 triangle), so most triangles (those with straight edges) are kept out of any tessellator, and
 the rest are cut by compute passes, which llvmpipe runs on every core.
