@@ -79,3 +79,21 @@ def run_at_revision(rev: str | None, argv: list) -> dict:
     out = subprocess.run([sys.executable, str(Path(__file__).resolve().parent / argv[0]),
                           *argv[1:]], check=True, capture_output=True, text=True, env=env)
     return json.loads(out.stdout.strip().splitlines()[-1])
+
+
+def take_turns(argv: list, revs: list, rounds: int, score, label) -> dict:
+    """Run this directory's script `argv` (it prints {row: result} as JSON) against each of
+    `revs` ("current": the package as it is) in a fresh process, the revisions taking turns
+    for `rounds` rounds, so they share the machine's drift; keeps per revision and row the
+    result of the highest `score(result)`, printing `label(result)` per row and run.
+    Returns {rev: {row: result}}."""
+    best = {rev: {} for rev in revs}
+    for k in range(rounds):
+        for rev in revs:
+            got = run_at_revision(None if rev == "current" else rev, argv)
+            for row, val in got.items():
+                if row not in best[rev] or score(val) > score(best[rev][row]):
+                    best[rev][row] = val
+            print(f"round {k + 1}, {rev}: " + ", ".join(f"{r} {label(v)}" for r, v in
+                                                        got.items()), flush=True)
+    return best

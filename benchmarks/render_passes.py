@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import run_at_revision, write  # noqa: E402
+from common import take_turns, write  # noqa: E402
 from render_revisions import ROWS  # noqa: E402
 
 N = 1 << 16
@@ -193,17 +193,9 @@ def main(argv=None) -> int:
         return 0
     costs = driver_costs(max(args.rounds, 3) * 2)
     revs = ["current", args.baseline]
-    best = {rev: {} for rev in revs}
-    for k in range(args.rounds):
-        for rev in revs:
-            got = run_at_revision(None if rev == "current" else rev,
-                                  ["render_passes.py", "--profile-json", "--frames",
-                                   str(args.frames)])
-            for row, prof in got.items():
-                if sum(prof.values()) < sum(best[rev].get(row, {"x": float("inf")}).values()):
-                    best[rev][row] = prof
-            print(f"round {k + 1}, {rev}: " + ", ".join(
-                f"{r} {sum(p.values()):.1f} ms" for r, p in got.items()), flush=True)
+    best = take_turns(["render_passes.py", "--profile-json", "--frames", str(args.frames)],
+                      revs, args.rounds, score=lambda p: -sum(p.values()),
+                      label=lambda p: f"{sum(p.values()):.1f} ms")
     md = ["# Where a frame's time goes on llvmpipe", "",
           "## Driver costs", "",
           f"A compute shader over {N:,} invocations, ns an invocation (best of interleaved "

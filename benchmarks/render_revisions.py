@@ -18,7 +18,7 @@ import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
-from common import run_at_revision, write  # noqa: E402
+from common import take_turns, write  # noqa: E402
 
 ROWS = ("apollo", "shuttle", "peer 180", "peer 170", "peer 144")
 TARGETS = {"apollo": "60 fps", "shuttle": "1.0 M source triangles/s",
@@ -54,17 +54,8 @@ def main(argv=None) -> int:
         print(json.dumps(rows_once(args.frames)))
         return 0
     revs = ["current", *args.revisions]
-    best = {rev: {} for rev in revs}
-    for k in range(args.rounds):
-        for rev in revs:
-            got = run_at_revision(None if rev == "current" else rev,
-                                  ["render_revisions.py", "--rows-json", "--frames",
-                                   str(args.frames)])
-            for row, (fps, mtri) in got.items():
-                if fps > best[rev].get(row, (0.0, 0.0))[0]:
-                    best[rev][row] = (fps, mtri)
-            print(f"round {k + 1}, {rev}: " + ", ".join(f"{r} {v[0]:.1f}" for r, v in
-                                                        got.items()), flush=True)
+    best = take_turns(["render_revisions.py", "--rows-json", "--frames", str(args.frames)],
+                      revs, args.rounds, score=lambda v: v[0], label=lambda v: f"{v[0]:.1f}")
     md = ["# Issue 17's render targets beside earlier revisions, one run", "",
           f"800x600 on this machine's llvmpipe; {args.frames} frames an orbit; each revision in "
           f"a fresh process, taking turns for {args.rounds} rounds; best orbit per revision. "

@@ -7,13 +7,13 @@ Per object and ray order:
    ends; a triangle whose edge fails at the largest depth is not drawn (the Einstein-ring
    case, unless the axis pierces it: the polar list); triangles wholly off screen or inside
    the horizon are culled, and so are the straight-edged ones of a closed model whose three
-   corners face away (their fragments would all be discarded). It writes a plain list (all edges straight), a tessellation list
-   with edge levels and the polar list, compacted in triangle order
-   (so that a frame is the same every time);
+   corners face away (their fragments would all be discarded). It writes a plain list (all
+   edges straight), a tessellation list with edge levels and the polar list, compacted in
+   triangle order (so that a frame is the same every time);
 2. the plain list is drawn (an indirect draw whose count the classifier wrote: no read-back
-   before drawing) by a vertex stage that looks each vertex up in the table
-   (`bhlut_project.glsl` on `bhlut_lookup.glsl`) and projects it by the static viewer's pinhole
-   camera (`scene_vert.glsl` with BHLUT_PLAIN);
+   before drawing) by a vertex stage that takes each vertex's image (looked up in the table
+   by the first pass: `bhlut_project.glsl` on `bhlut_lookup.glsl`) and shading as attributes
+   (`scene_vert.glsl` with BHLUT_PLAIN);
 3. the tessellation list is cut by the compute tessellator (`scene_subdivide.glsl`: two more
    compute passes, every generated vertex looked up and shaded on all cores, near the axis the
    rule applied again to every generated triangle) and drawn by one indirect indexed draw whose
@@ -322,12 +322,13 @@ class GpuModel:
     vertex arrays drawing them."""
 
     PER_ORDER = ("plain", "tess", "levels", "vimg", "marks", "blocks",
-                 "levels_all", "polar", "polar_levels", "sub_base", "sub_verts", "sub_index",
+                 "levels_all", "polar", "polar_levels", "sub_verts", "sub_index",
                  "edge_fails", "vshade")
-    # what passes 1-3 hand on as images (scene_classify.glsl: image unit, components, dtype,
-    # per vertex or per edge)
-    IMAGES = {"vclip": (0, 4, "f4", "vertices"), "vdir": (1, 4, "f4", "vertices"),
-              "vflags": (2, 1, "u4", "vertices"), "edge_depth": (3, 1, "i4", "edges")}
+    # what the compute passes hand on as images (scene_classify.glsl: image unit, components,
+    # dtype, and texels per vertex, edge or triangle)
+    IMAGES = {"vclip": (0, 4, "f4", "vertices", 1), "vdir": (1, 4, "f4", "vertices", 1),
+              "vflags": (2, 1, "u4", "vertices", 1), "edge_depth": (3, 1, "i4", "edges", 1),
+              "patches": (5, 4, "u4", "triangles", 3)}   # (unit 4: the tessellator's sub_img)
     # the model's textures (texture unit); the table is unit 0, the blackbody colours 1, the
     # sky 2 and 3
     MODEL_TEXTURES = {"vertex_tex": 4, "edge_tex": 5, "face_tex": 6, "tri_edge_tex": 7}
@@ -352,15 +353,15 @@ class GpuModel:
         self.edge_tex = _linear_texture(ctx, edges.astype(np.uint32), "u4")
         self.face_tex = _linear_texture(ctx, np.c_[np.asarray(model.faces, np.uint32), pad], "u4")
         self.tri_edge_tex = _linear_texture(ctx, np.c_[tri_edges.astype(np.uint32), pad], "u4")
-        for name, (_, comps, dtype, per) in self.IMAGES.items():
-            setattr(self, name, {o: _linear_texture(ctx, np.zeros((getattr(self, per), comps),
-                                                                  dtype), dtype)
+        for name, (_, comps, dtype, per, k) in self.IMAGES.items():
+            setattr(self, name, {o: _linear_texture(ctx, np.zeros((k * getattr(self, per),
+                                                                   comps), dtype), dtype)
                                  for o in renderer.orders})
         self.blocks_n = (n + COMPACT_BLOCK - 1) // COMPACT_BLOCK
         sizes = {"plain": 12 * n, "tess": 12 * n, "levels": 16 * n, "vimg": 48 * self.vertices,
                  "marks": 4 * n, "blocks": 24 * self.blocks_n,
                  "levels_all": 16 * n, "polar": 36 * n, "polar_levels": 16 * n,
-                 "sub_base": 16 * n, "sub_verts": 0, "sub_index": 0, "edge_fails": 4 * self.edges,
+                 "sub_verts": 0, "sub_index": 0, "edge_fails": 4 * self.edges,
                  "vshade": 16 * self.vertices}
         self.compute_tess = renderer.tessellator == "compute"
         start = SUB_START if self.compute_tess else 0
@@ -419,15 +420,15 @@ class GpuModel:
     def sub_bindings(self, order: int) -> dict:
         """{binding: storage buffer} of scene_subdivide.glsl (its textures and images are
         those `bind_classify` bound)."""
-        return {2: self.tess[order], 3: self.levels[order], 4: self.vimg[order],
-                5: self.sub_base[order], 6: self.sub_verts[order], 7: self.sub_index[order]}
+        return {4: self.vimg[order],
+                6: self.sub_verts[order], 7: self.sub_index[order]}
 
     def bindings(self, order: int) -> dict:
         """{binding: storage buffer} of scene_classify.glsl."""
         return {3: self.plain[order], 4: self.tess[order], 5: self.levels[order],
                 6: self.vimg[order], 10: self.marks[order], 11: self.blocks[order],
                 12: self.levels_all[order], 13: self.polar[order], 14: self.polar_levels[order],
-                15: self.sub_base[order], 16: self.edge_fails[order], 17: self.vshade[order]}
+                16: self.edge_fails[order], 17: self.vshade[order]}
 
     def bind_classify(self, order: int) -> None:
         """The storage buffers, textures and images of scene_classify.glsl."""

@@ -95,7 +95,10 @@ layout(std430, binding = 12) buffer BhlutLevelsAll { vec4 bhlut_levels_all[]; };
 #if BHLUT_PASS == 6
 layout(std430, binding = 13) writeonly buffer BhlutPolar { uint bhlut_polar[]; };  // 9 a triangle
 layout(std430, binding = 14) writeonly buffer BhlutPolarLevels { vec4 bhlut_polar_levels[]; };
-layout(std430, binding = 15) writeonly buffer BhlutSubBase { uvec4 bhlut_sub_base[]; };
+// the compute tessellator's patches (scene_subdivide.glsl reads them), 3 texels a
+// tessellation-list triangle: its vertices, its levels (float bits), the offsets of its
+// generated vertices, index triangles and work units
+layout(rgba32ui, binding = 5) writeonly uniform uimage2D bhlut_patch_img;
 #elif BHLUT_PASS == 2
 layout(std430, binding = 16) buffer BhlutEdgeFails { uint bhlut_edge_fails[]; };
 #elif BHLUT_PASS == 1
@@ -306,7 +309,10 @@ void main() {
             ++nq;
         } else {
             if (bhlut_compute_tess > 0.5) {
-                bhlut_sub_base[nt] = uvec4(base, 0u);
+                imageStore(bhlut_patch_img, bhlut_texel(3u * nt), uvec4(i0, i1, i2, 0u));
+                imageStore(bhlut_patch_img, bhlut_texel(3u * nt + 1u),
+                           floatBitsToUint(bhlut_levels_all[k]));
+                imageStore(bhlut_patch_img, bhlut_texel(3u * nt + 2u), uvec4(base, 0u));
                 uvec3 z = bhlut_sub_sizes(k);
                 base = uvec3(bhlut_sat_add(base.x, z.x), bhlut_sat_add(base.y, z.y),
                              bhlut_sat_add(base.z, z.z));

@@ -25,9 +25,10 @@ layout(local_size_x = 64) in;
 layout(std430, binding = 0) buffer BhlutStats { uint bhlut_stats[]; };  // see scene_classify
 const uint BHLUT_STAT_TESSELLATED = 1u, BHLUT_STAT_SUB_DRAWN = 6u, BHLUT_STAT_SUB_DROPPED = 7u,
            BHLUT_STAT_SUB_CUT = 9u, BHLUT_STAT_SUB_NEED_VERTICES = 31u, BHLUT_STAT_SUB_UNITS = 33u;
-layout(std430, binding = 2) readonly buffer BhlutTess { uint bhlut_tess[]; };     // 3 a triangle
-layout(std430, binding = 3) readonly buffer BhlutLevels { vec4 bhlut_levels[]; };
 layout(std430, binding = 4) readonly buffer BhlutVimg { vec4 bhlut_vimg[]; };
+// the tessellation list's patches (scene_classify.glsl's pass 6), 3 texels each: vertices,
+// levels (float bits), offsets of the generated vertices, index triangles and work units
+layout(rgba32ui, binding = 5) readonly uniform uimage2D bhlut_patch_img;
 // pass 1's clip positions and directions (scene_classify.glsl), as images
 layout(rgba32f, binding = 0) readonly uniform image2D bhlut_vclip_img;
 layout(rgba32f, binding = 1) readonly uniform image2D bhlut_vdir_img;
@@ -35,7 +36,6 @@ layout(rgba32f, binding = 1) readonly uniform image2D bhlut_vdir_img;
 // bhlut_sub, and (ok, 0, 0, 0); pass 8's rule reads them (an image loads for all lanes at
 // once, bhlut_sub lane by lane: 2.2 of its 5.6 ms at the peer's scene near alignment)
 layout(rgba32f, binding = 4) uniform image2D bhlut_sub_img;
-layout(std430, binding = 5) readonly buffer BhlutSubBase { uvec4 bhlut_sub_base[]; };
 // 3 a generated vertex: clip position, shaded colour (alpha 0: not drawn), (facing, ok, 0, 0)
 layout(std430, binding = 6) buffer BhlutSub { vec4 bhlut_sub[]; };
 layout(std430, binding = 7) writeonly buffer BhlutSubIndex { uint bhlut_sub_index[]; };
@@ -66,27 +66,32 @@ vec3 bhlut_world(uint i) {
     return (bhlut_model * vec4(bhlut_model_texel(i, 0u).xyz, 1.0)).xyz;
 }
 
+uvec4 bhlut_patch_texel(uint s, uint k) {
+    return imageLoad(bhlut_patch_img, bhlut_texel(3u * s + k));
+}
+
 // The list triangle whose range of generated vertices (c = 0) or work units (c = 2) holds g.
 uint bhlut_slot(uint g, int c) {
     uint lo = 0u, hi = bhlut_stats[BHLUT_STAT_TESSELLATED];
     while (hi - lo > 1u) {
         uint mid = (lo + hi) / 2u;
-        if (bhlut_sub_base[mid][c] <= g) lo = mid; else hi = mid;
+        if (bhlut_patch_texel(mid, 2u)[c] <= g) lo = mid; else hi = mid;
     }
     return lo;
 }
 
 BhlutPatch bhlut_patch(uint s) {
     BhlutPatch T;
+    uvec4 id = bhlut_patch_texel(s, 0u);
     for (int k = 0; k < 3; ++k) {
-        T.id[k] = bhlut_tess[3u * s + uint(k)];
+        T.id[k] = id[k];
         T.P[k] = bhlut_world(T.id[k]);
     }
-    vec4 lv = bhlut_levels[s];
+    vec4 lv = uintBitsToFloat(bhlut_patch_texel(s, 1u));
     T.n = uint(abs(lv.w));
     T.near = lv.w < 0.0;
     T.l = uvec3(lv.xyz);
-    T.base = bhlut_sub_base[s];
+    T.base = bhlut_patch_texel(s, 2u);
     return T;
 }
 
@@ -349,13 +354,13 @@ void main() {
     if (n == 0u || g0 >= total) return;
     uint s = bhlut_slot(g0, c);
     BhlutPatch T = bhlut_patch(s);
-    uint end = s + 1u < n ? bhlut_sub_base[s + 1u][c] : total;
+    uint end = s + 1u < n ? bhlut_patch_texel(s + 1u, 2u)[c] : total;
     uvec2 counts = uvec2(0u);   // pass 8: generated triangles cut, dropped
     for (uint g = g0; g < min(g0 + uint(BHLUT_SUB_PER), total); ++g) {
         while (g >= end) {
             ++s;
             T = bhlut_patch(s);
-            end = s + 1u < n ? bhlut_sub_base[s + 1u][c] : total;
+            end = s + 1u < n ? bhlut_patch_texel(s + 1u, 2u)[c] : total;
         }
 #if BHLUT_PASS == 7
         bhlut_generated_vertex(T, g);
