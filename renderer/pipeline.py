@@ -646,13 +646,6 @@ class Renderer:
         ctx.viewport = (0, 0, *self.size)
         sky = sky or sky_mod.Sky()
         flat = sky.kind == "none"
-        # the flat colour by the clear; the background pass then only draws the shadow's box
-        if quantity is not None:
-            fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
-        else:
-            fbo.clear(*((float(c) for c in background) if flat else (0.0, 0.0, 0.0)), 1.0,
-                      depth=1.0)
-        ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
         bg = self.backgrounds[flat]
         cam_values = self._camera_values(camera)
         v_cam = float(np.linalg.norm(np.asarray(camera.position, np.float64)))
@@ -675,20 +668,6 @@ class Renderer:
         # drawn over it), instead of its per-pixel lookup and star search again (12-16 ms a
         # frame of the demo at 800x600). Drawn whole into it when the camera or sky changes.
         cached = not flat and quantity is None
-        if cached:
-            key = (tuple(cam_values.values()), sky.kind, id(sky.image), bool(sky.lensing),
-                   bool(lensing), tuple(float(c) for c in background))
-            with timer("background"):
-                bg_fbo = self._sky_fbo()
-                if self._sky_key != key:
-                    bg_fbo.use()
-                    self.bg_vaos[flat].render(moderngl.TRIANGLES, vertices=3)
-                    self._sky_key = key
-                ctx.copy_framebuffer(fbo, bg_fbo)
-            fbo.use()
-        ctx.enable(moderngl.DEPTH_TEST)
-        ctx.depth_func = "<"
-        ctx.patch_vertices = 3
         self.blackbody.use(1)
         light = camera.position if light is None else light
         # All classification first (both orders, every object), then all drawing: the
@@ -755,6 +734,30 @@ class Renderer:
                     with timer(f"compute pass {k}"):
                         prog.run_indirect(self.stats_buf, offset=s * stride + 4 * at)
                         ctx.memory_barrier()
+        # The target cleared (the flat colour by the clear; the background pass then only
+        # draws the shadow's box) after the compute passes: on llvmpipe the first pass's
+        # barrier would otherwise wait for the clear's rasterisation, which now overlaps the
+        # draws' binning.
+        if quantity is not None:
+            fbo.clear(0.0, 0.0, 0.0, 0.0, depth=1.0)
+        else:
+            fbo.clear(*((float(c) for c in background) if flat else (0.0, 0.0, 0.0)), 1.0,
+                      depth=1.0)
+        ctx.disable(moderngl.DEPTH_TEST | moderngl.CULL_FACE)
+        if cached:
+            key = (tuple(cam_values.values()), sky.kind, id(sky.image), bool(sky.lensing),
+                   bool(lensing), tuple(float(c) for c in background))
+            with timer("background"):
+                bg_fbo = self._sky_fbo()
+                if self._sky_key != key:
+                    bg_fbo.use()
+                    self.bg_vaos[flat].render(moderngl.TRIANGLES, vertices=3)
+                    self._sky_key = key
+                ctx.copy_framebuffer(fbo, bg_fbo)
+            fbo.use()
+        ctx.enable(moderngl.DEPTH_TEST)
+        ctx.depth_func = "<"
+        ctx.patch_vertices = 3
         per_slot = stride // COMMAND_BYTES
         counts = None if self.indirect else \
             np.frombuffer(self.stats_buf.read(), np.uint32).reshape(-1, stride // 4)
