@@ -4,6 +4,8 @@ uniform setter."""
 
 from __future__ import annotations
 
+import ctypes
+import functools
 from importlib import resources
 
 import moderngl
@@ -49,3 +51,23 @@ def set_uniform(prog, name: str, value) -> None:
     if name in prog:
         prog[name].value = value
     held[name] = value
+
+
+@functools.lru_cache(maxsize=1)
+def _gl_flush():
+    for name in ("libOpenGL.so.0", "libGL.so.1"):
+        try:
+            return ctypes.CDLL(name).glFlush
+        except (OSError, AttributeError):
+            continue
+    return None
+
+
+def flush() -> None:
+    """glFlush on the current context (moderngl has no call for it): the queued draws go to
+    the driver without waiting for them, so llvmpipe's raster threads start on them while the
+    host prepares the next (its binning runs on the calling thread). Nothing where no GL
+    library exposes it: a hint, the frame is the same."""
+    f = _gl_flush()
+    if f is not None:
+        f()

@@ -60,7 +60,7 @@ from . import colour, sky as sky_mod
 from .camera import Camera
 from .model import outward
 from .project import perpendicular
-from .gl import create_context, header, set_uniform, shader_source
+from .gl import create_context, flush, header, set_uniform, shader_source
 from .lookup_gpu import layer_defines, set_mesh_uniforms, upload_table
 
 COMPACT_BLOCK = 256  # triangles a block of the list compaction (scene_classify.glsl)
@@ -779,6 +779,10 @@ class Renderer:
                             first=s * per_slot + 4 * cmd // COMMAND_BYTES)
                     elif counts[s, cmd]:
                         model.vaos[o, kind].render(mode, vertices=int(counts[s, cmd]))
+            if s + 1 < len(slots) and slots[s + 1][0] != o:
+                # an order's draws handed to the rasteriser while the next order's are binned
+                # (interleaved in one process: the shuttle-like row 1.17x, Apollo-like 1.05x)
+                flush()
         # the background last, at the far plane behind everything drawn: the depth test keeps
         # the sky's per-pixel work (lookup, star search) to the pixels the objects leave open
         ctx.depth_func = "<="

@@ -360,6 +360,22 @@ def test_culled_triangles_draw_nothing(renderers, where, velocity):
         assert a.stats["culled"] > 0.3 * a.stats["triangles"]
 
 
+def test_flush_reaches_the_driver(renderers, monkeypatch):
+    """`renderer.gl.flush` (glFlush through the GL library: moderngl has none) resolves here,
+    so the frame hands each order's draws to llvmpipe's raster threads early instead of
+    silently doing nothing; and a frame with it equals one drawn with it off, bit for bit."""
+    from renderer import gl, pipeline
+
+    assert gl._gl_flush() is not None
+    size = (200, 150)
+    cam = looking_at((0.0, 0.0, -20.0), fov_deg=50.0, size=size)
+    r = renderers(size)
+    item = [DrawItem(r.upload(models.apollo()), place((0.3, 0.0, 10.0), 2.0))]
+    with_flush = r.render(cam, item).image
+    monkeypatch.setattr(pipeline, "flush", lambda: None)
+    assert np.array_equal(with_flush, r.render(cam, item).image)
+
+
 def test_pass_profile_times_every_pass_and_leaves_the_image(renderers):
     """render(profile=True) reports each pass that ran (compute passes, each list's draw for
     both orders, the background; ms >= 0, the tessellation draw of a model behind the hole
