@@ -285,24 +285,24 @@ class Frame:
     profile: dict = field(default_factory=dict)  # ms per pass (render(profile=True))
 
 
-def _linear_texture(ctx, rows: np.ndarray, dtype: str):
-    """A 2D texture of TEX_WIDTH texels a row holding `rows` (n, components) in order, row i at
-    texel i (nearest texel: integer formats have no other; fetched by texelFetch or
-    imageLoad)."""
-    n, comps = rows.shape
+def _linear_texture(ctx, n: int, comps: int, dtype: str, rows: np.ndarray | None = None):
+    """A 2D texture of TEX_WIDTH texels a row for n elements of `comps` components, element i
+    at texel i, holding `rows` (n, comps) where given (else its storage only); nearest texel
+    (integer formats have no other; fetched by texelFetch or imageLoad)."""
     h = max(1, -(-n // TEX_WIDTH))
-    full = np.zeros((h * TEX_WIDTH, comps), rows.dtype)
-    full[:n] = rows
-    tex = ctx.texture((TEX_WIDTH, h), comps, np.ascontiguousarray(full).tobytes(), dtype=dtype)
+    data = None
+    if rows is not None:
+        full = np.zeros((h * TEX_WIDTH, comps), rows.dtype)
+        full[:n] = rows
+        data = full.tobytes()
+    tex = ctx.texture((TEX_WIDTH, h), comps, data, dtype=dtype)
     tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
     return tex
 
 
 def _sub_image(ctx, vertices: int):
     """The compute tessellator's image of `vertices` generated vertices (2 texels each)."""
-    tex = ctx.texture((TEX_WIDTH, max(1, -(-2 * vertices // TEX_WIDTH))), 4, dtype="f4")
-    tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
-    return tex
+    return _linear_texture(ctx, 2 * vertices, 4, "f4")
 
 
 def edge_lists(faces) -> tuple:
@@ -347,15 +347,18 @@ class GpuModel:
         self.edges = int(len(edges))
         self.vbo = ctx.buffer(np.ascontiguousarray(data).tobytes())
         pad = np.zeros((n, 1), np.uint32)
-        self.vertex_tex = _linear_texture(ctx, np.concatenate(
-            [data[:, 0:3], np.ones((len(data), 1), np.float32), data[:, 3:6],
-             np.zeros((len(data), 1), np.float32), data[:, 6:10]], 1).reshape(-1, 4), "f4")
-        self.edge_tex = _linear_texture(ctx, edges.astype(np.uint32), "u4")
-        self.face_tex = _linear_texture(ctx, np.c_[np.asarray(model.faces, np.uint32), pad], "u4")
-        self.tri_edge_tex = _linear_texture(ctx, np.c_[tri_edges.astype(np.uint32), pad], "u4")
-        for name, (_, comps, dtype, per, k) in self.IMAGES.items():
-            setattr(self, name, {o: _linear_texture(ctx, np.zeros((k * getattr(self, per),
-                                                                   comps), dtype), dtype)
+        nv, one = self.vertices, np.ones((self.vertices, 1), np.float32)
+        self.vertex_tex = _linear_texture(ctx, 3 * nv, 4, "f4", np.concatenate(
+            [data[:, 0:3], one, data[:, 3:6], np.zeros_like(one), data[:, 6:10]], 1).reshape(-1, 4))
+        self.edge_tex = _linear_texture(ctx, self.edges, 2, "u4", edges.astype(np.uint32))
+        self.face_tex = _linear_texture(ctx, n, 4, "u4",
+                                        np.c_[np.asarray(model.faces, np.uint32), pad])
+        self.tri_edge_tex = _linear_texture(ctx, n, 4, "u4",
+                                            np.c_[tri_edges.astype(np.uint32), pad])
+        for name, (_, comps, dtype, per, k) in self.IMAGES.items():   # (zeroed)
+            size = k * getattr(self, per)
+            setattr(self, name, {o: _linear_texture(ctx, size, comps, dtype,
+                                                    np.zeros((size, comps), dtype))
                                  for o in renderer.orders})
         self.blocks_n = (n + COMPACT_BLOCK - 1) // COMPACT_BLOCK
         sizes = {"plain": 12 * n, "tess": 12 * n, "levels": 16 * n, "vimg": 48 * self.vertices,
@@ -781,7 +784,7 @@ class Renderer:
                         model.vaos[o, kind].render(mode, vertices=int(counts[s, cmd]))
             if s + 1 < len(slots) and slots[s + 1][0] != o:
                 # an order's draws handed to the rasteriser while the next order's are binned
-                # (interleaved in one process: the shuttle-like row 1.17x, Apollo-like 1.05x)
+                # (interleaved in one process: the shuttle-like row 1.14x, Apollo-like 1.04x)
                 flush()
         # the background last, at the far plane behind everything drawn: the depth test keeps
         # the sky's per-pixel work (lookup, star search) to the pixels the objects leave open

@@ -200,6 +200,11 @@ vec4 bhlut_colour(uint i) {
 }
 
 #if BHLUT_PASS == 7
+void bhlut_sub_store(uint g, vec4 clip, bool ok) {   // for pass 8's bhlut_sub_point
+    imageStore(bhlut_sub_img, bhlut_texel(2u * g), clip);
+    imageStore(bhlut_sub_img, bhlut_texel(2u * g + 1u), vec4(ok ? 1.0 : 0.0));
+}
+
 // One generated vertex, number g (in patch T).
 void bhlut_generated_vertex(BhlutPatch T, uint g) {
     uint q = g - T.base.x, grid = bhlut_grid_count(T.n);
@@ -222,8 +227,7 @@ void bhlut_generated_vertex(BhlutPatch T, uint g) {
     if (mid) {
         bhlut_sub[at] = img.clip;   // as it is (the rule reads w; colour and facing: pass 8)
         bhlut_sub[at + 2u] = vec4(0.0, img.ok ? 1.0 : 0.0, 0.0, 0.0);
-        imageStore(bhlut_sub_img, bhlut_texel(2u * g), img.clip);   // (midpoints: near only)
-        imageStore(bhlut_sub_img, bhlut_texel(2u * g + 1u), vec4(img.ok ? 1.0 : 0.0));
+        bhlut_sub_store(g, img.clip, img.ok);   // (midpoints: near the axis only)
         return;
     }
     float shift;
@@ -242,10 +246,7 @@ void bhlut_generated_vertex(BhlutPatch T, uint g) {
     vec4 c = w.x * bhlut_colour(T.id[0]) + w.y * bhlut_colour(T.id[1]) + w.z * bhlut_colour(T.id[2]);
     vec4 clip = img.ok ? img.clip : vec4(0.0, 0.0, 0.0, 1.0);
     bhlut_sub[at] = clip;
-    if (T.near) {
-        imageStore(bhlut_sub_img, bhlut_texel(2u * g), clip);
-        imageStore(bhlut_sub_img, bhlut_texel(2u * g + 1u), vec4(img.ok ? 1.0 : 0.0));
-    }
+    if (T.near) bhlut_sub_store(g, clip, img.ok);
     bhlut_sub[at + 1u] = bhlut_shade(P, nrm, c, img.emit, shift, img.ok);
     bhlut_sub[at + 2u] = vec4(bhlut_facing(nrm, img.emit, P), img.ok ? 1.0 : 0.0, 0.0, 0.0);
 }
