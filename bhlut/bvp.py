@@ -193,16 +193,12 @@ def _solve_two_pass(x: Inputs, newton_steps, kw):
 
 def _finish(sol: Solution, x: Inputs, last, newton_steps, kw) -> Solution:
     """`sol` (donated) with the elements the first pass left finished on the device, in
-    blocks (`_blocks`): gathered, solved (`_tail`, from `last`: the first pass's `_Chord` or
-    q) and written back (`_scatter`)."""
+    blocks (`_blocks`): gathered, solved (`_tail`, from `last`: the first pass's last q) and
+    written back (`_scatter`)."""
     bad = np.flatnonzero(~np.asarray(sol.converged))
     for _part, idx in _blocks(bad):
         sol = _scatter(sol, idx, _tail(*_gather(x, last, idx), newton_steps=newton_steps, **kw))
     return sol
-
-
-# the chord iteration's steps after the first pass's, for the elements left
-_CHORD_ROUNDS = 2
 
 
 def _blocks(bad):
@@ -438,11 +434,12 @@ def _start(pr: _Problem, order, coarse_steps):
 
 
 def _solve_batch(x: Inputs, guess=None, *, order, steps, newton_steps, r_max=R_MAX,
-                 coarse_steps=(), rtol=None):
+                 coarse_steps=(), rtol=None, chord=None):
     """(Solution, q = cot psi of the root) of a batch; `guess`: a start in q (default: the
     flat-space direction or the photon sphere's, refined by the `coarse_steps` solves: (RK4
     steps, most iterations) each); `rtol`: the Newton step accepted as converged, relative
-    (default eps^0.75)."""
+    (default eps^0.75); `chord`: the chord pass's derivatives (`_Chord`), with which the
+    values are taken at the step after the last iterate instead of at it (`_chord_trace`)."""
     pr = _problem(x, order, r_max)
     dt = x.v.dtype
     tiny = jnp.finfo(dt).tiny
@@ -462,6 +459,9 @@ def _solve_batch(x: Inputs, guess=None, *, order, steps, newton_steps, r_max=R_M
                          options=dict(lower=-jnp.inf, upper=jnp.inf), max_steps=newton_steps,
                          throw=False)
     q = sol.value
+    if chord is not None:
+        out, _step, _move_ok = _chord_trace(x, pr, chord, q, steps)
+        return out._replace(converged=out.converged & sol.stats["converged"]), q
     _f, w_end, t_bounded = _traced(pr, q, steps)
     return _values(x, pr, q, w_end, t_bounded, sol.stats["converged"]), q
 
@@ -511,17 +511,10 @@ def _newton_step(pr: _Problem, q, steps):
 
 
 class _Chord(NamedTuple):
-    """The chord iteration's state after a step (`_chord_pass`): an element's last q (whose
-    ray was traced), the next step from it (its residual over the derivative `df`), the
-    signed ratio of that step to the one before, the contraction measured with the coarse
-    rays' derivative (which also measures the error of `dw` and `dt`), and the derivatives
-    in q of u' and of the bounded time at the ray's end (the coarse rays')."""
+    """The chord iteration's derivatives (`_chord_pass`): the coarse rays' derivatives in q
+    of the residual, of u' and of the bounded time at the ray's end."""
 
-    q: jax.Array
-    step: jax.Array
     df: jax.Array
-    ratio: jax.Array
-    rho_coarse: jax.Array
     dw: jax.Array
     dt: jax.Array
 
@@ -580,16 +573,16 @@ def _chord_accepted(step, rho, res, tol):
 
 @jit(static_argnames=("order", "steps", "r_max"))
 def _chord_pass(x: Inputs, *, order, steps, r_max=R_MAX):
-    """(Solution, _Chord) of a batch from the coarse solves (`_coarse`) and the chord
-    iteration on the full rays: Newton steps taken with the derivative of the last coarse rays
+    """(Solution, (q1: the q of the last ray traced, the `_Chord` derivatives)) of a batch from
+    the coarse solves (`_coarse`) and the chord iteration on the full rays: Newton steps taken with the derivative of the last coarse rays
     (steps / 5 steps: within 1e-3 relative of the full rays' on 99 % of the speed benchmark's
     rays, 25 % at most), so the full rays need no forward-mode pass.
 
     One step from the coarse root q0 to q1; the ray traced at q1 for its values also gives the
     residual there and with it the next step (`_chord_trace`), whose ratio to the first
     measures the derivative's error (their ratio is 1 - f'_full / f'_coarse where the error of
-    q is not rounding noise). Converged by `_chord_accepted`; the rest take the next step
-    (`_chord_next`)."""
+    q is not rounding noise). Converged by `_chord_accepted`; the rest are finished by the
+    safeguarded solver from q1 (`_tail`)."""
     pr = _problem(x, order, r_max)
     eps = float(jnp.finfo(x.v.dtype).eps)
     *coarse, (c_steps, c_its) = _coarse(steps, order)
@@ -603,71 +596,34 @@ def _chord_pass(x: Inputs, *, order, steps, r_max=R_MAX):
     first = -_residual(pr, steps)(q0, None) / df
     ok = ok & jnp.isfinite(first)
     q1 = jnp.where(ok, q0 + first, q0)
-    z = jnp.zeros_like(q1)
-    ch = _Chord(q1, first, df, z, z, jnp.where(ok, dw, 0.0), jnp.where(ok, dt, 0.0))
+    ch = _Chord(df, jnp.where(ok, dw, 0.0), jnp.where(ok, dt, 0.0))
     sol, step, move_ok = _chord_trace(x, pr, ch, q1, steps)
     rho = jnp.where(ok, jnp.abs(step) / jnp.abs(first), jnp.inf)
     res, tol = _chord_tolerances(q1, step, eps)
     # (both steps below the resolution: q0 was that close already, noise decides the ratio)
     converged = ok & ((_chord_accepted(step, rho, res, tol) & move_ok(rho))
                       | ((jnp.abs(first) <= res) & (jnp.abs(step) <= res) & move_ok(1.0)))
-    sol = sol._replace(converged=sol.converged & (converged | pr.radial))
-    ratio = jnp.where(ok, step / first, jnp.nan)
-    return sol, ch._replace(step=step, ratio=ratio, rho_coarse=rho)
-
-
-# a secant update of the derivative (`_chord_next`) where the last two steps' ratio is at
-# most this (beyond it the steps are rounding noise rather than an error of q)
-_SECANT_RATIO = 0.9
-
-
-def _chord_next(x: Inputs, ch: _Chord, *, order, steps, r_max=R_MAX):
-    """(Solution, _Chord) after the iteration's next step from `ch` (`_chord_pass`), accepted
-    as there. The derivative is first updated to the secant of the last two residuals,
-    df (1 - ratio) (the iteration then converges superlinearly where the coarse derivative
-    was far off), and the step with it."""
-    pr = _problem(x, order, r_max)
-    eps = float(jnp.finfo(x.v.dtype).eps)
-    ok = jnp.isfinite(ch.step)
-    secant = jnp.isfinite(ch.ratio) & (jnp.abs(ch.ratio) <= _SECANT_RATIO)
-    scale = jnp.where(secant, 1 - ch.ratio, 1.0)
-    df = ch.df * scale
-    last = ch.step / scale
-    q = jnp.where(ok, ch.q + last, ch.q)
-    ch = ch._replace(df=df)
-    sol, step, move_ok = _chord_trace(x, pr, ch, q, steps)
-    ratio = step / last
-    res, tol = _chord_tolerances(q, step, eps)
-    converged = ok & _chord_accepted(step, jnp.abs(ratio), res, tol) & move_ok(
-        jnp.maximum(jnp.abs(ratio), ch.rho_coarse))
-    sol = sol._replace(converged=sol.converged & (converged | pr.radial))
-    return sol, ch._replace(q=q, step=step, ratio=jnp.where(ok, ratio, jnp.nan))
-
-
-def _where(keep, a, b):
-    """The pytree `a` where `keep`, `b` elsewhere, leaf by leaf."""
-    return jax.tree_util.tree_map(lambda x, y: jnp.where(keep, x, y), a, b)
+    return sol._replace(converged=sol.converged & (converged | pr.radial)), (q1, ch)
 
 
 @jit(static_argnames=("order", "steps", "newton_steps", "r_max"))
 def _tail(x: Inputs, last, *, order, steps, newton_steps, r_max=R_MAX) -> Solution:
     """The Solution of a block of elements `x` left by the first pass (gathered by `_gather`,
-    written back by `_scatter`). After the chord pass (`_chord_pass`; `last` its `_Chord`): the
-    chord iteration's next steps (`_chord_next`, `_CHORD_ROUNDS` of them), then the safeguarded
-    solver from the last q for those still left; after a Newton pass (`last`: q): the
-    safeguarded solver from q. On the device, in three compiled calls a block: done from the
-    host (results converted to numpy and written element by element, the batch moved back
-    after), the transfers and copies of the whole batch had cost more than the solves
-    (200,000 rays, order 2, 265 left: 10.6 ms against the chord pass's 60). Only gather and
-    scatter depend on the batch's size, so a new size compiles those two (cheap) alone."""
-    kw = dict(order=order, steps=steps, r_max=r_max)
-    if not isinstance(last, _Chord):
-        return _solve_batch(x, last, newton_steps=newton_steps, **kw)[0]
-    out, ch = _chord_next(x, last, **kw)
-    for _ in range(_CHORD_ROUNDS - 1):
-        nxt, ch_nxt = _chord_next(x, ch, **kw)
-        out, ch = _where(out.converged, (out, ch), (nxt, ch_nxt))
-    return _where(out.converged, out, _solve_batch(x, ch.q, newton_steps=newton_steps, **kw)[0])
+    written back by `_scatter`): the safeguarded solver from the first pass's last q (`last`:
+    q, or the chord pass's (q1, `_Chord`): its last traced ray, two iterations from the root
+    for all of the speed sets' elements it leaves; the values are then taken a chord step on,
+    as the chord pass takes them: at the last iterate instead, 111 of 20,000 log-uniform
+    order-2 elements had gamma more than 1e-3 deg off, against 31). The chord iteration's
+    further steps here first (two secant-updated steps, then the solver for the block,
+    converged or not: a `where` computes both) cost 2.2-2.8x as much on a block of 4,096 of
+    the log-uniform order-2 set's elements (7.7 / 6.0 ms against 2.7). On the device, in three compiled calls a block: done from the host
+    (results converted to numpy and written element by element, the batch moved back after),
+    the transfers and copies of the whole batch had cost more than the solves (200,000 rays,
+    order 2, 265 left: 10.6 ms against the chord pass's 60). Only gather and scatter depend on
+    the batch's size, so a new size compiles those two (cheap) alone."""
+    q, chord = last if isinstance(last, tuple) else (last, None)
+    return _solve_batch(x, q, order=order, steps=steps, newton_steps=newton_steps,
+                        r_max=r_max, chord=chord)[0]
 
 
 @jit(donate_argnames="sol")
