@@ -162,21 +162,34 @@ _FIRST_PASS_COARSE = 3
 _SECOND_PASS_SIZES = (256, 4096, 65536)   # the first: batches below 4x it get no second pass
 
 
-def _coarse(steps, order):
+def _coarse(steps, order, nodes=False):
     """(RK4 steps, most Newton iterations) of the coarse solves before the full one: a few
-    steps a ray bring the start close, steps / 5 (order 1) or / 4 (order 2) within their
-    truncation error (about 1e-5 relative). Measured on the speed benchmark's 200,000 rays
-    (`_chord_pass`; elements left for the second pass, uniform / log-uniform): order 1 with
-    (4, 4), (12, 2): 1.4 / 1.4 %; order 2 with (4, 4), (12, 3): 0.06 / 20 % (viewers next to the
-    horizon, where 4-step rays are far off), with (8, 4), (16, 3): 0.13 / 3.9 %. The stages
-    are written out unrolled (`rootfind.unrolled_steps`); some other counts compiled to code
-    30-250x slower (6 iterations of 4-step rays, 4 of 6-step rays: not understood), so a change
-    here must be timed."""
+    steps a ray bring the start close, the last stage's rays within about their truncation
+    error. The stages are written out unrolled (`rootfind.unrolled_steps`); some counts
+    compiled to code 30-250x slower (6 iterations of 4-step rays, 4 of 6-step rays: not
+    understood), so a change here must be timed.
+
+    Measured on the speed benchmark's 200,000 float32 rays (the chord pass and the elements it
+    leaves, finished by `_tail`; ns an element, uniform / log-uniform, the schedules
+    interleaved in one process, best of 11 rounds; elements left in brackets):
+    - order 1: (4, 4), (12, 2): 309 / 308 (1.4 / 1.4 %); (4, 3), (8, 2): 281 / 281 (1.8 /
+      1.8 %); (4, 3), (6, 2): 328 / 271 (6.7 / 1.8 %); (4, 2), (8, 2): 300 / 337 (2.6 / 7.0 %).
+    - order 2: (8, 4), (16, 3): 393 / 391, with medians 460 / 485 (0.13 / 4.0 %); (8, 3),
+      (16, 3): 371 / 380 (2.2 / 4.0 %); (6, 2), (12, 2), (16, 2): 364 / 369 (2.1 / 3.8 %);
+      (8, 3), (12, 3): 342 / 382 (1.5 / 11 %). Before the tail took the safeguarded solver
+      alone, (4, 4), (12, 3) left 0.06 / 20 % (viewers next to the horizon, where 4-step rays
+      are far off).
+    `nodes`: the schedule of the float64 table nodes' float32 start (`_node_start`), which
+    was measured with the table build (`benchmarks/table_build.py`): (4, 4), (steps / 5, 2)
+    and (8, 4), (steps / 4, 3)."""
     if steps < 32:
         return ()
+    if nodes:
+        return (((4, 4), (max(8, steps // 5), 2)) if order == 1 else
+                ((8, 4), (max(8, steps // 4), 3)))
     if order == 1:
-        return ((4, 4), (max(8, steps // 5), 2))
-    return ((8, 4), (max(8, steps // 4), 3))
+        return ((4, 3), (max(8, steps // 8), 2))
+    return ((6, 2), (12, 2), (max(8, steps // 4), 2))
 
 
 def _solve_two_pass(x: Inputs, newton_steps, kw):
@@ -495,7 +508,7 @@ def _node_start(x: Inputs, *, order, steps, r_max):
     q (`_polish` reuses it; NaN where the float32 problem is a stand-in for another)."""
     x = Inputs(*(a.astype(jnp.float32) for a in x))
     pr = _problem(x, order, r_max)
-    q = _start(pr, order, _coarse(steps, order))
+    q = _start(pr, order, _coarse(steps, order, nodes=True))
     for _ in range(_NODE_START_STEPS[order]):
         q, df = _newton_step(pr, q, steps)
     stand_in = pr.radial | ~pr.in_domain
