@@ -47,7 +47,7 @@ from .rootfind import SafeguardedNewton, unrolled_steps
 
 jax.config.update("jax_enable_x64", True)
 
-SOLVER_VERSION = "1"
+SOLVER_VERSION = "2"   # 2: the time from the rays' nodes (`geodesic.shoot_with_time`)
 
 
 class Solution(NamedTuple):

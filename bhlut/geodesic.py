@@ -32,8 +32,9 @@ The coordinate time is split exactly, using the first integral, as
 
 whose first term integrates to the total variation of the tortoise coordinate
 r* = r + ln(r - 1) along the ray (computed in closed form from the end points and the turning
-point), and whose second term is bounded by b and integrated by the same RK4 pass. This
-avoids the 1/u^2 and 1/(1 - u) integrands that uniform steps in phi cannot resolve.
+point), and whose second term is bounded by b and integrated from the RK4 pass's nodes
+(`shoot_with_time`: a corrected trapezoid rule, fourth order across the term's kink at the
+turning point). This avoids the 1/u^2 and 1/(1 - u) integrands that uniform steps in phi cannot resolve.
 """
 
 from __future__ import annotations
@@ -42,7 +43,7 @@ import jax.numpy as jnp
 
 from . import vecmath
 from .constants import B_CRIT
-from .rk4 import rk4
+from .rk4 import rk4, rk4_sampled
 
 
 
@@ -58,12 +59,6 @@ def _rhs_uw(y, u0):
     return (w, binet_force(u0 + du))
 
 
-def _rhs_uwt(y, args):
-    u0, b = args
-    du, w, _t = y
-    return (w, binet_force(u0 + du), b / (1.0 + jnp.abs(b * w)))
-
-
 def shoot(u0, w0, sweep, n: int):
     """Integrate from (u0, u'(0) = w0) over the swept angle `sweep` with `n` RK4 steps.
 
@@ -75,13 +70,70 @@ def shoot(u0, w0, sweep, n: int):
     return rk4(_rhs_uw, (jnp.zeros_like(u0), w0), sweep / n, n, u0)
 
 
+# RK4 steps between two of the time's nodes (`shoot_with_time`)
+TIME_NODE_STEPS = 2
+
+
 def shoot_with_time(u0, w0, b, sweep, n: int):
-    """As `shoot`, also integrating the bounded part of the coordinate time.
+    """As `shoot`, also integrating the bounded part of the coordinate time,
+    g = b / (1 + |b u'|), from the ray's nodes: every `TIME_NODE_STEPS`-th (`rk4_sampled`;
+    every node where n is odd), spacing H.
+
+    The rule: the trapezoid rule with Euler-Maclaurin's end correction
+    -H^2 / 12 (g'(end) - g'(start)), g' = dg/du' u'' (fourth order for a smooth integrand),
+    corrected for g's one kink, where u' changes sign (a turning point): g's slope jumps there
+    by J = -2 b^2 |u''|, which costs the trapezoid rule J / 2 a (H - a) in the kink's cell (a:
+    its distance from either end; u' is linear there, so a = |u'| / |u''| at the first node
+    past it) and the end correction J H^2 / 12. Both terms are added at that node, from its
+    own u' and u'' (the accumulator's second lane records that it was passed).
+
+    Measured against 8,192-step float64 rays (100,000 solved rays, log-uniform / uniform
+    radii, 64 steps, error relative to d): order 1 2.1e-6 / 1.6e-6 against 2.6e-5 / 2.6e-5
+    with the time as an RK4 leaf (that rule's error was the kink's), order 2 4.2e-5 / 1.9e-6
+    against 4.2e-5 / 9.3e-6 (the log-uniform figure is the ray's own error); 256 steps 8e-9 /
+    1.6e-7 against 1.6e-6 / 1.3e-6. With the kink placed by the exact turning point
+    (`turning_point`) instead, the rule was as accurate and the chord pass 20 % slower than
+    with the RK4 leaf (its arccos and cos, in several kernels). Speed: the RK4 leaf had a
+    kernel of its own that computed the coupled step again for its stages; here a cheap
+    kernel every other step reads the node (200,000 float32 rays of 64 steps: 84 against
+    125 ns a ray; the chord pass, interleaved in one process: 215 / 292 against 253 / 336 ns
+    an element, orders 1 / 2).
 
     **Returns:** (u - u0, u', t_bounded) at the end.
     """
+    every = TIME_NODE_STEPS if n % TIME_NODE_STEPS == 0 else 1
+    h = sweep / n
+    big_h = every * h
+    rising = w0 >= 0     # u' >= 0 at the start (a turning point is then a periapsis)
+
+    def g(w):
+        return b / (1.0 + jnp.abs(b * w))
+
+    def past_turn(w, u, seen):
+        """(the kink's terms where (u', u) is the first node past the turning point, that
+        the first node has been passed)."""
+        first = ((w >= 0) != rising) & (seen == 0)
+        curv = jnp.abs(binet_force(u))
+        a = jnp.clip(jnp.abs(w) / jnp.where(curv > 0, curv, 1.0), 0.0, big_h)
+        kink = -b * b * curv * (big_h * big_h / 6.0 - a * (big_h - a))
+        return jnp.where(first, kink, 0.0), jnp.where(first, 1.0, seen)
+
+    def sample(y, acc):
+        du, w = y
+        t, seen = acc
+        kink, seen = past_turn(w, u0 + du, seen)
+        return t + big_h * g(w) + kink, seen
+
+    def slope(w, u):   # dg/dphi = dg/du' u''
+        bw = 1.0 + jnp.abs(b * w)
+        return -b * b * jnp.sign(w) / (bw * bw) * binet_force(u)
+
     z = jnp.zeros_like(u0)
-    return rk4(_rhs_uwt, (z, w0, z), sweep / n, n, (u0, b))
+    (du, w), (t, seen) = rk4_sampled(_rhs_uw, (z, w0), h, n, u0, sample,
+                                     (-0.5 * big_h * g(w0), z), every)
+    kink, _seen = past_turn(w, u0 + du, seen)
+    ends = slope(w, u0 + du) - slope(w0, u0)
+    return du, w, t + 0.5 * big_h * g(w) + kink - (big_h * big_h / 12.0) * ends
 
 
 def redshift(v, p, vm1=None, pm1=None):

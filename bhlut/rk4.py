@@ -60,7 +60,8 @@ def rk4(f: Callable[[PyTree, Any], PyTree], y0: PyTree, h: jax.Array, n: int, ar
     (u, u') 1.35 against 0.73 ns a ray-step (0.43 with `bhlut.jit`'s 512-bit vectors), with
     the time (a third leaf, carried alone: what depends on the pair is computed again for it)
     1.59 against 1.03 with 512-bit vectors. The arithmetic is unchanged, and so are the
-    results, bit for bit.
+    results, bit for bit. (A quantity integrated along the solution is cheaper from its nodes:
+    `rk4_sampled`. Four float32 leaves as the bits of one complex128 were slower still.)
     """
     leaves, tree = jax.tree_util.tree_flatten(y0)
     plan = _pairs(leaves)
@@ -71,6 +72,45 @@ def rk4(f: Callable[[PyTree, Any], PyTree], y0: PyTree, h: jax.Array, n: int, ar
 
     out = jax.lax.fori_loop(0, n, step, _pack(leaves, plan), unroll=max(1, min(unroll, n)))
     return jax.tree_util.tree_unflatten(tree, _unpack(out, plan))
+
+
+def rk4_sampled(f: Callable[[PyTree, Any], PyTree], y0: PyTree, h: jax.Array, n: int,
+                args: Any, sample: Callable[[PyTree, PyTree], PyTree], acc0: PyTree,
+                every: int = 1) -> tuple[PyTree, PyTree]:
+    """As `rk4`, also folding the state at every `every`-th node into an accumulator:
+    `acc = sample(y_k, acc)` for k = 0, every, 2 every, ... < n (`every` divides n; the last
+    node, y_n, is the result's).
+
+    **Returns:** (y_n, acc).
+
+    What this is for: a quantity integrated along the solution from its node values (a
+    quadrature rule: `bhlut.geodesic.shoot_with_time`'s time) costs one cheap kernel every
+    `every` steps. Carried as a further leaf of the state instead, it had a kernel of its own
+    that computed the coupled RK4 step again for its stages (`rk4`: each carried array is one
+    kernel). `sample` sees only the loop's input, so its kernel reads the node and computes
+    nothing of the steps; the `every` steps between two nodes are one kernel (the loop's body
+    holds them, as `rk4`'s unrolled loop does). The state and the accumulator are each packed
+    as in `rk4` (a pair of accumulator leaves is one array, one kernel).
+    """
+    if n % every:
+        raise ValueError(f"every={every} must divide n={n}")
+    y_leaves, y_tree = jax.tree_util.tree_flatten(y0)
+    a_leaves, a_tree = jax.tree_util.tree_flatten(acc0)
+    y_plan, a_plan = _pairs(y_leaves), _pairs(a_leaves)
+
+    def trip(_, carry):
+        py, pa = carry
+        y = jax.tree_util.tree_unflatten(y_tree, _unpack(py, y_plan))
+        acc = sample(y, jax.tree_util.tree_unflatten(a_tree, _unpack(pa, a_plan)))
+        for _step in range(every):
+            y = rk4_step(f, y, h, args)
+        return (_pack(jax.tree_util.tree_leaves(y), y_plan),
+                _pack(jax.tree_util.tree_leaves(acc), a_plan))
+
+    py, pa = jax.lax.fori_loop(0, n // every, trip,
+                               (_pack(y_leaves, y_plan), _pack(a_leaves, a_plan)))
+    return (jax.tree_util.tree_unflatten(y_tree, _unpack(py, y_plan)),
+            jax.tree_util.tree_unflatten(a_tree, _unpack(pa, a_plan)))
 
 
 def _pairs(leaves) -> tuple[bool, ...]:
