@@ -178,7 +178,11 @@ def _coarse(steps, order, nodes=False):
       (16, 3): 371 / 380 (2.2 / 4.0 %); (6, 2), (12, 2), (16, 2): 364 / 369 (2.1 / 3.8 %);
       (8, 3), (12, 3): 342 / 382 (1.5 / 11 %). Before the tail took the safeguarded solver
       alone, (4, 4), (12, 3) left 0.06 / 20 % (viewers next to the horizon, where 4-step rays
-      are far off).
+      are far off). With the strong-deflection start (`_strong_deflection_q`), the time from
+      the nodes and 9 rounds: (6, 2), (12, 2), (16, 2) with the critical direction's start
+      316 / 321; with the new start 304 / 326, (6, 1), (10, 2), (16, 2) 290 / 309 (1.0 /
+      4.4 %), (6, 1), (12, 2), (16, 2) 301 / 314, (6, 1), (12, 1), (16, 2) 323 / 308,
+      (8, 1), (16, 2) 416 / 332 (21 / 9.0 %).
     `nodes`: the schedule of the float64 table nodes' float32 start (`_node_start`), which
     was measured with the table build (`benchmarks/table_build.py`): (4, 4), (steps / 5, 2)
     and (8, 4), (steps / 4, 3)."""
@@ -189,7 +193,7 @@ def _coarse(steps, order, nodes=False):
                 ((8, 4), (max(8, steps // 4), 3)))
     if order == 1:
         return ((4, 3), (max(8, steps // 8), 2))
-    return ((6, 2), (12, 2), (max(8, steps // 4), 2))
+    return ((6, 1), (10, 2), (max(8, steps // 4), 2))
 
 
 def _solve_two_pass(x: Inputs, newton_steps, kw):
@@ -415,6 +419,31 @@ def _residual(pr: _Problem, steps):
 _COARSE_DIFFERENCE = {1: False, 2: True}
 
 
+# Bozza's (2002) strong-deflection constant for Schwarzschild: the deflection of a ray from
+# and to infinity is -ln(b / b_c - 1) + ln(216 (7 - 4 sqrt 3)) - pi
+_SDL_B = float(np.log(216 * (7 - 4 * np.sqrt(3))) - np.pi)
+
+
+def _strong_deflection_q(pr: _Problem):
+    """cot(psi) of a secondary ray between radii outside the photon sphere, from the
+    strong-deflection limit: the sweep from infinity past the periapsis and back is
+    pi - ln(b / b_c - 1) + _SDL_B; what the legs from radius u to infinity leave out is, at
+    b = b_c, int_0^u du / ((2/3 - u) sqrt(u + 1/3)) = 2 (atanh(sqrt(u + 1/3)) - atanh(1 /
+    sqrt 3)) in closed form. Measured as the order-2 start (20,000 rays of the speed sets
+    outside the photon sphere, |q - q_root| / (1 + |q_root|), median / 90th percentile):
+    uniform radii 3.9e-2 / 0.79 against 0.18 / 1.6 from the critical direction, log-uniform
+    5.9e-3 / 0.15 against 6.6e-2 / 0.47 (after the first coarse stage, (6, 2): 2.3e-2 / 0.45
+    and 4.4e-3 / 6.6e-2); the chord pass with the coarse stages as they were then left 263 of
+    200,000 uniform elements against 4,286."""
+    def leg(u):
+        s = jnp.sqrt(jnp.minimum(u + 1 / 3, 1 - 1e-6))
+        return jnp.log((1 + s) / (1 - s)) - float(np.log((1 + 3 ** -0.5) / (1 - 3 ** -0.5)))
+    deflection = pr.sweep - np.pi + leg(pr.u0) + leg(pr.up)
+    b = geodesic.B_CRIT * (1 + jnp.exp(_SDL_B - deflection))
+    kb = pr.k0 * b
+    return jnp.sqrt(jnp.maximum((1 - kb) * (1 + kb), 0.0)) / kb
+
+
 def _start(pr: _Problem, order, coarse_steps):
     """A start in q: the flat-space direction (order 1) or the photon sphere's (order 2),
     refined by the `coarse_steps` solves ((RK4 steps, most iterations) each)."""
@@ -434,6 +463,8 @@ def _start(pr: _Problem, order, coarse_steps):
         sin_c = jnp.clip(geodesic.B_CRIT * pr.k0, tiny, 1.0)
         cot_c = jnp.sqrt((1 - sin_c) * (1 + sin_c)) / sin_c
         guess = jnp.where(pr.v > 1.5, cot_c, -cot_c)
+        # between radii outside the photon sphere, the strong-deflection limit's direction
+        guess = jnp.where((pr.v > 1.5) & (pr.p > 1.5), _strong_deflection_q(pr), guess)
     guess = jnp.clip(jnp.nan_to_num(guess, nan=0.0), -q_max, q_max)
     # Solves with few RK4 steps (a fraction of the cost) give the full solve a start within
     # the coarse rays' truncation error, from which one or two Newton steps converge.
