@@ -111,6 +111,27 @@ def test_gamma_and_depth_against_dop853(order):
         assert abs(float(sol.d[i]) - d) < 1e-6 * d
 
 
+def test_depth_at_64_steps_across_a_turning_point_against_dop853():
+    # The default 64-step rays' d against DOP853 (another parameterisation, started from the
+    # closed-form psi) on primary rays with a periapsis between two nearby radii (p within
+    # 0.74-1.35 v, theta 0.5 to pi): the time's bounded part has a kink there. Its rule
+    # (`geodesic.shoot_with_time`: trapezoid with end terms, the kink corrected) was measured
+    # at most 2.1e-6 of d on 100,000 solved order-1 rays (1.1e-6 on these); 5e-6 leaves room.
+    # The time carried as an RK4 leaf, the rule before, was 2.0e-5 off here (33 of 40 above
+    # 1e-6).
+    rng = np.random.default_rng(5)
+    v = np.exp(rng.uniform(np.log(1.6), np.log(1000), 40))
+    p = np.clip(v * np.exp(rng.uniform(-0.3, 0.3, 40)), 1.6, 1000)
+    t = rng.uniform(0.5, np.pi - 0.05, 40)
+    psi = reference_psi(v, p, t, 1)
+    sol = bhlut.solve(v, p, t, 1, steps=64, dtype="float64")
+    worst = 0.0
+    for i in range(len(v)):
+        _r_end, _gamma, d = _integrate_dop853(v[i], psi[i], t[i])
+        worst = max(worst, abs(float(sol.d[i]) - d) / d)
+    assert worst < 5e-6, worst
+
+
 def test_flat_space_limit():
     # Far from the hole the apparent direction is the straight line's plus a deflection of at
     # most the total weak-field angle 2/b (b: the straight line's distance from the hole);
