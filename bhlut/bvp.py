@@ -18,8 +18,9 @@ Method: shooting on the Binet equation (see `bhlut.geodesic`) with unknown q = c
 The end point u(sweep) increases monotonically in q, so the real line brackets the root; an
 element-wise safeguarded Newton solver (`bhlut.rootfind.SafeguardedNewton`, an `optimistix`
 root finder) takes Newton steps in q and falls back to bisection, starting from the
-flat-space direction (order 1) or the critical angle of the photon sphere (order 2), first
-with rays of a few and of steps / 5 RK4 steps (cheap, and close), then with the full rays.
+flat-space direction (order 1) or, order 2, the strong-deflection limit's direction between
+radii outside the photon sphere (`_strong_deflection_q`) and its critical angle elsewhere,
+first with rays of a few RK4 steps (`_coarse`: cheap, and close), then with the full rays.
 Every element is an independent scalar problem, so one forward-mode JVP, or a forward
 difference (two plain rays, cheaper here: order 2's coarse solves and the safeguarded solver
 use it), gives all derivatives. Float32 batches of 1,024 and more step the full rays with the
@@ -618,9 +619,10 @@ def _chord_accepted(step, rho, res, tol):
 @jit(static_argnames=("order", "steps", "r_max"))
 def _chord_pass(x: Inputs, *, order, steps, r_max=R_MAX):
     """(Solution, (q1: the q of the last ray traced, the `_Chord` derivatives)) of a batch from
-    the coarse solves (`_coarse`) and the chord iteration on the full rays: Newton steps taken with the derivative of the last coarse rays
-    (steps / 5 steps: within 1e-3 relative of the full rays' on 99 % of the speed benchmark's
-    rays, 25 % at most), so the full rays need no forward-mode pass.
+    the coarse solves (`_coarse`) and the chord iteration on the full rays: Newton steps taken
+    with the derivative of the last coarse rays (with steps / 5 steps: within 1e-3 relative of
+    the full rays' on 99 % of the speed benchmark's rays, 25 % at most), so the full rays need
+    no forward-mode pass.
 
     One step from the coarse root q0 to q1; the ray traced at q1 for its values also gives the
     residual there and with it the next step (`_chord_trace`), whose ratio to the first
@@ -657,11 +659,12 @@ def _tail(x: Inputs, last, *, order, steps, newton_steps, r_max=R_MAX) -> Soluti
     q, or the chord pass's (q1, `_Chord`): its last traced ray, two iterations from the root
     for all of the speed sets' elements it leaves; the values are then taken a chord step on,
     as the chord pass takes them: at the last iterate instead, 111 of 20,000 log-uniform
-    order-2 elements had gamma more than 1e-3 deg off, against 31). The chord iteration's
-    further steps here first (two secant-updated steps, then the solver for the block,
-    converged or not: a `where` computes both) cost 2.2-2.8x as much on a block of 4,096 of
-    the log-uniform order-2 set's elements (7.7 / 6.0 ms against 2.7). On the device, in three compiled calls a block: done from the host
-    (results converted to numpy and written element by element, the batch moved back after),
+    order-2 elements had gamma more than 1e-3 deg off, 31 with the chord iteration's further
+    steps, none this way: worst 7.4e-5 deg). Those further steps here first (two
+    secant-updated steps, then the solver for the block, converged or not: a `where` computes
+    both) cost 2.2-2.8x as much on a block of 4,096 of the log-uniform order-2 set's elements
+    (7.7 / 6.0 ms against 2.7). On the device, in three compiled calls a block: done from the
+    host (results converted to numpy and written element by element, the batch moved back after),
     the transfers and copies of the whole batch had cost more than the solves (200,000 rays,
     order 2, 265 left: 10.6 ms against the chord pass's 60). Only gather and scatter depend on
     the batch's size, so a new size compiles those two (cheap) alone."""

@@ -34,7 +34,8 @@ whose first term integrates to the total variation of the tortoise coordinate
 r* = r + ln(r - 1) along the ray (computed in closed form from the end points and the turning
 point), and whose second term is bounded by b and integrated from the RK4 pass's nodes
 (`shoot_with_time`: a corrected trapezoid rule, fourth order across the term's kink at the
-turning point). This avoids the 1/u^2 and 1/(1 - u) integrands that uniform steps in phi cannot resolve.
+turning point). This avoids the 1/u^2 and 1/(1 - u) integrands that uniform steps in phi
+cannot resolve.
 """
 
 from __future__ import annotations
