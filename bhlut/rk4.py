@@ -7,7 +7,7 @@ size) advances in one fused XLA loop.
 
 from __future__ import annotations
 
-from typing import Any, Callable
+from typing import Any, Callable, NamedTuple
 
 import jax
 import jax.numpy as jnp
@@ -61,17 +61,16 @@ def rk4(f: Callable[[PyTree, Any], PyTree], y0: PyTree, h: jax.Array, n: int, ar
     the time (a third leaf, carried alone: what depends on the pair is computed again for it)
     1.59 against 1.03 with 512-bit vectors. The arithmetic is unchanged, and so are the
     results, bit for bit. (A quantity integrated along the solution is cheaper from its nodes:
-    `rk4_sampled`. Four float32 leaves as the bits of one complex128 were slower still.)
+    `rk4_sampled`. The time as a third leaf packed with the pair into one complex128, as the
+    bits of four float32 lanes, was slower than the leaf carried alone.)
     """
-    leaves, tree = jax.tree_util.tree_flatten(y0)
-    plan = _pairs(leaves)
+    state = _Packing.of(y0)
 
     def step(_, packed):
-        y = jax.tree_util.tree_unflatten(tree, _unpack(packed, plan))
-        return _pack(jax.tree_util.tree_leaves(rk4_step(f, y, h, args)), plan)
+        return state.pack(rk4_step(f, state.unpack(packed), h, args))
 
-    out = jax.lax.fori_loop(0, n, step, _pack(leaves, plan), unroll=max(1, min(unroll, n)))
-    return jax.tree_util.tree_unflatten(tree, _unpack(out, plan))
+    return state.unpack(jax.lax.fori_loop(0, n, step, state.pack(y0),
+                                          unroll=max(1, min(unroll, n))))
 
 
 def rk4_sampled(f: Callable[[PyTree, Any], PyTree], y0: PyTree, h: jax.Array, n: int,
@@ -94,23 +93,37 @@ def rk4_sampled(f: Callable[[PyTree, Any], PyTree], y0: PyTree, h: jax.Array, n:
     """
     if n % every:
         raise ValueError(f"every={every} must divide n={n}")
-    y_leaves, y_tree = jax.tree_util.tree_flatten(y0)
-    a_leaves, a_tree = jax.tree_util.tree_flatten(acc0)
-    y_plan, a_plan = _pairs(y_leaves), _pairs(a_leaves)
+    state, accumulator = _Packing.of(y0), _Packing.of(acc0)
 
     def trip(_, carry):
         py, pa = carry
-        y = jax.tree_util.tree_unflatten(y_tree, _unpack(py, y_plan))
-        acc = sample(y, jax.tree_util.tree_unflatten(a_tree, _unpack(pa, a_plan)))
+        y = state.unpack(py)
+        acc = sample(y, accumulator.unpack(pa))
         for _step in range(every):
             y = rk4_step(f, y, h, args)
-        return (_pack(jax.tree_util.tree_leaves(y), y_plan),
-                _pack(jax.tree_util.tree_leaves(acc), a_plan))
+        return state.pack(y), accumulator.pack(acc)
 
-    py, pa = jax.lax.fori_loop(0, n // every, trip,
-                               (_pack(y_leaves, y_plan), _pack(a_leaves, a_plan)))
-    return (jax.tree_util.tree_unflatten(y_tree, _unpack(py, y_plan)),
-            jax.tree_util.tree_unflatten(a_tree, _unpack(pa, a_plan)))
+    py, pa = jax.lax.fori_loop(0, n // every, trip, (state.pack(y0), accumulator.pack(acc0)))
+    return state.unpack(py), accumulator.unpack(pa)
+
+
+class _Packing(NamedTuple):
+    """How a pytree travels through `rk4`'s loop: its structure, and which consecutive leaves
+    travel as one complex array (`_pairs`)."""
+
+    tree: Any
+    plan: tuple[bool, ...]
+
+    @classmethod
+    def of(cls, value) -> "_Packing":
+        leaves, tree = jax.tree_util.tree_flatten(value)
+        return cls(tree, _pairs(leaves))
+
+    def pack(self, value) -> list:
+        return _pack(jax.tree_util.tree_leaves(value), self.plan)
+
+    def unpack(self, packed) -> PyTree:
+        return jax.tree_util.tree_unflatten(self.tree, _unpack(packed, self.plan))
 
 
 def _pairs(leaves) -> tuple[bool, ...]:
