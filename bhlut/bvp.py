@@ -20,6 +20,7 @@ element-wise safeguarded Newton solver (`bhlut.rootfind.SafeguardedNewton`, an `
 root finder) takes Newton steps in q and falls back to bisection, starting from the
 flat-space direction (order 1) or, order 2, the strong-deflection limit's direction between
 radii outside the photon sphere (`_strong_deflection_q`) and its critical angle elsewhere,
+and the thin-lens ray's (`_weak_deflection_q`) where the deflection is weak (sweeps next to pi),
 first with rays of a few RK4 steps (`_coarse`: cheap, and close), then with the full rays.
 Every element is an independent scalar problem, so one forward-mode JVP, or a forward
 difference (two plain rays, cheaper here: order 2's coarse solves and the safeguarded solver
@@ -184,6 +185,15 @@ def _coarse(steps, order, nodes=False):
       316 / 321; with the new start 304 / 326, (6, 1), (10, 2), (16, 2) 290 / 309 (1.0 /
       4.4 %), (6, 1), (12, 2), (16, 2) 301 / 314, (6, 1), (12, 1), (16, 2) 323 / 308,
       (8, 1), (16, 2) 416 / 332 (21 / 9.0 %).
+    - With the thin-lens start next to theta = pi (`_weak_deflection_q`; the tenth session),
+      the elements left: order 1, (4, 3), (8, 2) 0.70 / 0.68 % (1.8 / 1.8 % before);
+      (4, 2), (8, 2) 0.70 / 1.01 %, and faster: 283 / 284 against 287 / 295 (the package
+      before, 310 / 303; interleaved, 21 rounds); (4, 1), (8, 2) 0.71 / 12 %; (6, 2), (8, 2)
+      0.60 / 1.04 %. Order 2 (6, 1), (10, 2), (16, 2) 0.13 / 4.34 % (1.0 / 4.4 % before);
+      (6, 1), (10, 1), (16, 2) 0.14 / 4.35 %, but the coarse derivatives it leaves the tail
+      put gamma 9e-4 deg off next to the horizon (v = 1.002, p = 1.47, theta = 0.02), and
+      the tail's exact derivative that mends it cost what the stage saved; (10, 2), (16, 2)
+      0.13 / 4.22 %; (6, 1), (8, 1), (16, 2) 0.13 / 6.8 %; (8, 1), (16, 2) 7.6 / 8.0 %.
     `nodes`: the schedule of the float64 table nodes' float32 start (`_node_start`), which
     was measured with the table build (`benchmarks/table_build.py`): (4, 4), (steps / 5, 2)
     and (8, 4), (steps / 4, 3)."""
@@ -193,7 +203,7 @@ def _coarse(steps, order, nodes=False):
         return (((4, 4), (max(8, steps // 5), 2)) if order == 1 else
                 ((8, 4), (max(8, steps // 4), 3)))
     if order == 1:
-        return ((4, 3), (max(8, steps // 8), 2))
+        return ((4, 2), (max(8, steps // 8), 2))
     return ((6, 1), (10, 2), (max(8, steps // 4), 2))
 
 
@@ -445,9 +455,38 @@ def _strong_deflection_q(pr: _Problem):
     return jnp.sqrt(jnp.maximum((1 - kb) * (1 + kb), 0.0)) / kb
 
 
+def _weak_deflection_q(pr: _Problem):
+    """(cot(psi), b) of the thin-lens ray: legs as straight lines from the periapsis, bent by
+    the weak-field deflection 2 / b (4 G M / (c^2 b) in units a = 1). With the legs
+    linearised (acos(b / r) ~ pi / 2 - b / r) the sweep is pi - b (u_v + u_p) + 2 / b, a
+    quadratic in b: b = (sqrt(delta^2 + 8 D) - delta) / (2 D), delta = sweep - pi,
+    D = u_v + u_p; at delta = 0 (the vertex right behind the hole) the Einstein ring,
+    b = sqrt(2 v p / (v + p)). Where this is the start is measured in `_start`."""
+    dd = pr.u0 + pr.up
+    delta = pr.sweep - np.pi
+    b = (jnp.sqrt(delta * delta + 8 * dd) - delta) / (2 * dd)
+    kb = pr.k0 * b
+    return jnp.sqrt(jnp.maximum((1 - kb) * (1 + kb), 0.0)) / kb, b
+
+
+# The weak-deflection start's domain, by order. Order 1: where the sweep is within
+# sqrt(_WEAK_RING * 8 D) of pi (the flat-space direction's error there is the ring's angle);
+# order 2: where its b is above _WEAK_B (beyond that the strong-deflection limit's is closer).
+# Measured as the start on 40,000 rays of each speed set, |q - q_root| / (1 + |q_root|) at
+# theta > 2.5, median / 90th percentile (float64 64-step roots): order 1, uniform radii
+# 0.015 / 0.042 against 0.11 / 1.5 from the flat direction (ring factor 1: 0.031 / 0.12,
+# 16: 0.0099 / 0.032, but at theta < 2.5 the 90th percentile rose from 0.017 to 0.061);
+# order 2, uniform 0.24 / 0.41 against 0.75 / 2.5 from the strong-deflection limit (b above
+# 6: 0.32 / 0.70, 10: 0.50 / 1.2), log-uniform 0.056 / 0.15 against 0.057 / 0.20.
+_WEAK_RING = 4.0
+_WEAK_B = 4.0
+
+
 def _start(pr: _Problem, order, coarse_steps):
     """A start in q: the flat-space direction (order 1) or the photon sphere's (order 2),
-    refined by the `coarse_steps` solves ((RK4 steps, most iterations) each)."""
+    the thin-lens ray's where the deflection is weak (`_weak_deflection_q`) and, order 2,
+    the strong-deflection limit's between radii outside the photon sphere, refined by the
+    `coarse_steps` solves ((RK4 steps, most iterations) each)."""
     dt = pr.v.dtype
     tiny = jnp.finfo(dt).tiny
     # the largest |q| a guess may have: sweeps below sqrt(tiny) are the radial stand-ins
@@ -458,6 +497,10 @@ def _start(pr: _Problem, order, coarse_steps):
         # a start on the wrong side: 178 deg off with 16 steps)
         half, half_cos = vecmath.sincos(0.5 * pr.sweep)
         guess = (pr.vmp + 2 * pr.p * half * half) / (pr.p * jnp.abs(2 * half * half_cos))
+        # next to theta = pi (the vertex behind the hole) the thin-lens ray's
+        q_weak, _b = _weak_deflection_q(pr)
+        delta = pr.sweep - np.pi
+        guess = jnp.where(delta * delta < _WEAK_RING * 8 * (pr.u0 + pr.up), q_weak, guess)
     else:
         # Secondary rays pass close to the photon sphere: start from its critical angle
         # psi_c (the bracket takes care of the logarithmic winding)
@@ -466,6 +509,9 @@ def _start(pr: _Problem, order, coarse_steps):
         guess = jnp.where(pr.v > 1.5, cot_c, -cot_c)
         # between radii outside the photon sphere, the strong-deflection limit's direction
         guess = jnp.where((pr.v > 1.5) & (pr.p > 1.5), _strong_deflection_q(pr), guess)
+        # and where the deflection is weak (sweeps next to pi), the thin-lens ray's
+        q_weak, b_weak = _weak_deflection_q(pr)
+        guess = jnp.where(b_weak > _WEAK_B, q_weak, guess)
     guess = jnp.clip(jnp.nan_to_num(guess, nan=0.0), -q_max, q_max)
     # Solves with few RK4 steps (a fraction of the cost) give the full solve a start within
     # the coarse rays' truncation error, from which one or two Newton steps converge.
