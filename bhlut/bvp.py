@@ -66,6 +66,8 @@ def _check_domain(name, x, lo, hi, lo_open):
     x = np.asarray(x)
     if not np.issubdtype(x.dtype, np.number) or np.iscomplexobj(x):
         raise ValueError(f"{name} must be real numbers, got dtype {x.dtype}")
+    if x.size and (x.min() > lo if lo_open else x.min() >= lo) and x.max() <= hi:
+        return   # two reductions (a NaN fails both comparisons), no temporaries
     bad = ~np.isfinite(x) | (x > hi) | ((x <= lo) if lo_open else (x < lo))
     if np.any(bad):
         idx = np.argwhere(bad)[0]
