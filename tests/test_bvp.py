@@ -175,6 +175,28 @@ def test_orders_agree_behind_the_hole():
     np.testing.assert_allclose(np.asarray(a.d), np.asarray(b.d), rtol=1e-12)
 
 
+@pytest.mark.parametrize("order", [1, 2])
+def test_thin_lens_start_next_to_theta_pi_against_the_closed_form(order):
+    # The solver's start for far radii next to theta = pi is the thin-lens ray
+    # (`bvp._weak_deflection_q`: legs bent by the deflection's first term 2 / b). Its psi
+    # lies within the series' next term of the closed form's: 15 pi / (16 b^2) against
+    # 2 / b is 1.5 / b of the deflection, which moves b (and psi) by about half that; the
+    # tolerance 1.2 / b leaves a factor 1.6 for the linearised legs (measured 0.72-0.82 / b).
+    # The flat-space direction is off by the whole ring there (psi = 0 at theta = pi).
+    import jax.numpy as jnp
+
+    from bhlut import bvp
+    from bhlut.constants import R_MAX
+
+    v, p = np.array([500.0, 800.0, 300.0, 100.0]), np.array([500.0, 900.0, 1000.0, 200.0])
+    theta = np.pi - np.array([0.0, 0.01, 0.03, 0.05])
+    pr = bvp._problem(bvp._inputs(v, p, theta, jnp.float64), order, R_MAX)
+    psi_start = np.arctan2(1.0, np.asarray(bvp._start(pr, order, ())))
+    _q, b = bvp._weak_deflection_q(pr)
+    psi = reference_psi(v, p, theta, order)
+    assert np.all(np.abs(psi_start / psi - 1) <= 1.2 / np.asarray(b))
+
+
 def test_rk4_convergence_order():
     # The psi error against the closed form falls as h^4: fitted slope within 3.5..4.5.
     rng = np.random.default_rng(6)
