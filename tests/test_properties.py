@@ -141,8 +141,8 @@ hard = st.one_of(near_viewer, theta_edge, horizon, far, st.tuples(radius(), radi
 @settings(max_examples=80, deadline=None, database=None)
 @given(points=st.lists(hard, min_size=N, max_size=N), order=st.sampled_from([1, 2]))
 def test_float32_within_1e4_deg_of_float64(points, order):
-    # 1e-4 deg: the README's float32 promise; measured max over 3.5M stress points 6e-5 deg
-    # (benchmarks/results/stress.md)
+    # 1e-4 deg: the README's float32 promise; measured max over 3.25M stress points 7.8e-5
+    # deg (benchmarks/results/stress.md)
     v, p, t = _arrays(points)
     s32 = solve(v, p, t, order)
     s64 = solve(v, p, t, order, dtype="float64")
