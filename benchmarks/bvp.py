@@ -12,8 +12,9 @@ Speed (issue 17's table): solves per second of `bhlut.solve` (float32, 64 steps,
 rays; v, p uniform and log-uniform in (1, 1000]; the same in float64) for both orders, beside
 a plain bisection shooter (float64, 64 RK4 steps of the package's integrator, 40 bisections of
 [0, pi]: psi to 3e-12 rad; compiled with the package's options, `bhlut.jit`, and with plain
-`jax.jit`) and the package as it was at `--baseline` (a git worktree, timed in the same run,
-alternating with the current code: the machine is shared and noisy). Best of 3 rounds.
+`jax.jit`) and the package as it was at `--baseline` (a git worktree, imported in the same
+process and timed alternately with the current code, call by call: the machine is shared and
+noisy). Best of 9 calls.
 
 Usage: python benchmarks/bvp.py [--quick] [--baseline REV] [--speed-only]
 """
@@ -34,12 +35,13 @@ import bhlut  # noqa: E402
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 from bhlut import geodesic  # noqa: E402
-from common import RESULTS, run_at_revision, write  # noqa: E402
+from common import RESULTS, revision_checkout, write  # noqa: E402
 from helpers import domain_points, max_abs_deg  # noqa: E402
 from reference import reference_psi  # noqa: E402
 
 
 SPEED_N = 200_000
+SPEED_ROUNDS = 9
 
 
 def speed_inputs(n=SPEED_N):
@@ -76,42 +78,55 @@ def _shooter_impl(v, p, theta, order, steps, iterations):
 
 # compiled once (a jit made inside each call was traced again at every timed call): with the
 # package's own compiler options (`bhlut.jit`), as the solver is, and with plain `jax.jit`
-try:
-    from bhlut.jit import jit as _package_jit
-except ImportError:   # a baseline revision from before bhlut.jit
-    _package_jit = jax.jit
+from bhlut.jit import jit as _package_jit  # noqa: E402
+
 _SHOOTERS = {k: j(_shooter_impl, static_argnames=("order", "steps", "iterations"))
              for k, j in (("bisection shooter", _package_jit),
                           ("bisection shooter, plain jax.jit", jax.jit))}
 
 
-def best_seconds(fn, rounds):
-    """Best wall time of `rounds` calls of fn (which blocks until its result is ready), after
-    one call that compiles."""
-    fn()
-    best = np.inf
-    for _ in range(rounds):
-        t0 = time.perf_counter()
-        fn()
-        best = min(best, time.perf_counter() - t0)
-    return best
-
-
-def speed(rounds=3):
-    """{case: solves per second}, best of `rounds`, of the importable bhlut."""
-    out = {}
+def speed_cases():
+    """{case: (package -> a function that solves the case, blocking)} of the speed table."""
+    cases = {}
     for dtype in ("float32", "float64"):
         for name, (v, p, t) in speed_inputs().items():
             for order in (1, 2):
-                secs = best_seconds(lambda: bhlut.solve(v, p, t, order, dtype=dtype)
-                                    .psi.block_until_ready(), rounds)
-                out[f"solve {name} order {order}{_DTYPE_LABEL[dtype]}"] = v.size / secs
+                cases[f"solve {name} order {order}{_DTYPE_LABEL[dtype]}"] = (
+                    lambda pkg, v=v, p=p, t=t, order=order, dtype=dtype:
+                    pkg.solve(v, p, t, order, dtype=dtype).psi.block_until_ready())
+    return cases
+
+
+def shooter_cases():
+    """{case: a function that runs the shooter on its 20,000 rays, blocking}."""
     v, p, t = (a[:20_000] for a in speed_inputs()["uniform"])
-    for kind in _SHOOTERS:
-        secs = best_seconds(
-            lambda: jax.block_until_ready(bisection_shooter(v, p, t, 1, kind=kind)), rounds)
-        out[f"{kind} uniform order 1"] = v.size / secs
-    return out
+    return {f"{kind} uniform order 1":
+            lambda kind=kind: jax.block_until_ready(bisection_shooter(v, p, t, 1, kind=kind))
+            for kind in _SHOOTERS}
+
+
+def speed(rounds=3, packages=(bhlut,)):
+    """[{case: solves per second} a package], each the best of `rounds` calls after one that
+    compiles, the packages (default: the importable bhlut; others from `package_at`) taking
+    turns call by call, so that they share the machine's drift; the shooter's figures are
+    the same in each."""
+    cases, shooters = speed_cases(), shooter_cases()
+    best = [dict.fromkeys([*cases, *shooters], np.inf) for _ in packages]
+    for k in range(rounds + 1):   # the first round compiles
+        for case, fn in cases.items():
+            for pkg, b in zip(packages, best):
+                t0 = time.perf_counter()
+                fn(pkg)
+                if k:
+                    b[case] = min(b[case], time.perf_counter() - t0)
+        for case, fn in shooters.items():
+            t0 = time.perf_counter()
+            fn()
+            if k:
+                for b in best:
+                    b[case] = min(b[case], time.perf_counter() - t0)
+    n = {**dict.fromkeys(cases, SPEED_N), **dict.fromkeys(shooters, 20_000)}
+    return [{case: n[case] / secs for case, secs in b.items()} for b in best]
 
 
 # the case names' dtype suffix (float32, the targets' dtype, unlabelled)
@@ -134,16 +149,32 @@ def speed_errors():
     return out
 
 
-def speed_table(baseline: str, rounds=3):
-    """Current and `baseline` code timed alternately, best of `rounds` each."""
+def package_at(rev: str):
+    """The package as it was at git revision `rev`, imported in this process beside the
+    current one, under the name bhlut_at_<rev> (its modules import each other relatively)."""
+    import importlib.util
+
+    root = revision_checkout(rev) / "bhlut"
+    name = f"bhlut_at_{rev}"
+    if name not in sys.modules:
+        spec = importlib.util.spec_from_file_location(
+            name, root / "__init__.py", submodule_search_locations=[str(root)])
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[name] = module
+        spec.loader.exec_module(module)
+    return sys.modules[name]
+
+
+def speed_table(baseline: str, rounds=None):
+    """Current and `baseline` code timed alternately, call by call, in this process (`speed`),
+    each case's best of `rounds`. (Before the eleventh session the baseline was timed in a
+    fresh process a round, one call after compiling, against the current code's calls warm in
+    this process: the same solver came out 1.6-2x faster than itself as the baseline; a new
+    process's first calls here are slower. Alternating whole sets of cases, the same order-1
+    code measured 3.9 against 5.4 M/s in one run: the machine's drift is that fast.)"""
     import json
 
-    cur, base = {}, {}
-    for _ in range(rounds):
-        for k, val in speed(1).items():
-            cur[k] = max(cur.get(k, 0), val)
-        for k, val in run_at_revision(baseline, ["bvp.py", "--speed-json"]).items():
-            base[k] = max(base.get(k, 0), val)
+    cur, base = speed(rounds or SPEED_ROUNDS, (bhlut, package_at(baseline)))
     shooter = cur["bisection shooter uniform order 1"]
     plain = cur["bisection shooter, plain jax.jit uniform order 1"]
     errs = speed_errors()
@@ -160,18 +191,13 @@ def main(argv=None):
     ap.add_argument("--baseline", default="c8db066",
                     help="git revision timed beside the current code (default: before issue 17)")
     ap.add_argument("--speed-only", action="store_true", help="only the speed table")
-    ap.add_argument("--speed-json", action="store_true", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
-    if args.speed_json:
-        import json
-
-        print(json.dumps(speed(1)))
-        return
     speed_rows = speed_table(args.baseline)
     speed_md = ["## Speed (issue 17)", "",
                 f"float32 (float64 where marked), 64 RK4 steps, {SPEED_N:,} rays a batch, best "
-                "of 3 rounds; baseline: "
-                f"the package at `{args.baseline}`, timed alternately in the same run.", "",
+                f"of {SPEED_ROUNDS} calls after one that compiles; baseline: "
+                f"the package at `{args.baseline}`, imported beside the current one and timed "
+                "alternately with it, call by call, in the same process.", "",
                 "The bisection shooter is compiled as the solver is (`bhlut.jit`) and, in "
                 "the last column, with plain `jax.jit`; both use the package's RK4.", "",
                 "| case | solves/s | baseline solves/s | x bisection shooter | "

@@ -640,12 +640,16 @@ def _chord_trace(x: Inputs, pr: _Problem, ch: _Chord, q, steps):
     w = w_end + s * ch.dw
     sol = _values(x, pr, q + s, w, t_bounded + s * ch.dt, jnp.ones_like(q, bool))
     # the values' own tolerance: the moves' errors (at most the contraction times the moves)
-    # below 4 units in the last place of gamma (through the end's u', which gives gamma next
-    # to a turning point) and of d
+    # below 4 units in the last place of gamma and of d. gamma depends on the moved u' only
+    # next to a turning point (|u'| <= A, `_values`); beyond it, where the move's error cannot
+    # carry u' across A, only u''s sign is used, and gamma comes from q in closed form
     a_p = _vertex_a(pr)
     eps = float(jnp.finfo(q.dtype).eps)
-    move_ok = lambda rho: ((rho * a_p * jnp.abs(s * ch.dw) <= 4 * eps * (a_p * a_p + w * w))
-                           & (rho * jnp.abs(s * ch.dt) <= 4 * eps * sol.d))
+
+    def move_ok(rho):
+        w_err = rho * jnp.abs(s * ch.dw)
+        gamma_ok = (a_p * w_err <= 4 * eps * (a_p * a_p + w * w)) | (jnp.abs(w) - w_err > a_p)
+        return gamma_ok & (rho * jnp.abs(s * ch.dt) <= 4 * eps * sol.d)
     return sol, step, move_ok
 
 
