@@ -40,8 +40,16 @@ print(store.array("probe", {"n": 10}, compute).sum(), flush=True)
 """
 
 
+# A child started from a shell without job control (a background job, `nohup ... &`) inherits
+# SIGINT ignored, and Python then installs no KeyboardInterrupt handler: the SIGINT case hung
+# until its timeout when the suite was run that way. The child asks for Python's own handler,
+# as a program run from a terminal has it.
+_SIGINT_HANDLER = "import signal; signal.signal(signal.SIGINT, signal.default_int_handler)\n"
+
+
 def _child(code, *args, env=None):
-    return subprocess.Popen([sys.executable, "-c", code, *map(str, args)], cwd=ROOT,
+    return subprocess.Popen([sys.executable, "-c", _SIGINT_HANDLER + code, *map(str, args)],
+                            cwd=ROOT,
                             stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env={**os.environ, **(env or {})})
 
