@@ -35,6 +35,7 @@ import bhlut  # noqa: E402
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 from bhlut import geodesic  # noqa: E402
+from bhlut.jit import jit as _package_jit  # noqa: E402
 from common import RESULTS, revision_checkout, write  # noqa: E402
 from helpers import domain_points, max_abs_deg  # noqa: E402
 from reference import reference_psi  # noqa: E402
@@ -78,8 +79,6 @@ def _shooter_impl(v, p, theta, order, steps, iterations):
 
 # compiled once (a jit made inside each call was traced again at every timed call): with the
 # package's own compiler options (`bhlut.jit`), as the solver is, and with plain `jax.jit`
-from bhlut.jit import jit as _package_jit  # noqa: E402
-
 _SHOOTERS = {k: j(_shooter_impl, static_argnames=("order", "steps", "iterations"))
              for k, j in (("bisection shooter", _package_jit),
                           ("bisection shooter, plain jax.jit", jax.jit))}
@@ -105,7 +104,7 @@ def shooter_cases():
             for kind in _SHOOTERS}
 
 
-def speed(rounds=3, packages=(bhlut,)):
+def speed(rounds=SPEED_ROUNDS, packages=(bhlut,)):
     """[{case: solves per second} a package], each the best of `rounds` calls after one that
     compiles, the packages (default: the importable bhlut; others from `package_at`) taking
     turns call by call, so that they share the machine's drift; the shooter's figures are
@@ -165,16 +164,16 @@ def package_at(rev: str):
     return sys.modules[name]
 
 
-def speed_table(baseline: str, rounds=None):
+def speed_table(baseline: str, rounds=SPEED_ROUNDS):
     """Current and `baseline` code timed alternately, call by call, in this process (`speed`),
     each case's best of `rounds`. (Before the eleventh session the baseline was timed in a
     fresh process a round, one call after compiling, against the current code's calls warm in
-    this process: the same solver came out 1.6-2x faster than itself as the baseline; a new
-    process's first calls here are slower. Alternating whole sets of cases, the same order-1
+    this process: the same solver, timed as the baseline, came out 1.6-2x slower than itself
+    timed as the current code; a new process's first calls here are slower. Alternating whole sets of cases, the same order-1
     code measured 3.9 against 5.4 M/s in one run: the machine's drift is that fast.)"""
     import json
 
-    cur, base = speed(rounds or SPEED_ROUNDS, (bhlut, package_at(baseline)))
+    cur, base = speed(rounds, (bhlut, package_at(baseline)))
     shooter = cur["bisection shooter uniform order 1"]
     plain = cur["bisection shooter, plain jax.jit uniform order 1"]
     errs = speed_errors()
