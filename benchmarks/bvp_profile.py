@@ -9,8 +9,8 @@ its own, with the inputs it gets inside the solve, in ns an element (best of `--
 - problem: the stand-ins and shared quantities (`bvp._problem`);
 - coarse solves: the safeguarded Newton steps on rays of a few and of steps / 5 (order 1) or
   / 4 (order 2) RK4 steps (`bvp._coarse`), the last iteration apart;
-- last coarse iteration: that iteration's forward-mode pass over the coarse ray with the time
-  (the derivatives the chord iteration steps with);
+- last coarse iteration: that iteration's forward-mode pass over the coarse ray (the
+  derivatives the chord iteration steps with; the time's move needs none: `bvp._time_move`);
 - full residual: the 64-step ray of the first chord step;
 - full traced ray: the 64-step ray with the time, traced for the values and the check;
 - values: psi, gamma, d and e from the traced ray (`bvp._values`);
@@ -67,7 +67,7 @@ def stage_functions(order):
     first = (*coarse, (c_steps, c_its - 1))
 
     def last_coarse(pr, q0):
-        return jax.jvp(lambda q: bvp._traced(pr, q, c_steps), (q0,), (jnp.ones_like(q0),))
+        return jax.jvp(lambda q: bvp._shot(pr, q, c_steps), (q0,), (jnp.ones_like(q0),))
 
     return {
         "problem": jit(lambda x: bvp._problem(x, order, bvp.R_MAX)),

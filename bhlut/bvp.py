@@ -605,17 +605,41 @@ def _newton_step(pr: _Problem, q, steps):
 
 class _Chord(NamedTuple):
     """The chord iteration's derivatives (`_chord_pass`): the coarse rays' derivatives in q
-    of the residual, of u' and of the bounded time at the ray's end."""
+    of the residual and of u' at the ray's end. (The time's needs none: `_time_move`.)"""
 
     df: jax.Array
     dw: jax.Array
-    dt: jax.Array
 
 
 # the chord iteration's measured contraction accepted: the derivative it steps with is then
 # within a factor 2 of the full rays' own (the steps' ratio is 1 - f'_full / f'_coarse), so
 # a step's size bounds the error of q before it to within that factor
 _CHORD_CONTRACTION = 0.5
+
+
+def _shot(pr: _Problem, q, steps):
+    """(residual, u' at the end) of the rays with cot(psi) = q."""
+    du, w_end = geodesic.shoot(pr.u0, pr.k0 * q, pr.sweep, steps)
+    return _end_residual(du, pr.v, pr.p, pr.vmp), w_end
+
+
+def _time_move(pr: _Problem, q, f, w_end):
+    """The change of the ray's time d (`_values`) when q moves so that the ray's end, now at
+    residual f and u' = w_end, reaches the vertex (u_p - u_end = -f u_p), to first order.
+
+    From the eikonal: the time T(r, phi) in which light from the viewer reaches a point has
+    the ray's momentum as its gradient, dT/dr = -b w / (1 - u) at fixed phi (first integral:
+    b |w| = sqrt(1 - b^2 u^2 (1 - u))). d is T with the end's tortoise term taken at p
+    instead of at the end, which removes sign(w) / (1 - u) of it, so
+    dd/du_end = -sign(w) (1 - b |w|) / (u^2 (1 - u)) = -sign(w) b^2 / (1 + b |w|) (the first
+    integral again): closed form, no derivative of the time along the ray (its forward-mode
+    lanes doubled the coarse rays' cost: 86-92 against 44-45 ns an element, 16 steps).
+    Against the forward-mode derivative of the 256-step float64 rays' d at the roots of the
+    speed sets: within 1e-5 relative at the 99th percentile, except where the vertex is a
+    turning point (w -> 0), where d has a kink (the turning point's side changes) and the
+    move is not made (`_chord_trace`)."""
+    b = _impact(pr, q)
+    return jnp.sign(w_end) * (b * b / (1 + b * jnp.abs(w_end))) * (f * pr.up)
 
 
 def _traced(pr: _Problem, q, steps):
@@ -630,15 +654,18 @@ def _chord_trace(x: Inputs, pr: _Problem, ch: _Chord, q, steps):
     NaN where not finite; a function of the contraction: the values' moves are within their
     tolerance), from one traced ray at q. The step's end is formed from the step
     with the chord derivative, and the values there: psi, b and the vertex's u' in closed form
-    (`_values`), u' and the time at the ray's end from the traced ray's, moved along the step
-    with the coarse rays' derivatives. What is left is the step's error (the derivative's error,
+    (`_values`), u' at the ray's end from the traced ray's, moved along the step with the
+    coarse rays' derivative, and the time from the traced ray's, moved by the end's move to
+    the vertex (`_time_move`). What is left is the step's error (the derivative's error,
     measured by the contraction, times the step) times the values' derivatives."""
     f, w_end, t_bounded = _traced(pr, q, steps)
     step = -f / ch.df
     step = jnp.where(jnp.isfinite(step), step, jnp.nan)
     s = jnp.where(jnp.isfinite(step), step, 0.0)
     w = w_end + s * ch.dw
-    sol = _values(x, pr, q + s, w, t_bounded + s * ch.dt, jnp.ones_like(q, bool))
+    dd = jnp.where(jnp.isfinite(step), _time_move(pr, q, f, w_end), 0.0)
+    sol = _values(x, pr, q + s, w, t_bounded, jnp.ones_like(q, bool), q_time=q, w_time=w_end,
+                  d_move=dd)
     # the values' own tolerance: the moves' errors (at most the contraction times the moves)
     # below 4 units in the last place of gamma and of d. gamma depends on the moved u' only
     # next to a turning point (|u'| <= A, `_values`); beyond it, where the move's error cannot
@@ -649,7 +676,10 @@ def _chord_trace(x: Inputs, pr: _Problem, ch: _Chord, q, steps):
     def move_ok(rho):
         w_err = rho * jnp.abs(s * ch.dw)
         gamma_ok = (a_p * w_err <= 4 * eps * (a_p * a_p + w * w)) | (jnp.abs(w) - w_err > a_p)
-        return gamma_ok & (rho * jnp.abs(s * ch.dt) <= 4 * eps * sol.d)
+        # (d's move: not across the kink where the vertex is a turning point, u' = 0)
+        d_ok = ((rho * jnp.abs(dd) <= 4 * eps * sol.d)
+                & (jnp.abs(w_end) > w_err + jnp.abs(s * ch.dw)))
+        return gamma_ok & d_ok
     return sol, step, move_ok
 
 
@@ -685,16 +715,15 @@ def _chord_pass(x: Inputs, *, order, steps, r_max=R_MAX):
     eps = float(jnp.finfo(x.v.dtype).eps)
     *coarse, (c_steps, c_its) = _coarse(steps, order)
     q0 = _start(pr, order, (*coarse, (c_steps, c_its - 1)))
-    # the last coarse iteration, with the derivatives of the residual and of the values
-    (f, w_end, t_bounded), (df, dw, dt) = jax.jvp(lambda q: _traced(pr, q, c_steps), (q0,),
-                                                  (jnp.ones_like(q0),))
-    ok = (df > 0) & jnp.isfinite(df) & jnp.isfinite(dw) & jnp.isfinite(dt)
+    # the last coarse iteration, with the derivatives of the residual and of u' at the end
+    (f, _w), (df, dw) = jax.jvp(lambda q: _shot(pr, q, c_steps), (q0,), (jnp.ones_like(q0),))
+    ok = (df > 0) & jnp.isfinite(df) & jnp.isfinite(dw)
     df = jnp.where(ok, df, 1.0)
     q0 = jnp.where(ok, q0 - f / df, q0)
     first = -_residual(pr, steps)(q0, None) / df
     ok = ok & jnp.isfinite(first)
     q1 = jnp.where(ok, q0 + first, q0)
-    ch = _Chord(df, jnp.where(ok, dw, 0.0), jnp.where(ok, dt, 0.0))
+    ch = _Chord(df, jnp.where(ok, dw, 0.0))
     sol, step, move_ok = _chord_trace(x, pr, ch, q1, steps)
     rho = jnp.where(ok, jnp.abs(step) / jnp.abs(first), jnp.inf)
     res, tol = _chord_tolerances(q1, step, eps)
@@ -773,14 +802,17 @@ def _pi_below(dt):
                        np.nextafter(np.float32(np.pi), np.float32(0)), dt)
 
 
-def _values(x: Inputs, pr: _Problem, q, w_end, t_bounded, converged) -> Solution:
+def _values(x: Inputs, pr: _Problem, q, w_end, t_bounded, converged, *, q_time=None,
+            w_time=None, d_move=0.0) -> Solution:
     """The Solution of rays with cot(psi) = q whose end has u' = w_end and bounded time
-    t_bounded (`geodesic.shoot_with_time`); `converged`: the root finder's flags."""
+    t_bounded (`geodesic.shoot_with_time`); `converged`: the root finder's flags. `q_time`,
+    `w_time`: the q and end u' of the ray the time was traced on, if another (default q,
+    w_end), and `d_move` a change added to its d (`_chord_trace`)."""
+    q_time = q if q_time is None else q_time
+    w_time = w_end if w_time is None else w_time
     dt = x.v.dtype
     pi = jnp.asarray(np.pi, dt)
     psi = jnp.minimum(vecmath.atan2(jnp.ones_like(q), q), _pi_below(dt))
-    w0 = pr.k0 * q
-    b = _impact(pr, q)
     # gamma = atan2(A, u'(vertex)), A = u_p sqrt(1 - u_p). Away from a turning point at the
     # vertex u' is taken from the first integral, u'^2 = 1/b^2 - A^2, with the sign of the
     # integrated u': the integrated value inherits the exponential sensitivity of grazing rays
@@ -795,14 +827,16 @@ def _values(x: Inputs, pr: _Problem, q, w_end, t_bounded, converged) -> Solution
     rs_v = pr.v + jnp.log(pr.vm1)
     rs_p = pr.p + jnp.log(pr.pm1)
     rs_vp = pr.vmp + _log_ratio(pr.vm1, pr.pm1, pr.vmp)  # rs_v - rs_p without cancellation
-    periapsis = (w0 > 0) & (w_end < 0)
-    apoapsis = (w0 < 0) & (w_end > 0)
-    c = jnp.minimum(1 / (b * b), 4.0 / 27.0)
+    w0_time = pr.k0 * q_time
+    periapsis = (w0_time > 0) & (w_time < 0)
+    apoapsis = (w0_time < 0) & (w_time > 0)
+    b_time = _impact(pr, q_time)
+    c = jnp.minimum(1 / (b_time * b_time), 4.0 / 27.0)
     u_tp = geodesic.turning_point(c, periapsis)
     rs_tp = geodesic.tortoise(jnp.clip(u_tp, 1e-6, 1 - 1e-7))
     tv = jnp.where(periapsis | apoapsis, jnp.abs(rs_v - rs_tp) + jnp.abs(rs_tp - rs_p),
                    jnp.abs(rs_vp))
-    d = tv + t_bounded
+    d = tv + t_bounded + d_move
     e = geodesic.redshift(x.v, x.p, x.vm1, x.pm1)   # of the real radii (not the stand-ins)
     converged = (pr.in_domain & converged & jnp.isfinite(psi) & jnp.isfinite(d)
                  & jnp.isfinite(gamma))

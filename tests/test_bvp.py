@@ -43,6 +43,43 @@ def test_default_float32_matches_closed_form(ref):
 
 
 @pytest.mark.parametrize("order", [1, 2])
+def test_time_move_is_the_derivative_of_the_depth(order):
+    # The chord path moves d along its last step by the eikonal's closed form
+    # (`bvp._time_move`: dd/du_end = -sign(u') b^2 / (1 + b |u'|)) instead of the coarse rays'
+    # forward-mode derivative of the time. Against forward mode through the float64 rays of
+    # 256 steps and the time rule (an independent route: the integrator's own derivative), at
+    # the roots of 4,000 rays (log-uniform and uniform radii), vertices that are no turning
+    # point (|u'| > 1e-3: d has a kink where u' = 0). Tolerance: 1e-4 relative at the 99th
+    # percentile, 1e-5 at the median (measured 1e-5 and 1e-6 at most: the derivative of the
+    # 256-step rays' own error); a wrong sign or a missing factor is off by order 1.
+    import jax
+    import jax.numpy as jnp
+    from bhlut import bvp
+
+    rng = np.random.default_rng(5)
+    log_r = 1 + np.exp(rng.uniform(np.log(1e-3), np.log(999.0), (2, 2000)))
+    v, p = np.concatenate([log_r, rng.uniform(1.001, 1000.0, (2, 2000))], axis=1)
+    t = rng.uniform(0, np.pi, 4000)
+    ref = bhlut.solve(v, p, t, order, dtype="float64")
+    x = bvp._inputs(v, p, t, np.float64)
+    pr = bvp._problem(x, order, bvp.R_MAX)
+    q = jnp.asarray(1 / np.tan(np.asarray(ref.psi)))
+
+    def depth(q):
+        f, w, t_b = bvp._traced(pr, q, 256)
+        return bvp._values(x, pr, q, w, t_b, jnp.ones_like(q, bool)).d, (f, w)
+
+    (_d, (f, w)), (dd_dq, (df_dq, _dw)) = jax.jvp(depth, (q,), (jnp.ones_like(q),))
+    # _time_move gives d's change for the end's move -f u_p; per unit of q that is f = -df/dq
+    closed = bvp._time_move(pr, q, -df_dq, w)
+    rel = np.abs(np.asarray(closed - dd_dq)) / np.abs(np.asarray(dd_dq))
+    keep = (np.abs(np.asarray(w)) > 1e-3) & ~np.asarray(pr.radial)
+    assert keep.sum() > 3500
+    assert np.percentile(rel[keep], 99) < 1e-4 and np.median(rel[keep]) < 1e-5, (
+        np.percentile(rel[keep], [50, 99]))
+
+
+@pytest.mark.parametrize("order", [1, 2])
 def test_float32_gamma_and_depth_as_good_as_the_newton_solver(order):
     # Batches of 1,024 and more take the chord iteration (`bvp._chord_pass`: full rays
     # stepped with the coarse rays' derivative, the values' ray checking the step); smaller
