@@ -637,7 +637,12 @@ def _time_move(pr: _Problem, q, f, w_end):
     Against the forward-mode derivative of the 256-step float64 rays' d at the roots of the
     speed sets: within 1e-5 relative at the 99th percentile, except where the vertex is a
     turning point (w -> 0), where d has a kink (the turning point's side changes) and the
-    move is not made (`_chord_trace`)."""
+    move is not made (`_chord_trace`). Against the 64-step rays' own derivative: 3e-8 to 5e-5
+    at the median, 6e-4 to 1e-1 at the 99th percentile (the time rule's kink term, at the
+    first node past the turning point, moves with q: the discrete d's derivative wobbles
+    while d itself stays within 2e-6 to 4e-5 of 8,192-step rays', `geodesic.shoot_with_time`);
+    the moves are a last step's size, and the chord pass's d against the float64 solver is
+    as before (speed sets and stress sweeps)."""
     b = _impact(pr, q)
     return jnp.sign(w_end) * (b * b / (1 + b * jnp.abs(w_end))) * (f * pr.up)
 
