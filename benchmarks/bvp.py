@@ -169,8 +169,9 @@ def speed_table(baseline: str, rounds=SPEED_ROUNDS):
     each case's best of `rounds`. (Before the eleventh session the baseline was timed in a
     fresh process a round, one call after compiling, against the current code's calls warm in
     this process: the same solver, timed as the baseline, came out 1.6-2x slower than itself
-    timed as the current code; a new process's first calls here are slower. Alternating whole sets of cases, the same order-1
-    code measured 3.9 against 5.4 M/s in one run: the machine's drift is that fast.)"""
+    timed as the current code, a new process's first calls being slower. Alternating whole
+    sets of cases, the same order-1 code measured 3.9 against 5.4 M/s in one run: the
+    machine's drift is that fast.)"""
     import json
 
     cur, base = speed(rounds, (bhlut, package_at(baseline)))

@@ -418,7 +418,7 @@ def _rtol(dt, rtol):
 def _residual(pr: _Problem, steps):
     """The shooting residual of the batch's problems as an optimistix function of q."""
     def fn(q, _args):
-        return shooting_residual(q, pr.v, pr.p, pr.sweep, steps, pr.vm1, pr.vmp)
+        return _shot(pr, q, steps)[0]
     return fn
 
 
@@ -678,12 +678,13 @@ def _chord_trace(x: Inputs, pr: _Problem, ch: _Chord, q, steps):
     a_p = _vertex_a(pr)
     eps = float(jnp.finfo(q.dtype).eps)
 
+    w_move = jnp.abs(s * ch.dw)
+
     def move_ok(rho):
-        w_err = rho * jnp.abs(s * ch.dw)
+        w_err = rho * w_move
         gamma_ok = (a_p * w_err <= 4 * eps * (a_p * a_p + w * w)) | (jnp.abs(w) - w_err > a_p)
         # (d's move: not across the kink where the vertex is a turning point, u' = 0)
-        d_ok = ((rho * jnp.abs(dd) <= 4 * eps * sol.d)
-                & (jnp.abs(w_end) > w_err + jnp.abs(s * ch.dw)))
+        d_ok = (rho * jnp.abs(dd) <= 4 * eps * sol.d) & (jnp.abs(w_end) > w_err + w_move)
         return gamma_ok & d_ok
     return sol, step, move_ok
 

@@ -49,8 +49,7 @@ _SIGINT_HANDLER = "import signal; signal.signal(signal.SIGINT, signal.default_in
 
 def _child(code, *args, env=None):
     return subprocess.Popen([sys.executable, "-c", _SIGINT_HANDLER + code, *map(str, args)],
-                            cwd=ROOT,
-                            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
+                            cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True,
                             env={**os.environ, **(env or {})})
 
 
