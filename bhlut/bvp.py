@@ -654,6 +654,18 @@ def _traced(pr: _Problem, q, steps):
     return _end_residual(du, pr.v, pr.p, pr.vmp), w_end, t_bounded
 
 
+# The chord pass's tolerances for the values' moves along its last step (`_chord_trace`), in
+# units of the working precision's eps: gamma's within 4 (2.7e-5 deg in float32; the target is
+# 1e-4 deg), d's within 16, relative. d in float32 is itself that far off: against the float64
+# solver its error is 8 eps at the 99th percentile of the log-uniform order-2 speed set (the
+# rounding of the time's samples and the tortoise terms) and 240 at its worst. With 4 for d
+# (until the thirteenth session) the chord pass left 5,928 of that set's 200,000 elements to
+# the tail, 2,195 of them for d's move alone (their d then within 1.6e-6 of float64's, within
+# 3.6e-6 as the chord pass has them); with 16, 3,859 (one tail block of 4,096 instead of two).
+_GAMMA_MOVE_ULPS = 4
+_D_MOVE_ULPS = 16
+
+
 def _chord_trace(x: Inputs, pr: _Problem, ch: _Chord, q, steps):
     """(values of the ray with cot(psi) = q + the next step, unflagged; the next step from q,
     NaN where not finite; a function of the contraction: the values' moves are within their
@@ -672,9 +684,10 @@ def _chord_trace(x: Inputs, pr: _Problem, ch: _Chord, q, steps):
     sol = _values(x, pr, q + s, w, t_bounded, jnp.ones_like(q, bool), q_time=q, w_time=w_end,
                   d_move=dd)
     # the values' own tolerance: the moves' errors (at most the contraction times the moves)
-    # below 4 units in the last place of gamma and of d. gamma depends on the moved u' only
-    # next to a turning point (|u'| <= A, `_values`); beyond it, where the move's error cannot
-    # carry u' across A, only u''s sign is used, and gamma comes from q in closed form
+    # below `_GAMMA_MOVE_ULPS` units in the last place of gamma and `_D_MOVE_ULPS` of d. gamma
+    # depends on the moved u' only next to a turning point (|u'| <= A, `_values`); beyond it,
+    # where the move's error cannot carry u' across A, only u''s sign is used, and gamma comes
+    # from q in closed form
     a_p = _vertex_a(pr)
     eps = float(jnp.finfo(q.dtype).eps)
 
@@ -682,9 +695,11 @@ def _chord_trace(x: Inputs, pr: _Problem, ch: _Chord, q, steps):
 
     def move_ok(rho):
         w_err = rho * w_move
-        gamma_ok = (a_p * w_err <= 4 * eps * (a_p * a_p + w * w)) | (jnp.abs(w) - w_err > a_p)
+        gamma_ok = ((a_p * w_err <= _GAMMA_MOVE_ULPS * eps * (a_p * a_p + w * w))
+                     | (jnp.abs(w) - w_err > a_p))
         # (d's move: not across the kink where the vertex is a turning point, u' = 0)
-        d_ok = (rho * jnp.abs(dd) <= 4 * eps * sol.d) & (jnp.abs(w_end) > w_err + w_move)
+        d_ok = ((rho * jnp.abs(dd) <= _D_MOVE_ULPS * eps * sol.d)
+                & (jnp.abs(w_end) > w_err + w_move))
         return gamma_ok & d_ok
     return sol, step, move_ok
 
