@@ -29,6 +29,7 @@ bench-render: $(STAMP)
 	$(VENV)/bin/python benchmarks/render_fps.py
 
 bench-gyoto: $(STAMP)
+	$(VENV)/bin/python benchmarks/gyoto_images.py
 	$(VENV)/bin/python benchmarks/gyoto_disc.py
 
 clean:

@@ -295,8 +295,9 @@ def test_edge_rule_matches_host_twin(gl, renderers, render_table):
 
 
 def test_tessellation_statistics_follow_the_rule(renderers):
-    """A model far off to the side needs no cut; the same model behind the hole does; with a
-    tolerance of 1000 px nothing is cut."""
+    """A model far off to the side needs no cut; the same model behind the hole does, and its
+    triangles that the axis pierces are drawn as polar patches in both orders (none dropped);
+    with a tolerance of 1000 px nothing is cut."""
     size = (400, 300)
     cam = looking_at((0.0, 0.0, -20.0), fov_deg=60.0, size=size)
     far = place((9.0, 0.0, -5.0), 1.0)
@@ -310,7 +311,8 @@ def test_tessellation_statistics_follow_the_rule(renderers):
                            stats=True).stats
     assert s_far["tessellated"] < 0.01 * s_far["triangles"]
     assert s_behind["tessellated"] > 0.02 * s_behind["triangles"]
-    assert s_behind["dropped"] > 0 and s_behind["sub_drawn"] > 0
+    assert s_behind["polar"] > 0 and s_behind["sub_drawn"] > 0
+    assert s_behind["dropped"] == 0
     assert s_loose["tessellated"] == 0
 
 

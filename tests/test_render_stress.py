@@ -111,6 +111,46 @@ def test_einstein_ring_at_800x600(gl, renderers):
     assert ((img > 10) & near_ring).sum() <= 10
 
 
+ALIGNED_SIZE = (256, 256)
+
+
+@pytest.fixture(scope="module")
+def aligned_reference():
+    cam = looking_at((0.0, 0.0, -20.0), fov_deg=40.0, size=ALIGNED_SIZE)
+    return sphere_on_axis_image(20.0, 10.0, 1.0, ALIGNED_SIZE, cam.focal_px, 1.0)
+
+
+@pytest.mark.parametrize("orders", [(1,), (2,), (1, 2)])
+def test_each_order_of_a_sphere_behind_the_hole_against_a_per_pixel_reference(
+        gl, renderers, aligned_reference, orders):
+    """A sphere of radius 1 at r = 10 exactly behind the hole, observer at r = 20, 40 deg
+    field, 256x256, ambient 1: each image order drawn alone, and both, against the per-pixel
+    tracer (tests/reference.py), which gives every pixel the order of the ray that hits.
+
+    The order-2 image is an annulus inside the Einstein ring, continuous with the order-1
+    one across it; its part next to the ring is the image of the sphere's triangles that the
+    axis pierces (drawn as polar patches). Checked per order: every interior pixel of the
+    reference's image drawn (no dark circle), nothing drawn over 1 px outside it, and the
+    lit-pixel count within 3 % (order 2 alone drew 930 of 1,116 while its pierced triangles
+    were dropped). Both orders: at most 100 pixels disagree (measured 58; GYOTO's image of the
+    same scene is this reference's to the pixel, benchmarks/gyoto_images.py). The sphere is
+    96 x 48 segments: the built-in 48 x 24 one, an inscribed polyhedron, sits inside the true
+    sphere by R (1 - cos 3.75 deg), which the ring's magnification makes 124 more pixels."""
+    ref, order = aligned_reference
+    want = np.isin(order, orders)
+    r = renderers(ALIGNED_SIZE, orders=orders)
+    cam = looking_at((0.0, 0.0, -20.0), fov_deg=40.0, size=ALIGNED_SIZE)
+    mesh = r.upload(models.sphere(n_around=96, n_rings=48, colour=(1.0, 1.0, 1.0)))
+    items = [DrawItem(mesh, place((0.0, 0.0, 10.0), 1.0, rot_x(90.0)))]
+    lit = r.render(cam, items, background=(0, 0, 0), ambient=1.0,
+                   colour_shift=False).image.mean(-1) > 10
+    assert (binary_erosion(want) & ~lit).sum() == 0
+    assert (binary_erosion(~want) & lit).sum() == 0
+    assert abs(int(lit.sum()) - int(want.sum())) <= 0.03 * want.sum(), (lit.sum(), want.sum())
+    if orders == (1, 2):
+        assert (lit != want).sum() <= 100, (lit != want).sum()
+
+
 def test_closed_models_get_outward_normals_and_open_ones_stay_two_sided():
     """`model.outward`: the built-in sphere is closed and wound outward; the same sphere
     wound inward gets its normals turned out; two spheres, one inverted, each outward; a

@@ -14,9 +14,8 @@
 // (scene_polar_tesc.glsl, scene_polar_tese.glsl). Include after bhlut_edge.glsl.
 
 // X on the line through the hole along the axis; false where the plane (nearly) contains the
-// axis, or X lies in front of the hole, or the order is 2 (tried, its patches drew the
-// sphere's thin secondary ring up to 4 px inside the reference's, tests/test_render_stress.py:
-// they are dropped as the paper does).
+// axis, or X lies in front of the hole. Both orders: the secondary image of a pierced
+// triangle is the same annulus mirrored through the axis (its side s = -1), inside the ring.
 bool bhlut_axis_point(vec3 A, vec3 B, vec3 C, out vec3 X) {
     vec3 vh = normalize(bhlut_viewer);
     vec3 n = cross(B - A, C - A);
@@ -24,12 +23,21 @@ bool bhlut_axis_point(vec3 A, vec3 B, vec3 C, out vec3 X) {
     X = vec3(0.0);
     if (!(abs(den) > 1e-3 * length(n))) return false;
     X = dot(n, A) / den * vh;
-    return bhlut_order == 1 && dot(X, vh) < 0.0;
+    return dot(X, vh) < 0.0;
+}
+
+// Distance from X to the segment ab.
+float bhlut_segment_distance(vec3 X, vec3 a, vec3 b) {
+    vec3 e = b - a;
+    float t = clamp(dot(X - a, e) / max(dot(e, e), 1e-30), 0.0, 1.0);
+    return length(X - mix(a, b, t));
 }
 
 // How the axis meets the triangle: 1 inside (or on its boundary, within rounding), 2 at a
-// corner only within rounding of X (as round a sphere's pole), 0 not (or not on the singular
-// half: no polar patches). `c` is the corner nearest X.
+// corner only within rounding of X (as round a sphere's pole), 3 beside it (X outside the
+// triangle, within the triangle's size of it: its edges' images wind round the ring, and
+// where the edge rule fails at its largest depth the triangle is drawn in two pieces round X),
+// 0 not (or not on the singular half: no polar patches). `c` is the corner nearest X.
 int bhlut_pierce(vec3 A, vec3 B, vec3 C, out vec3 X, out int c) {
     c = 0;
     if (!bhlut_axis_point(A, B, C, X)) return 0;
@@ -41,16 +49,21 @@ int bhlut_pierce(vec3 A, vec3 B, vec3 C, out vec3 X, out int c) {
     c = length(B - X) < length(A - X) ? 1 : 0;
     c = length(C - X) < length(V[c] - X) ? 2 : c;
     float size = max(length(A - B), max(length(B - C), length(C - A)));
-    return length(V[c] - X) < 1e-3 * size ? 2 : 0;
+    if (length(V[c] - X) < 1e-3 * size) return 2;
+    float gap = min(bhlut_segment_distance(X, A, B), min(bhlut_segment_distance(X, B, C),
+                                                         bhlut_segment_distance(X, C, A)));
+    return gap < size ? 3 : 0;
 }
 
 uniform float bhlut_polar_on;  // 1: polar patches drawn (0: those triangles dropped, the paper's way)
 
-// Does the triangle get polar patches (the axis meets it, and they are on)?
-bool bhlut_polar_fits(vec3 A, vec3 B, vec3 C) {
+// Does the triangle get polar patches (the axis meets it, or passes beside it where the edge
+// rule failed, and they are on)?
+bool bhlut_polar_fits(vec3 A, vec3 B, vec3 C, bool failed) {
     vec3 X;
     int c;
-    return bhlut_polar_on > 0.5 && bhlut_pierce(A, B, C, X, c) > 0;
+    int how = bhlut_pierce(A, B, C, X, c);
+    return bhlut_polar_on > 0.5 && (how == 1 || how == 2 || (how == 3 && failed));
 }
 
 float bhlut_angle(vec3 a, vec3 b) {
@@ -63,24 +76,120 @@ vec3 bhlut_across_axis(vec3 a) {
     return a - dot(a, vh) * vh;
 }
 
+// The fraction along e0 e1 of the point at azimuth fraction w round the axis through O (a
+// projection along the axis keeps ratios along the segment, so the sine rule of the projected
+// triangle gives it).
+float bhlut_sine_split(vec3 O, vec3 e0, vec3 e1, float w) {
+    vec3 pa = bhlut_across_axis(e0 - O), pb = bhlut_across_axis(e1 - O);
+    float alpha = bhlut_angle(pa, pb);
+    float a = length(pa), b = length(pb);
+    float sa = alpha > 1e-6 ? sin(w * alpha) : w;
+    float sb = alpha > 1e-6 ? sin((1.0 - w) * alpha) : 1.0 - w;
+    return a * sa / max(a * sa + b * sb, 1e-30);
+}
+
 struct BhlutPiece {
     vec3 O;        // the centre: X (a sector) or a corner (a fan)
     vec3 f0, f1;   // the far edge's ends, on ray 0 and ray 1
     bool axis;     // O is X, on the axis (the image of O depends on the side it is seen from)
     ivec3 edges;   // triangle edges (opposite corner e) along ray 0, ray 1 and the far edge;
-                   // -1: inside the triangle (a sector's ray)
+                   // -1: inside the triangle (a sector's ray), -2: a point
     bool ok;       // false: no such piece
+    // A piece beside the axis (bhlut_pierce 3): from the ray through its corner n0 = f0
+    // (u = 0) to the ray through the triangle's middle corner (u = 1), v from the near
+    // boundary n0 n1 to the far boundary f0 f1, each on a triangle edge.
+    bool beside;
+    vec3 n0, n1;
+    ivec2 sides;   // the triangle edges of the near and the far boundary
+    vec2 part;     // the share of that triangle edge the boundary covers, from the corner
+    vec2 lev;      // their levels as the classifier stored them (bhlut_piece_levels)
 };
+
+// Piece k (0, 1) of a triangle beside the axis: the ray from X through its middle corner M
+// (seen round the axis, between the other two) cuts it in two, each between the ray through
+// a corner E (u = 0) and that one (u = 1), bounded by the edge E M and the part of the edge
+// E E' from E to the ray, the nearer to X being the near boundary.
+BhlutPiece bhlut_piece_beside(vec3 V[3], vec3 X, int k) {
+    BhlutPiece q;
+    q.ok = false;
+    q.beside = true;
+    q.axis = false;
+    q.O = X;
+    q.lev = vec2(0.0);
+    if (k == 2) return q;
+    vec3 vh = normalize(bhlut_viewer);
+    vec3 p[3] = vec3[3](bhlut_across_axis(V[0] - X), bhlut_across_axis(V[1] - X),
+                        bhlut_across_axis(V[2] - X));
+    int m = -1;
+    for (int i = 0; i < 3; ++i) {
+        float a = dot(cross(p[(i + 2) % 3], p[i]), vh), b = dot(cross(p[i], p[(i + 1) % 3]), vh);
+        if (a * b > 0.0) m = i;
+    }
+    if (m < 0) return q;
+    int e = k == 0 ? (m + 1) % 3 : (m + 2) % 3, o = k == 0 ? (m + 2) % 3 : (m + 1) % 3;
+    float span = bhlut_angle(p[e], p[o]);
+    if (!(span > 1e-6)) return q;
+    float t = bhlut_sine_split(X, V[e], V[o], bhlut_angle(p[e], p[m]) / span);
+    vec3 Mp = mix(V[e], V[o], t);
+    q.n0 = V[e];
+    q.f0 = V[e];
+    bool m_near = length(bhlut_across_axis(V[m] - X)) < length(bhlut_across_axis(Mp - X));
+    q.n1 = m_near ? V[m] : Mp;
+    q.f1 = m_near ? Mp : V[m];
+    q.sides = m_near ? ivec2(o, m) : ivec2(m, o);   // edge E M is opposite o, E E' opposite m
+    q.part = m_near ? vec2(1.0, t) : vec2(t, 1.0);
+    q.edges = ivec3(-2, -1, q.sides.y);
+    q.ok = t > 1e-6;
+    return q;
+}
+
+// A beside piece's boundary levels from its triangle's stored edge levels (signed).
+void bhlut_piece_levels(inout BhlutPiece q, vec4 l) {
+    if (!q.beside) return;
+    q.lev = vec2(q.sides.x == 0 ? l.x : (q.sides.x == 1 ? l.y : l.z),
+                 q.sides.y == 0 ? l.x : (q.sides.y == 1 ? l.y : l.z));
+}
+
+// Parts of a beside piece's boundary (0 near, 1 far) that pass the rule's points of its
+// triangle edge (those the neighbour across it uses; 0 where the edge failed the rule).
+float bhlut_side_parts(BhlutPiece q, int side) {
+    float l = side == 0 ? q.lev.x : q.lev.y, t = side == 0 ? q.part.x : q.part.y;
+    return l > 0.0 ? max(ceil(t * l - 1e-3), 1.0) : 0.0;
+}
+
+// Cuts of a beside piece's boundary: the largest number, each of the rule's parts cut alike
+// (a short part of an edge next to X can span half the ring's azimuth).
+float bhlut_side_level(BhlutPiece q, int side) {
+    float n = bhlut_side_parts(q, side), top = float(1 << bhlut_max_depth);
+    return n > 0.0 ? n * max(exp2(floor(log2(top / n))), 1.0) : top;
+}
+
+// The point at u of a beside piece's boundary: through the rule's points of the triangle edge
+// where it passed the rule, uniform in azimuth round X in between (and all along where the
+// edge failed).
+vec3 bhlut_side_point(BhlutPiece q, int side, float u) {
+    vec3 e0 = side == 0 ? q.n0 : q.f0, e1 = side == 0 ? q.n1 : q.f1;
+    float n = bhlut_side_parts(q, side);
+    if (n == 0.0) return mix(e0, e1, bhlut_sine_split(q.O, e0, e1, u));
+    float l = side == 0 ? q.lev.x : q.lev.y, t = side == 0 ? q.part.x : q.part.y;
+    vec3 g = e0 + (e1 - e0) / t;   // the triangle edge's far end
+    float j = min(floor(u * n), n - 1.0);
+    float a = j / l, b = min((j + 1.0) / l, t);
+    vec3 pa = mix(e0, g, a), pb = mix(e0, g, b);
+    return mix(pa, pb, bhlut_sine_split(q.O, pa, pb, u * n - j));
+}
 
 // Piece k (0, 1, 2) of triangle ABC.
 BhlutPiece bhlut_piece(vec3 A, vec3 B, vec3 C, int k) {
     BhlutPiece q;
     q.ok = false;
+    q.beside = false;
     vec3 X;
     int c;
     int how = bhlut_pierce(A, B, C, X, c);
     vec3 V[3] = vec3[3](A, B, C);
     float size = max(length(A - B), max(length(B - C), length(C - A)));
+    if (how == 3) return bhlut_piece_beside(V, X, k);
     if (how == 1) {
         q.O = X;
         q.axis = true;
@@ -102,18 +211,6 @@ BhlutPiece bhlut_piece(vec3 A, vec3 B, vec3 C, int k) {
     return q;
 }
 
-// The fraction along e0 e1 of the point at azimuth fraction w round the axis through O (a
-// projection along the axis keeps ratios along the segment, so the sine rule of the projected
-// triangle gives it).
-float bhlut_sine_split(vec3 O, vec3 e0, vec3 e1, float w) {
-    vec3 pa = bhlut_across_axis(e0 - O), pb = bhlut_across_axis(e1 - O);
-    float alpha = bhlut_angle(pa, pb);
-    float a = length(pa), b = length(pb);
-    float sa = alpha > 1e-6 ? sin(w * alpha) : w;
-    float sb = alpha > 1e-6 ? sin((1.0 - w) * alpha) : 1.0 - w;
-    return a * sa / max(a * sa + b * sb, 1e-30);
-}
-
 // The fraction along the far edge of the piece's column u. `far_level` > 0: the far edge passed
 // the rule with that many parts, the points the neighbour across it uses (uniform along it),
 // and the columns at u = j / far_level hit them; in between (and where the edge failed,
@@ -130,6 +227,21 @@ float bhlut_column(BhlutPiece q, float u, float far_level) {
 // The piece's point at (u, v), and the direction from the centre (the `hint` of
 // bhlut_image_toward).
 vec3 bhlut_piece_point(BhlutPiece q, float u, float v, float far_level, out vec3 hint) {
+    if (q.beside) {
+        // the boundaries' points at u; inside, each row at the azimuth round X that moves from
+        // the near one's to the far one's (cells span small azimuths, and meet the boundaries'
+        // cuts)
+        hint = vec3(0.0);
+        vec3 n = bhlut_side_point(q, 0, u), f = bhlut_side_point(q, 1, u);
+        if (v == 0.0) return n;
+        if (v == 1.0) return f;
+        vec3 a0 = bhlut_across_axis(q.n0 - q.O);
+        float span = max(bhlut_angle(a0, bhlut_across_axis(q.n1 - q.O)), 1e-9);
+        float w = mix(bhlut_angle(a0, bhlut_across_axis(n - q.O)),
+                      bhlut_angle(a0, bhlut_across_axis(f - q.O)), v) / span;
+        return mix(mix(q.n0, q.n1, bhlut_sine_split(q.O, q.n0, q.n1, w)),
+                   mix(q.f0, q.f1, bhlut_sine_split(q.O, q.f0, q.f1, w)), v);
+    }
     vec3 f = mix(q.f0, q.f1, bhlut_column(q, u, far_level));
     hint = q.axis ? f - q.O : vec3(0.0);
     return v == 0.0 ? q.O : (v == 1.0 ? f : mix(q.O, f, v));
@@ -144,8 +256,20 @@ BhlutPoint bhlut_piece_image(BhlutPiece q, float u, float v, float far_level) {
 // Cuts of a piece's curve through a, m (its middle) and b so that each part bends by less than
 // the rule's tolerance: a part of 1/N of an arc bends by about 1/N^2 of the whole (twice as
 // many, for safety), at most 2^bhlut_max_depth.
-float bhlut_polar_level(BhlutPoint a, BhlutPoint m, BhlutPoint b) {
+float bhlut_polar_level_tol(BhlutPoint a, BhlutPoint m, BhlutPoint b, float tol_px) {
     float dev = bhlut_deviation(a, m, b);
-    float n = 2.0 * ceil(sqrt(max(dev, 0.0) / bhlut_tol_px));
+    float n = 2.0 * ceil(sqrt(max(dev, 0.0) / tol_px));
     return clamp(n, 1.0, float(1 << bhlut_max_depth));
+}
+
+float bhlut_polar_level(BhlutPoint a, BhlutPoint m, BhlutPoint b) {
+    return bhlut_polar_level_tol(a, m, b, bhlut_tol_px);
+}
+
+// The ring's arc at a sector's centre is a seam between two separately drawn images (orders 1
+// and 2 meet there, their columns at different azimuths): the pixels between their chords are
+// drawn by neither, so it is cut to a sixteenth of the tolerance (chords a sixteenth as far
+// from the ring, a quarter as long; a sector of a third of the ring at 80 px: 0.01 px).
+float bhlut_ring_level(BhlutPoint a, BhlutPoint m, BhlutPoint b) {
+    return bhlut_polar_level_tol(a, m, b, bhlut_tol_px / 16.0);
 }

@@ -391,13 +391,14 @@ void main() {
     // A triangle round the axis (behind the hole for both orders, in front of it as well for
     // order 2) maps to an annulus round the Einstein ring: its edges stay arcs of the ring at
     // any depth, so the paper's recursion never ends for it; the paper drops it, this draws
-    // it as polar patches (order 1; order 2 still drops it).
+    // it as polar patches behind the hole (both orders; order 2's triangles pierced in front
+    // of the hole, whose images lie at the photon ring, are dropped).
     vec3 axis = normalize(bhlut_viewer);
     vec3 A = bhlut_vertex(i0), B = bhlut_vertex(i1), C = bhlut_vertex(i2);
     bool ring = bhlut_pierced(A, B, C, -axis) || (bhlut_order == 2 && bhlut_pierced(A, B, C, axis));
     if (kmax > bhlut_max_depth || ring) {
         // pierced ones drawn in polar coordinates round the axis (bhlut_polar.glsl)
-        if (bhlut_polar_fits(A, B, C)) {
+        if (bhlut_polar_fits(A, B, C, kmax > bhlut_max_depth)) {
             bhlut_polar_edges(t, k0, k1, k2);
             return;
         }

@@ -48,13 +48,27 @@ void main() {
         gl_TessLevelInner[0] = gl_TessLevelInner[1] = 0.0;
         return;
     }
+    float top = float(1 << bhlut_max_depth);
+    if (q.beside) {
+        // u = 0 the corner, v = 0 and 1 the near and far boundaries on the neighbours' points;
+        // inside, the largest number of columns and a quarter of it in rows (each cell spans
+        // a small azimuth, as the images wind round the ring; a few such pieces a frame)
+        bhlut_piece_levels(q, bhlut_polar_levels[gl_PrimitiveID / 3]);
+        float ray = bhlut_ray_level(q, -1, 1.0, 0.0);
+        gl_TessLevelOuter[0] = 1.0;
+        gl_TessLevelOuter[1] = bhlut_side_level(q, 0);
+        gl_TessLevelOuter[2] = ray;
+        gl_TessLevelOuter[3] = bhlut_side_level(q, 1);
+        gl_TessLevelInner[0] = top;
+        gl_TessLevelInner[1] = max(ray, top / 4.0);
+        return;
+    }
     float far_level = bhlut_edge_level(q.edges.z);   // negative: failed the rule
     float far_ = abs(far_level);
-    float top = float(1 << bhlut_max_depth);
     // columns: as many as the arc of the ring at the centre needs, uniform in azimuth
-    // (bhlut_polar_level); where the far edge's points are shared, a power of two per part of
+    // (bhlut_ring_level); where the far edge's points are shared, a power of two per part of
     // it (so that the columns hit its points), enough for its widest part
-    float ring = q.axis ? bhlut_polar_level(bhlut_piece_image(q, 0.0, 0.0, -1.0),
+    float ring = q.axis ? bhlut_ring_level(bhlut_piece_image(q, 0.0, 0.0, -1.0),
                                             bhlut_piece_image(q, 0.5, 0.0, -1.0),
                                             bhlut_piece_image(q, 1.0, 0.0, -1.0)) : 1.0;
     float cols = max(ring, far_);
