@@ -1,4 +1,4 @@
-"""Issue 17's render targets timed beside earlier revisions of the code, in the same run.
+"""The render targets timed beside earlier revisions of the code, in the same run.
 
 `render_fps.py` measures each row once and sets GL's tessellation stages beside it, but the
 machine's speed drifts by up to 1.5x between runs, so figures of different runs do not compare.
@@ -43,9 +43,9 @@ def rows_once(frames: int) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--revisions", nargs="+", default=["b99e1d6", "393dcf6"],
-                    help="git revisions timed beside the current code (default: the starts of "
-                    "the last two sessions)")
+    ap.add_argument("--revisions", nargs="+", default=["HEAD"],
+                    help="git revisions timed beside the working tree (default: HEAD, the "
+                    "last commit)")
     ap.add_argument("--frames", type=int, default=24)
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--rows-json", action="store_true", help=argparse.SUPPRESS)
@@ -56,7 +56,7 @@ def main(argv=None) -> int:
     revs = ["current", *args.revisions]
     best = take_turns(["render_revisions.py", "--rows-json", "--frames", str(args.frames)],
                       revs, args.rounds, score=lambda v: v[0], label=lambda v: f"{v[0]:.1f}")
-    md = ["# Issue 17's render targets beside earlier revisions, one run", "",
+    md = ["# The render targets beside earlier revisions, one run", "",
           f"800x600 on this machine's llvmpipe; {args.frames} frames an orbit; each revision in "
           f"a fresh process, taking turns for {args.rounds} rounds; best orbit per revision. "
           "fps (M source triangles/s for the shuttle-like row, whose target is in those "

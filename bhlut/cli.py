@@ -58,6 +58,12 @@ def check_samples(n: int, option: str = "--samples") -> None:
         raise ValueError(f"{option} must be in [1000, 5000000], got {n}")
 
 
+def _check_has_objects(scene, path) -> None:
+    if not scene.objects:
+        raise ValueError(f"--scene {path}: the scene has no objects (the hole, its shadow and "
+                         "the sky need no table)")
+
+
 def _cmd_export(args) -> int:
     from .accuracy import HELD_OUT_SEED, Box, evaluate
     from .build import build_layers
@@ -79,6 +85,7 @@ def _cmd_export(args) -> int:
         sc = scene_mod.load(args.scene)
         sc.orders, sc.table_memory = orders, memory
         dom = scene_table.domain(sc)
+        _check_has_objects(sc, args.scene)
         base = scene_table.default_layers(memory, dom.orders)
         layers = scene_table.scene_layers(base, dom)
         if args.mesh is not None:   # a mesh tuned for the scene (bhlut optimize --scene)
@@ -158,6 +165,7 @@ def _cmd_optimize(args) -> int:
         sc = scene_mod.load(args.scene)
         sc.orders, sc.table_memory = (args.order,), memory
         dom = scene_table.domain(sc)
+        _check_has_objects(sc, args.scene)
         if dom.static:
             raise ValueError(f"--scene {args.scene}: a static observer renders from a viewer "
                              "slice at its distance, which has no viewer axis to tune; "

@@ -12,6 +12,7 @@ triangles. Built-in models (sizes in units of the Schwarzschild radius, centred 
 from __future__ import annotations
 
 import functools
+import struct
 from pathlib import Path
 
 import numpy as np
@@ -184,11 +185,41 @@ def _check_obj_indices(path: Path) -> None:
                                          "(OBJ indices start at 1)")
 
 
+def _check_glb_length(path: Path) -> None:
+    """ValueError for a GLB whose header's total length (bytes 8-12) is not the file's."""
+    with open(path, "rb") as f:
+        head = f.read(12)
+    size = path.stat().st_size
+    if len(head) < 12 or head[:4] != b"glTF":
+        raise ValueError(f"model file {str(path)!r}: not a GLB file (no 'glTF' header)")
+    (length,) = struct.unpack_from("<I", head, 8)
+    if length > size:
+        raise ValueError(f"model file {str(path)!r}: its header gives a length of {length} "
+                         f"bytes, but the file has {size} (truncated?)")
+
+
+def _ply_counts(path: Path) -> dict:
+    """The element counts a PLY header declares ({"vertex": n, "face": m, ...})."""
+    counts = {}
+    with open(path, "rb") as f:
+        for _ in range(10000):
+            line = f.readline()
+            if not line or line.strip() == b"end_header":
+                break
+            words = line.split()
+            if len(words) == 3 and words[0] == b"element" and words[2].isdigit():
+                counts[words[1].decode("latin-1")] = int(words[2])
+    return counts
+
+
 def _load_trimesh(path: Path) -> Model:
     import trimesh
 
-    if path.suffix.lower() == ".obj":
+    ext = path.suffix.lower()
+    if ext == ".obj":
         _check_obj_indices(path)
+    elif ext == ".glb":
+        _check_glb_length(path)
     try:
         scene = trimesh.load(str(path), force="scene", process=False)
     except ImportError:   # trimesh asks an optional text-encoding detector for undecodable text
@@ -211,4 +242,13 @@ def _load_trimesh(path: Path) -> Model:
         parts.append(make(path.name, geom.vertices, geom.faces, col))
     if not parts:
         raise ValueError(f"model file {str(path)!r} has no triangles")
+    if ext == ".ply":   # a truncated ASCII PLY loads what it holds without complaint
+        declared = _ply_counts(path)
+        held = {"vertex": sum(len(p.vertices) for p in parts),
+                "face": sum(len(p.faces) for p in parts)}
+        for what, n in held.items():
+            if n < declared.get(what, 0):
+                raise ValueError(f"model file {str(path)!r}: its header declares "
+                                 f"{declared[what]} {what} elements, the file holds {n} "
+                                 "(truncated?)")
     return merge(path.stem, parts)

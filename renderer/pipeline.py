@@ -453,7 +453,8 @@ class GpuModel:
 
 
 class Renderer:
-    """Draws DrawItems for a Camera from a bhlut Table (the orders it has, or `orders`)."""
+    """Draws DrawItems for a Camera from a bhlut Table (the orders it has, or `orders`; None:
+    the hole's shadow and the sky alone, no items)."""
 
     def __init__(self, table, size, *, orders=None, ctx=None, max_depth: int = MAX_DEPTH,
                  tol_px: float = 1.0, cull: bool = True, all_tess: bool = False,
@@ -473,7 +474,7 @@ class Renderer:
         solved per point; the shading keeps the frame's normals), compiled in only then."""
         self.ctx = ctx or create_context()
         self.size = (int(size[0]), int(size[1]))
-        self.orders = tuple(orders or table.orders)
+        self.orders = () if table is None else tuple(orders or table.orders)
         for o in self.orders:
             if o not in table.data:
                 raise ValueError(f"the table has no order {o} (it has {table.orders})")

@@ -100,7 +100,10 @@ def _parse(buf: bytes, name: str) -> Model:
     if len(buf) < 6 or struct.unpack_from("<H", buf, 0)[0] != MAIN:
         raise FormatError("no MAIN chunk (0x4D4D) at the start")
     (length,) = struct.unpack_from("<I", buf, 2)
-    end = min(length, len(buf))
+    if length > len(buf):
+        raise FormatError(f"its MAIN chunk gives a length of {length} bytes, but the file has "
+                          f"{len(buf)} (truncated?)")
+    end = length
     materials, meshes = {}, []
     for cid, s, e in _chunks(buf, 6, end):
         if cid != EDITOR:

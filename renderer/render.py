@@ -27,7 +27,8 @@ class SceneRenderer:
         # only the orders whose images can reach the screen are built and drawn
         self.domain = scene_table.domain(scene) if table is None else None
         self.orders = self.domain.orders if table is None else tuple(scene.orders)
-        self.table = table or scene_table.for_scene(scene, quiet, self.domain)
+        self.table = table if table is not None or not self.orders else scene_table.for_scene(
+            scene, quiet, self.domain)
         self.renderer = Renderer(self.table, scene.camera.size, orders=self.orders, ctx=ctx,
                                  light_time=scene.light_time, **renderer_kw)
         self._models = {key: self.renderer.upload(m) for key, m in loaded.items()}

@@ -286,9 +286,17 @@ def _camera(d) -> tuple:
         else:
             look = ("target", np.zeros(3))   # a moving observer looks at the hole by default
     s0 = motion.state(0.0)
+    if look[0] == "target" and "look_at" in d and _same_point(look[1], s0.position):
+        raise ValueError(f"observer.look_at {list(map(float, look[1]))} is the observer's own "
+                         "position: it gives no view direction")
     cam = Camera(tuple(s0.position), tuple(_forward(look, s0)), up, fov, tuple(size),
                  tuple(s0.beta))
     return cam, motion, clock, look
+
+
+def _same_point(a, b) -> bool:
+    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
+    return float(np.linalg.norm(a - b)) <= 1e-9 * max(1.0, float(np.linalg.norm(b)))
 
 
 def _forward(look, state) -> np.ndarray:
@@ -342,6 +350,9 @@ def _path(keys) -> observer.Path:
         times.append(_num(k, "time", wk, float(i), lo=None))
         positions.append(_vec(k, "position", wk))
         targets.append(_vec(k, "look_at", wk, [0.0, 0.0, 0.0]))
+        if _same_point(targets[-1], positions[-1]):
+            raise ValueError(f"{wk}.look_at is the keyframe's own position: it gives no view "
+                             "direction")
     if any(b <= a for a, b in zip(times, times[1:])):
         raise ValueError(f"{w}: keyframe times must increase, got {times}")
     return observer.Path(np.array(times), np.array(positions), np.array(targets))
@@ -433,8 +444,8 @@ def from_dict(doc: dict, source: str = "", base: Path | None = None) -> Scene:
     cam, motion, clock, look = _camera(doc.get("observer", {}))
     observer_pos = np.asarray(cam.position)
     objs = doc.get("objects", [])
-    if not isinstance(objs, list) or not objs:
-        raise ValueError("scene: objects must be a non-empty list")
+    if not isinstance(objs, list):
+        raise ValueError(f"scene: objects must be a list of [[objects]] tables, got {objs!r}")
     objects = [_object(o, i, observer_pos) for i, o in enumerate(objs)]
     for o in objects:
         if base is not None and o.model.lower().endswith(FILE_TYPES):

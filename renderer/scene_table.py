@@ -59,7 +59,8 @@ def domain(scene, frames: int = 256) -> Domain:
     """The scene's domain: the observer's radii over `frames` times of the animation (one
     radius for a static observer), the objects' vertex radii over the same times (their
     placement's centre distance -/+ the model's bounding radius times its scale; from the
-    horizon where that reaches it), and the orders drawn."""
+    horizon where that reaches it), and the orders drawn (none, and no vertex radii, for a
+    scene without objects)."""
     from . import models
 
     times = scene.times(frames) if scene.moving else np.zeros(1)
@@ -74,9 +75,12 @@ def domain(scene, frames: int = 256) -> Domain:
         centres = np.array([np.linalg.norm(obj.placement(float(t))[0][:3, 3]) for t in span])
         lo_p = min(lo_p, float(max(centres.min() - size, 1.0)))
         hi_p = max(hi_p, float(centres.max() + size))
+    viewer = (float(radii.min()), float(radii.max()))
+    if not scene.objects:   # the hole, its shadow and the sky alone: no table
+        return Domain(viewer, (), ())
     cams = [scene.camera_at(float(t)) for t in times]
     orders = tuple(o for o in scene.orders if o == 1 or _secondary_reaches(cams, (lo_p, hi_p)))
-    return Domain((float(radii.min()), float(radii.max())), (lo_p, hi_p), orders)
+    return Domain(viewer, (lo_p, hi_p), orders)
 
 
 def _screen_edge(cam, n: int = 48) -> np.ndarray:
@@ -314,8 +318,11 @@ def check_covers(layers, dom: Domain, source: str) -> None:
 
 def for_scene(scene, quiet: bool = False, dom: Domain | None = None):
     """The table a scene renders with (module doc), for the orders of its domain (`dom`,
-    default `domain(scene)`): orders whose images cannot reach the screen are not built."""
+    default `domain(scene)`): orders whose images cannot reach the screen are not built; None
+    where no order is drawn (a scene without objects)."""
     dom = domain(scene) if dom is None else dom
+    if not dom.orders:
+        return None
     scene = dataclasses.replace(scene, orders=dom.orders)
     if scene.table_file is not None and not scene.table_slice:
         table = _file_table(Path(scene.table_file), scene.table_memory, scene.orders, quiet)

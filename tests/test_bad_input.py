@@ -268,3 +268,59 @@ def test_mistyped_scene_field_suggests_the_nearest_name():
         scene_mod.from_dict({"obervser": {}, "objects": [{"model": "sphere"}]})
     with pytest.raises(ValueError, match="unknown field 'qqq' \\(known:"):
         scene_mod.from_dict({"qqq": 1, "objects": [{"model": "sphere"}]})
+
+
+# --- truncated model files and a view without a direction, through `bhlut render` -------------
+
+def _ply_promising_more_faces():
+    return (b"ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\n"
+            b"property float z\nelement face 5\nproperty list uchar int vertex_indices\n"
+            b"end_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n")
+
+
+def _glb_longer_than_the_file():
+    import trimesh
+
+    glb = trimesh.Trimesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]]).export(file_type="glb")
+    return glb[:8] + struct.pack("<I", len(glb) + 100) + glb[12:]
+
+
+def _3ds_main_longer_than_the_file():
+    good = _3ds(GOOD_V, [(0, 1, 2)])
+    return good[:2] + struct.pack("<I", len(good) + 64) + good[6:]
+
+
+@pytest.mark.parametrize("name,make_data,needle", [
+    ("short.ply", _ply_promising_more_faces, "declares 5 face elements, the file holds 1"),
+    ("short.glb", _glb_longer_than_the_file, "but the file has"),
+    ("short.3ds", _3ds_main_longer_than_the_file, "MAIN chunk gives a length"),
+])
+def test_truncated_model_files_are_refused(name, make_data, needle, tmp_path, capsys):
+    """Each file is refused in one line naming what it lacks, and no image is written (the
+    same files with a consistent header load: `test_good_minimal_models_load` and the GLB
+    exported whole below)."""
+    (tmp_path / name).write_bytes(make_data())
+    (tmp_path / "s.toml").write_text(f'[[objects]]\nmodel = "{name}"\n')
+    refused(["render", tmp_path / "s.toml", "--out", tmp_path / "x.png"], capsys, needle)
+    assert not (tmp_path / "x.png").exists()
+
+
+def test_whole_glb_and_ply_load(tmp_path):
+    import trimesh
+
+    mesh = trimesh.Trimesh([[0, 0, 0], [1, 0, 0], [0, 1, 0]], [[0, 1, 2]])
+    for ext in ("glb", "ply"):
+        (tmp_path / f"ok.{ext}").write_bytes(mesh.export(file_type=ext))
+        assert len(models.load(tmp_path / f"ok.{ext}").faces) == 1
+
+
+def test_an_observer_looking_at_itself_is_refused(tmp_path, capsys):
+    (tmp_path / "s.toml").write_text('[observer]\nposition = [0, 2, -25]\nlook_at = [0, 2, -25]\n'
+                                     '[[objects]]\nmodel = "sphere"\n')
+    refused(["render", tmp_path / "s.toml", "--out", tmp_path / "x.png"], capsys,
+            "is the observer's own position")
+    assert not (tmp_path / "x.png").exists()
+    with pytest.raises(ValueError, match="keyframe's own position"):
+        scene_mod.from_dict({"observer": {"path": [
+            {"time": 0, "position": [0, 0, -20], "look_at": [0, 0, -20]},
+            {"time": 1, "position": [0, 0, -15]}]}})

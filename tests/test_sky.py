@@ -220,3 +220,33 @@ def test_a_still_camera_reuses_its_sky_and_a_moved_one_redraws_it(gl, renderers,
     assert np.array_equal(shared[0], fresh[0]) and np.array_equal(shared[1], fresh[0])
     assert not np.array_equal(shared[2], shared[0])
     assert np.array_equal(shared[2], fresh[1]) and np.array_equal(shared[3], fresh[0])
+
+
+def test_a_scene_of_sky_alone(gl, gl_ctx, renderers, render_cache, tmp_path, capsys,
+                              monkeypatch):
+    """A scene without objects: the hole, its shadow and the lensed sky, with no object table
+    built; its frame is the one a renderer with the table draws with no items, bit for bit,
+    and `bhlut render` writes it."""
+    from helpers import run_main
+    from renderer import scene as scene_mod
+    from renderer.camera import looking_at
+    from renderer.render import SceneRenderer
+    from renderer.sky import Sky
+
+    doc = {"observer": {"position": [0.0, 2.0, -25.0], "fov": 40.0, "size": [400, 300]},
+           "sky": {"kind": "grid"}, "background": [0.0, 0.0, 0.0]}
+    sr = SceneRenderer(scene_mod.from_dict(doc), quiet=True, ctx=gl_ctx, cache=render_cache)
+    assert sr.table is None and sr.orders == () and sr.items == []
+    alone = sr.frame(0.0).image
+    r = renderers((400, 300), cache=render_cache)
+    cam = looking_at((0.0, 2.0, -25.0), fov_deg=40.0, size=(400, 300))
+    with_table = r.render(cam, [], sky=Sky("grid"), background=(0, 0, 0), ambient=0.25).image
+    assert np.array_equal(alone, with_table)
+    h, w = alone.shape[:2]
+    assert alone[h // 2 - 3:h // 2 + 3, w // 2 - 3:w // 2 + 3].max() == 0   # the shadow
+    assert (alone.max(-1) > 100).mean() > 0.02                              # the grid
+    monkeypatch.setenv("BHLUT_CACHE_DIR", str(render_cache))   # (the sky table built above)
+    (tmp_path / "sky.toml").write_text('[observer]\nsize = [160, 120]\n[sky]\nkind = "grid"\n')
+    rc, _, err = run_main(["render", tmp_path / "sky.toml", "--out", tmp_path / "sky.png"],
+                          capsys)
+    assert rc == 0 and (tmp_path / "sky.png").is_file(), err
