@@ -60,12 +60,13 @@ def summary(sr, frames) -> dict:
     }
 
 
-def _print_summary(s, out=sys.stderr):
+def _print_summary(s, out=None):
     print(f"{s['frames']} frame(s), {s['fps']:.1f} fps ({s['ms_per_frame']:.1f} ms a frame), "
           f"{s['triangles']} triangles x orders {s['orders']} = "
           f"{s['source_triangles_per_s'] / 1e6:.2f} M source triangles/s; tessellated "
           f"{100 * s['tessellated_share']:.1f}% (mean depth {s['mean_depth']:.2f}), dropped "
-          f"{100 * s['dropped_share']:.2f}%, culled {100 * s['culled_share']:.1f}%", file=out)
+          f"{100 * s['dropped_share']:.2f}%, culled {100 * s['culled_share']:.1f}%",
+          file=sys.stderr if out is None else out)
 
 
 def render_scene(sc, out: Path, frames: int = 1, fps: float = 24.0, t0: float = 0.0,

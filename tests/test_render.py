@@ -534,12 +534,15 @@ def test_readme_scene_parses_and_bad_scenes_are_refused(tmp_path):
         "faster than light": ({"objects": [{"velocity": [1.5, 0, 0]}]}, "slower than light"),
         "orbit in the photon sphere": ({"objects": [{"orbit": {"radius": 1.2}}]},
                                        "orbit.radius"),
-        "no objects": ({"objects": []}, "non-empty"),
+        "objects not a list": ({"objects": {"model": "apollo"}}, "objects must be a list"),
     }
     for name, (doc, msg) in bad.items():
         doc = {"objects": [{"model": "apollo"}], **doc}
         with pytest.raises(ValueError, match=msg):
             scene_mod.from_dict(doc)
+    # a scene without objects is the hole, its shadow and the sky (tests/test_sky.py)
+    assert scene_mod.from_dict({"objects": []}).objects == []
+    assert scene_mod.from_dict({}).objects == []
 
 
 def run_cli(*args, env=None):
