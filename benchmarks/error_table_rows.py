@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 import time
 from pathlib import Path
@@ -95,21 +96,33 @@ def held_out(args) -> int:
         for proto in ("paper", "log"):
             e = accuracy.evaluate(table, proto, args.samples, order,
                                   seed=accuracy.HELD_OUT_SEED, progress=False,
-                                  ascend_from=32)
+                                  ascend_from=32, viewer_gap=accuracy.VIEWER_GAP)
             row[proto] = {k: e[k] for k in ("psi_max_deg", "psi_mean_deg",
-                                            "psi_max_ascended_deg", "ascended_at")}
+                                            "psi_max_ascended_deg", "ascended_at",
+                                            "near_viewer")}
         rows.append(row)
         print(json.dumps({k: row[k] for k in ("order", "memory_mb", "paper")}), flush=True)
         del table
+    px = math.degrees(math.atan(math.tan(math.radians(30.0)) / 400.0))
     lines = ["# Error table, held out and ascended", "",
              f"The shipped meshes' tables measured on {args.samples:,} samples of seed "
              f"{accuracy.HELD_OUT_SEED} (the split search and the optimiser saw seed 2014's "
              "first 1M), the max then raised by a local ascent from the 32 worst; psi error in "
-             "degrees through the real lookup; the recorded max is the seed-2014 figure of "
-             "error_table.md.", "",
+             "degrees through the real lookup, outside the viewer's neighbourhood |P - V| < "
+             f"{accuracy.VIEWER_GAP:g} v (float32 positions alone turn the direction to a "
+             "vertex at its edge by up to 0.0034 deg, `bhlut.accuracy`); the recorded max is "
+             "the seed-2014 figure of error_table.md. Inside the neighbourhood: the ascended "
+             f"max there, in degrees and in pixels of an 800 px, 60 deg camera (1 px = "
+             f"{px:.4f} deg at the centre).", "",
              "| order | MB | split | held-out max | ascended max | at (v, p, theta) | recorded "
-             "max | paper max | mean | paper mean | log held-out max | log ascended max |",
-             "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+             "max | paper max | mean | paper mean | log held-out max | log ascended max | "
+             "inside, paper: deg / px | inside, log: deg / px |",
+             "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
+
+    def inside(e):
+        d = e["near_viewer"].get("psi_max_ascended_deg", 0.0)
+        return f"{d:.3g} / {d / px:.1f}"
+
     for r in rows:
         p, lg = r["paper"], r["log"]
         lines.append(f"| {r['order']} | {r['memory_mb']} | {'x'.join(map(str, r['grid']))} | "
@@ -117,12 +130,12 @@ def held_out(args) -> int:
                      f"{', '.join(f'{x:.4g}' for x in p['ascended_at'])} | "
                      f"{r['recorded_max_deg']:.4g} | {r['paper_max_deg']} | "
                      f"{p['psi_mean_deg']:.3g} | {r['paper_mean_deg']} | "
-                     f"{lg['psi_max_deg']:.4g} | {lg['psi_max_ascended_deg']:.4g} |")
-    lines += ["", "Where an ascended max sits matters: a vertex within about 1e-3 of the viewer "
-              "(v = p, theta ~ 1e-6 rad) is the float32 limit of the lookup path itself (the "
-              "shader's inputs round such a vertex's position by more than its distance, issue "
-              "15), not the mesh; the log protocol's ascended maxima sit where viewer and "
-              "vertex are both within 0.01 of the horizon.", ""]
+                     f"{lg['psi_max_deg']:.4g} | {lg['psi_max_ascended_deg']:.4g} | "
+                     f"{inside(p)} | {inside(lg)} |")
+    lines += ["", "Inside the neighbourhood the error is the float32 rounding of positions, not "
+              "the table: a vertex that close to the viewer sits at the camera's near plane. The "
+              "log protocol's ascended maxima sit where viewer and vertex are both within 0.01 "
+              "of the horizon.", ""]
     write("error_table_heldout", {"rows": rows}, "\n".join(lines) + "\n")
     return 0
 

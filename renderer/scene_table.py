@@ -181,6 +181,7 @@ SCAN = {"u_k": (1 / 10, 1 / 3), "t_k": (1 / 10, 1 / 3), "t_w": (3, 10)}
 # on the fly-in domain at 4 MB (2^18 nodes): with 20,000 the scan's max was 0.0195 deg on them
 # and 0.0246 on 200,000 held-out samples; with 50,000, 0.0147 and 0.0152.
 SEARCH_SAMPLES = (5_000, 50_000)
+SEARCH_RULE = "order 1: each split scanned"   # (part of the stored result's key)
 NODES_PER_SAMPLE = 5
 
 
@@ -192,11 +193,14 @@ def search_samples(layer) -> int:
 
 def search_slab(layers, dom: "Domain", *, quiet: bool = True) -> list:
     """Per order, the slab (`slab_candidates`) with the lowest max psi error over samples of
-    the domain (`search_samples`, seed 2014, log-uniform in the domain's radii), then for
-    order 1 a scan of the SCAN warp parameters (`bhlut.mesh_opt.optimize`'s derivative-free
-    scan, a change kept if the max falls): order 1's error in a slab is mostly in the plane,
-    order 2's mostly along the viewer axis (benchmarks/results/scene_tables.md). The result is
-    kept in the store, keyed by the candidates, samples and domain."""
+    the domain (`search_samples`, seed 2014, log-uniform in the domain's radii); for order 1
+    each candidate after a scan of the SCAN warp parameters (`bhlut.mesh_opt.optimize`'s
+    derivative-free scan, a change kept if the max falls), the best after its scan: the
+    shipped warps leave order 1's error mostly in the plane, so before the scan the fewest
+    viewer nodes look best, while after it the viewer axis can dominate (near the horizon at
+    16 MB: 8 x 512 x 256 0.032 deg against 16 x 256 x 256 0.0094 on held-out samples, the
+    same scanned warps). The result is kept in the store, keyed by the candidates, samples,
+    domain and rule (`SEARCH_RULE`)."""
     from bhlut import accuracy
     from bhlut.mesh import MeshParams
     from bhlut.mesh_opt.objective import lookup_errors
@@ -220,18 +224,22 @@ def search_slab(layers, dom: "Domain", *, quiet: bool = True) -> list:
                           "deg", file=sys.stderr)
             i = int(np.argmin(errs))
             params = cands[i].params
-            if lay.order == 1:
-                res = optimize(cands[i].grid, 1, (v, p, theta, truth), params, outer=1,
-                               scan=True, scan_factors=SCAN, viewer=cands[i].viewer)
-                params = res.params
-                if not quiet:
-                    print(f"  slab order 1 scan of {', '.join(SCAN)}: max "
-                          f"{res.max_deg:.4g} deg", file=sys.stderr)
+            if lay.order == 1:   # each split scanned, the best after its scan kept
+                found = []
+                for cand in cands:
+                    res = optimize(cand.grid, 1, (v, p, theta, truth), cand.params, outer=1,
+                                   scan=True, scan_factors=SCAN, viewer=cand.viewer)
+                    found.append((res.max_deg, res.params))
+                    if not quiet:
+                        print(f"  slab order 1 {tuple(cand.grid)} scan of {', '.join(SCAN)}: "
+                              f"max {res.max_deg:.4g} deg", file=sys.stderr)
+                i = int(np.argmin([f[0] for f in found]))
+                params = found[i][1]
             return np.array([i, *params], np.float64)
 
         spec = {"candidates": [c.describe() for c in cands], "samples": samples,
                 "box": [list(dom.viewer), list(dom.vertex)],
-                "scan": {k: list(f) for k, f in SCAN.items()}}
+                "scan": {k: list(f) for k, f in SCAN.items()}, "rule": SEARCH_RULE}
         found = store.array("slab-search", spec, search)
         best.append(dataclasses.replace(cands[int(found[0])],
                                         params=MeshParams(*(float(x) for x in found[1:]))))
