@@ -8,7 +8,7 @@ solver forms v - 1, p - 1 and v - p in float64 before rounding (`bvp.Inputs`), s
 for them (a truth at float32-rounded inputs put errors of 5e-4 deg on viewers at v = 1.0005,
 where rounding v moves v - 1 by 1e-4 relative). Writes benchmarks/results/bvp.{json,md,png}.
 
-Speed (issue 17's table): solves per second of `bhlut.solve` (float32, 64 steps, 200,000
+Speed: solves per second of `bhlut.solve` (float32, 64 steps, 200,000
 rays; v, p uniform and log-uniform in (1, 1000]; the same in float64) for both orders, beside
 a plain bisection shooter (float64, 64 RK4 steps of the package's integrator, 40 bisections of
 [0, pi]: psi to 3e-12 rad; compiled with the package's options, `bhlut.jit`, and with plain
@@ -166,12 +166,9 @@ def package_at(rev: str):
 
 def speed_table(baseline: str, rounds=SPEED_ROUNDS):
     """Current and `baseline` code timed alternately, call by call, in this process (`speed`),
-    each case's best of `rounds`. (Before the eleventh session the baseline was timed in a
-    fresh process a round, one call after compiling, against the current code's calls warm in
-    this process: the same solver, timed as the baseline, came out 1.6-2x slower than itself
-    timed as the current code, a new process's first calls being slower. Alternating whole
-    sets of cases, the same order-1 code measured 3.9 against 5.4 M/s in one run: the
-    machine's drift is that fast.)"""
+    each case's best of `rounds`. (A baseline timed in a fresh process a round, one call after
+    compiling, comes out 1.6-2x slower than itself warm in this process; and alternating
+    whole sets of cases is not enough: the machine's speed drifts within a run.)"""
     import json
 
     cur, base = speed(rounds, (bhlut, package_at(baseline)))
@@ -188,12 +185,12 @@ def speed_table(baseline: str, rounds=SPEED_ROUNDS):
 def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="fewer points and step counts")
-    ap.add_argument("--baseline", default="c8db066",
-                    help="git revision timed beside the current code (default: before issue 17)")
+    ap.add_argument("--baseline", default="HEAD",
+                    help="git revision timed beside the current code")
     ap.add_argument("--speed-only", action="store_true", help="only the speed table")
     args = ap.parse_args(argv)
     speed_rows = speed_table(args.baseline)
-    speed_md = ["## Speed (issue 17)", "",
+    speed_md = ["## Speed", "",
                 f"float32 (float64 where marked), 64 RK4 steps, {SPEED_N:,} rays a batch, best "
                 f"of {SPEED_ROUNDS} calls after one that compiles; baseline: "
                 f"the package at `{args.baseline}`, imported beside the current one and timed "

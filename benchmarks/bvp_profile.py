@@ -1,4 +1,4 @@
-"""Where `bhlut.solve`'s time goes, by stage (issue 17's profile of the solver).
+"""Where `bhlut.solve`'s time goes, by stage .
 
 On the speed sets of `benchmarks/bvp.py` (float32, 64 RK4 steps, 200,000 rays, v and p
 uniform or log-uniform in (1, 1000], both orders), each stage of the chord path

@@ -1,4 +1,4 @@
-"""The accretion disc against GYOTO (issue 16), a published general-relativistic ray tracer
+"""The accretion disc against GYOTO, a published general-relativistic ray tracer
 (Vincent, Paumard, Gourgoulhon & Perrin 2011; Debian's `gyoto-bin`, not a dependency): the same
 thin disc, static observer and field of view, 800x600. Reported: the displacement of the
 disc's silhouette edges in pixels, and the frequency ratio g inside the disc.
@@ -214,7 +214,7 @@ def picture(ours_g, gy_i, gy_g, band, path: Path) -> None:
 def markdown(p) -> str:
     r = p["result"]
     return "\n".join([
-        "# The accretion disc against GYOTO (issue 16)", "",
+        "# The accretion disc against GYOTO", "",
         f"GYOTO {p['gyoto_version']} (`gyoto-bin`), {p['gyoto_rays']} rays traced in "
         f"{p['gyoto_seconds']:.0f} s on {p['threads']} threads; our frame through "
         f"{p['renderer']}. Scene: thin disc r = {INNER:g}-{OUTER:g} (a = 1) on circular "

@@ -1,7 +1,7 @@
 """The peer's scene drawn by GRPolyRen and by bhlut on this machine's llvmpipe, in one run.
 
 GRPolyRen (Mueller, Schulz, Weiskopf, Eur. J. Phys. 2022; github.com/tauzero7/GRPolyRen) is the
-closest published program to this one. Issue 17's targets are 2x its frame rate on its own
+closest published program to this one. The target is 2x its frame rate on its own
 scene: observer at r = 20 (a = 1) looking at the hole, vertical field 19 deg (horizontal 25.2
 at 800x600), a UV sphere of radius 0.5 (its 1,224-triangle `objects/sphere.obj`) at
 3 (cos alpha, sin alpha, 0), both ray orders, alpha = 180 (the ring), 170 (arcs), 144. The

@@ -28,7 +28,7 @@ from common import write  # noqa: E402
 PAPER = {"apollo": {"vertices": 4594, "triangles": 9100, "fps": 17.5},
          "shuttle": {"vertices": 28318, "triangles": 27096, "fps": 6.9}}
 # GRPolyRen (Mueller, Schulz, Weiskopf 2022) on this machine's llvmpipe at 800x600, measured by
-# issue 17's author in the same hour as our figures then (its UV sphere has 1,224 triangles)
+# the scene's author in the same hour as our figures then (its UV sphere has 1,224 triangles)
 PEER_FPS = {180: 4.74, 170: 13.2, 144: 76.6}
 
 
@@ -184,11 +184,11 @@ def markdown(p) -> str:
     lines += ["", "Paper's models: Apollo 4,594 vertices / 9,100 polygons, shuttle 28,318 / "
               "27,096 (ours are procedural with about the same counts). demo: `make demo`'s "
               "scene, the Apollo-like model orbiting a Novikov-Thorne disc (beaming g^4) before "
-              "the lensed star sky (issue 16's target: 20 fps).", "",
-              "## The peer's scene (issue 17)", "",
+              "the lensed star sky (target: 20 fps).", "",
+              "## The peer's scene", "",
               "GRPolyRen's scene (observer at r = 20, a sphere of radius 0.5 at r = 3, angle "
               "alpha from the far axis through the hole, 25.2 deg field, 800x600, both orders); "
-              "the peer's figures were measured on this machine's llvmpipe by the issue's author "
+              "the peer's figures were measured on this machine's llvmpipe by the scene's author "
               "(not in this run). Target: twice the peer.", "",
               "| alpha (deg) | triangles | fps (ours) | fps, GL tessellation stages (before) | "
               "fps (peer) | ratio | target |",

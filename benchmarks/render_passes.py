@@ -10,7 +10,7 @@ Two parts, in one run:
    uniform branches out of its passes (renderer/pipeline.py).
 2. The pass profile (`Renderer.render(profile=True)`: ms per pass with the pipeline drained
    round each, mean over an orbit) of the rows of `render_revisions.py`, for the current code
-   and `--baseline` (default 83c4164, before the changes above), each in a fresh process,
+   and `--baseline` (a git revision, default HEAD), each in a fresh process,
    taking turns for `--rounds` rounds (the best round's profile kept per row).
 
 Writes benchmarks/results/render_passes.{json,md}.
@@ -183,7 +183,7 @@ def _group(profile: dict) -> dict:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--baseline", default="83c4164")
+    ap.add_argument("--baseline", default="HEAD", help="git revision timed beside the working tree")
     ap.add_argument("--rounds", type=int, default=3)
     ap.add_argument("--frames", type=int, default=12)
     ap.add_argument("--profile-json", action="store_true", help=argparse.SUPPRESS)

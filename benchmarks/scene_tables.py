@@ -1,4 +1,4 @@
-"""Scene tables against the general table at equal memory, over the issue's four domains and
+"""Scene tables against the general table at equal memory, over four domains and
 the demo scene's own.
 
 For each domain (viewer radii, vertex radii) and memory (4, 16, 64 MB an order): the general 3D

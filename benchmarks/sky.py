@@ -3,7 +3,7 @@ background pass's frame time per sky kind.
 
 Accuracy: the table lookup (the renderer's float32 bilinear interpolation, `SkyTable.sample`,
 tested equal to the GLSL twin) against the elliptic-integral closed form (tests/reference.py:
-Carlson R_F, no bhlut code) on held-out samples of the issue's region, v log-uniform in
+Carlson R_F, no bhlut code) on held-out samples of the target region, v log-uniform in
 [1.001, 1000] and psi - psi_c log-uniform from 1e-4 rad to pi - psi_c, at the renderer's float32
 inputs; the maximum then pushed up by a Nelder-Mead search from the 20 worst samples. Also the
 build's float64 nodes (the RK4 quadrature) against the same closed form.

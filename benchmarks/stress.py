@@ -182,7 +182,7 @@ def main():
           f"{total:,} points in all, {n:,} per region and order (grazing: split by sweep). "
           "Max and 99.99th percentile of |psi_32 - psi_64|, max |gamma_32 - gamma_64|, "
           "max relative d error; counts of NaN / inf / non-converged in float32 and float64. "
-          "Target (issue 15): psi float32 within 1e-4 deg everywhere, no NaN, inf or "
+          "Target: psi float32 within 1e-4 deg everywhere, no NaN, inf or "
           "non-converged result.", "",
           "| region | order | psi max deg | psi 99.99% | gamma max deg | d max rel | "
           "NaN/inf/nc 32 | NaN/inf/nc 64 | worst (v, p, theta) |",

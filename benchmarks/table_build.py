@@ -1,4 +1,4 @@
-"""Table build time against table size, current code beside a previous revision (issue 17).
+"""Table build time against table size, current code beside a previous revision.
 
 Order-1 tables with the default mesh split (`split_for_memory`) of 1 to 256 MB, float64-accurate
 nodes (the default), built by the current package and by the package at `--baseline` (a git
@@ -77,7 +77,7 @@ def main(argv=None):
     ap = argparse.ArgumentParser()
     ap.add_argument("--quick", action="store_true", help="sizes up to 16 MB")
     ap.add_argument("--baselines", nargs="+", default=["c8db066", "b99e1d6"],
-                    help="git revisions built beside (default: two sessions' starts)")
+                    help="git revisions built beside the current code")
     ap.add_argument("--build-json", type=int, metavar="MB", help=argparse.SUPPRESS)
     ap.add_argument("--save", help=argparse.SUPPRESS)
     args = ap.parse_args(argv)
@@ -105,7 +105,7 @@ def main(argv=None):
 def report(revs, rows, acc, agree) -> None:
     """Write benchmarks/results/table_build.{json,md,png}."""
     big = rows[-1]["mb"]
-    md = ["# Table build time against size (issue 17)", "",
+    md = ["# Table build time against size", "",
           "Order-1 tables, float64-accurate nodes, default split; wall time of the build with "
           "its compilations, each build in a fresh process; beside it the package at "
           + ", ".join(f"`{r}`" for r in revs) + ", built in the same run.", "",

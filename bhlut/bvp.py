@@ -170,35 +170,12 @@ def _coarse(steps, order, nodes=False):
     """(RK4 steps, most Newton iterations) of the coarse solves before the full one: a few
     steps a ray bring the start close, the last stage's rays within about their truncation
     error. The stages are written out unrolled (`rootfind.unrolled_steps`); some counts
-    compiled to code 30-250x slower (6 iterations of 4-step rays, 4 of 6-step rays: not
-    understood), so a change here must be timed.
-
-    Measured on the speed benchmark's 200,000 float32 rays (the chord pass and the elements it
-    leaves, finished by `_tail`; ns an element, uniform / log-uniform, the schedules
-    interleaved in one process, best of 11 rounds; elements left in brackets):
-    - order 1: (4, 4), (12, 2): 309 / 308 (1.4 / 1.4 %); (4, 3), (8, 2): 281 / 281 (1.8 /
-      1.8 %); (4, 3), (6, 2): 328 / 271 (6.7 / 1.8 %); (4, 2), (8, 2): 300 / 337 (2.6 / 7.0 %).
-    - order 2: (8, 4), (16, 3): 393 / 391, with medians 460 / 485 (0.13 / 4.0 %); (8, 3),
-      (16, 3): 371 / 380 (2.2 / 4.0 %); (6, 2), (12, 2), (16, 2): 364 / 369 (2.1 / 3.8 %);
-      (8, 3), (12, 3): 342 / 382 (1.5 / 11 %). Before the tail took the safeguarded solver
-      alone, (4, 4), (12, 3) left 0.06 / 20 % (viewers next to the horizon, where 4-step rays
-      are far off). With the strong-deflection start (`_strong_deflection_q`), the time from
-      the nodes and 9 rounds: (6, 2), (12, 2), (16, 2) with the critical direction's start
-      316 / 321; with the new start 304 / 326, (6, 1), (10, 2), (16, 2) 290 / 309 (1.0 /
-      4.4 %), (6, 1), (12, 2), (16, 2) 301 / 314, (6, 1), (12, 1), (16, 2) 323 / 308,
-      (8, 1), (16, 2) 416 / 332 (21 / 9.0 %).
-    - With the thin-lens start next to theta = pi (`_weak_deflection_q`; the tenth session),
-      the elements left: order 1, (4, 3), (8, 2) 0.70 / 0.68 % (1.8 / 1.8 % before);
-      (4, 2), (8, 2) 0.70 / 1.01 %, and faster: 283 / 284 against 287 / 295 (the package
-      before, 310 / 303; interleaved, 21 rounds); (4, 1), (8, 2) 0.71 / 12 %; (6, 2), (8, 2)
-      0.60 / 1.04 %. Order 2 (6, 1), (10, 2), (16, 2) 0.13 / 4.34 % (1.0 / 4.4 % before);
-      (6, 1), (10, 1), (16, 2) 0.14 / 4.35 %, but the coarse derivatives it leaves the tail
-      put gamma 9e-4 deg off next to the horizon (v = 1.002, p = 1.47, theta = 0.02), and
-      the tail's exact derivative that mends it cost what the stage saved; (10, 2), (16, 2)
-      0.13 / 4.22 %; (6, 1), (8, 1), (16, 2) 0.13 / 6.8 %; (8, 1), (16, 2) 7.6 / 8.0 %.
-    `nodes`: the schedule of the float64 table nodes' float32 start (`_node_start`), which
-    was measured with the table build (`benchmarks/table_build.py`): (4, 4), (steps / 5, 2)
-    and (8, 4), (steps / 4, 3)."""
+    compile to code many times slower, so a change here must be timed
+    (`benchmarks/bvp_profile.py`, `benchmarks/bvp.py --speed-only`). Order 1: (4, 2) and
+    (steps / 8, 2); order 2: (6, 1), (10, 2), (steps / 4, 2), the schedules that left the
+    fewest elements to the tail at the least time on the speed sets. `nodes`: the schedule of
+    the float64 table nodes' float32 start (`_node_start`): (4, 4), (steps / 5, 2) and (8, 4),
+    (steps / 4, 3)."""
     if steps < 32:
         return ()
     if nodes:
@@ -658,10 +635,8 @@ def _traced(pr: _Problem, q, steps):
 # units of the working precision's eps: gamma's within 4 (2.7e-5 deg in float32; the target is
 # 1e-4 deg), d's within 16, relative. d in float32 is itself that far off: against the float64
 # solver its error is 8 eps at the 99th percentile of the log-uniform order-2 speed set (the
-# rounding of the time's samples and the tortoise terms) and 240 at its worst. With 4 for d
-# (until the thirteenth session) the chord pass left 5,928 of that set's 200,000 elements to
-# the tail, 2,195 of them for d's move alone (their d then within 1.6e-6 of float64's, within
-# 3.6e-6 as the chord pass has them); with 16, 3,859 (one tail block of 4,096 instead of two).
+# rounding of the time's samples and the tortoise terms) and 240 at its worst; a tighter bound
+# on d sends elements to the tail without making d better.
 _GAMMA_MOVE_ULPS = 4
 _D_MOVE_ULPS = 16
 

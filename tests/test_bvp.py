@@ -28,7 +28,7 @@ def test_float64_matches_closed_form(ref):
 
 
 def test_default_float32_matches_closed_form(ref):
-    # The default (float32, 64 steps) must stay within the 1e-4 deg everywhere, of
+    # The default (float32, 64 steps) must stay within 1e-4 deg everywhere, of
     # the float64 inputs given: the solver forms v - 1, p - 1 and v - p before rounding
     # (`bvp.Inputs`; rounding v = 1.0005 to float32 alone moves psi by ~1e-3 deg).
     order, psi_ref = ref

@@ -64,10 +64,10 @@ def test_lookup_agrees_with_table_sample(gl, small_table):
     # Same mapping, same clamping, same weights: the shader's values equal Table.sample's up
     # to what a texture-coordinate difference of 4e-6 (the measured float32 agreement above)
     # can move them, plus float32 rounding of the interpolation (1e-6 relative).
-    # The issue's 1e-4 deg is met wherever psi varies less than ~1e3 deg per unit texture
+    # 1e-4 deg is met wherever psi varies less than ~1e3 deg per unit texture
     # coordinate; next to the A.1 mapping's point at infinity (u = 1/2, theta_c = 0: "far
     # beyond the viewer" meets "far behind the hole") psi jumps by ~170 deg, and one float32
-    # step of the coordinate moves it by ~1e-3 deg there (reported in the issue note).
+    # step of the coordinate moves it by ~1e-3 deg there.
     v, p, t = _samples(100_000, 2)
     for order in (1, 2):
         val, ref = _assert_matches_sample(gl, small_table, order, v, p, t)

@@ -44,7 +44,7 @@ def face_cube() -> Model:
 @pytest.mark.parametrize("beta", [0.5, 0.9])
 def test_terrell_rotation_of_a_far_cube(gl, renderers, beta):
     """The apparent rotation atan(w_trailing / w_front) from the widths of the red and white
-    faces along the rows through the cube: within 0.5 deg of arcsin(beta) (the issue's target;
+    faces along the rows through the cube: within 0.5 deg of arcsin(beta) (the target;
     measured 29.83 and 64.16 deg against 30.00 and 64.16). A pixel of the 460-px cube is about
     0.1 deg of rotation; at this distance (side 2 at 200) the perspective of the deeper trailing
     face takes about 0.3 deg off. The hole's bending, 900 away, moves the whole image by about

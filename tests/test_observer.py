@@ -186,7 +186,7 @@ def test_view_window_matches_render_of_the_same_view(tmp_path, render_cache, ren
     """`bhlut view` in a real window (Xvfb): the controls move the observer (orbit left twice,
     move in, pause), and the window's picture equals `bhlut render` of that view from the same
     table (`slice = false`) but for at most 1% of the pixels (the draw order of the two ray
-    orders' appends is not fixed, issue 15), and differs from the scene's own view."""
+    orders' appends is not fixed), and differs from the scene's own view."""
     import json
     import subprocess
     import sys

@@ -88,7 +88,7 @@ def test_primary_psi_is_continuous_in_theta(v, p):
 
 
 def test_primary_psi_is_not_monotone_next_to_the_horizon():
-    # found by hypothesis when monotonicity in theta was asserted (as the issue proposed): a
+    # found by hypothesis when monotonicity in theta was asserted: a
     # viewer at v = 1.000001 sees a vertex at p = 1.0001 at psi = pi on the radial line, nearer
     # the outward direction's far side first (psi falls to 3.061 at theta = 0.01) and then back
     # towards pi (3.1389 at theta -> pi). Physical, not a solver fault: the independent closed
@@ -116,7 +116,7 @@ def test_tiny_sweeps_converge():
         np.testing.assert_allclose(np.asarray(s.psi, np.float64), [0.0, np.pi, 0.0], atol=1e-12)
 
 
-# float32 against float64 on the same (float64) inputs, over the hard regions: the issue's
+# float32 against float64 on the same (float64) inputs, over the hard regions: the
 # 1e-4 deg everywhere. Each strategy draws a batch next to one edge of the domain.
 def _near(lo_exp, hi_exp):
     return st.floats(lo_exp, hi_exp).map(lambda e: float(10.0 ** e))

@@ -108,7 +108,7 @@ def lit_radii(img, centre, bins=90, level=40):
 def test_einstein_ring_matches_traced_rays_and_solver(gl_ctx, render_table, render_cache):
     """A small sphere exactly behind the hole appears as a ring: its mid radius (median over
     azimuth of the lit band's mid) within 1 px of an independent ray tracer's, and within 1 px
-    of the Einstein angle bhlut's solver gives for the sphere's centre. 1 px is the issue's
+    of the Einstein angle bhlut's solver gives for the sphere's centre. 1 px is the
     target. Rendered as `bhlut render` does, from the slice of the 4 MB meshes at the viewer's
     distance (psi error there under 0.005 deg, 0.05 px; the 3D 4 MB table is off by 0.069 deg
     = 0.66 px on this axis). The tracer is exact to 1e-9 rad; sampling a band at pixel centres
@@ -695,7 +695,7 @@ def test_shadow_radius_matches_traced_capture_angle(renderers, v):
 
 
 def arcs_scene(r, size):
-    """The peer's scene near alignment (issue 17): observer at r = 20, a sphere of radius 0.5
+    """The peer's scene near alignment: observer at r = 20, a sphere of radius 0.5
     at r = 3, 10 deg off the far axis, 25.2 deg field: its primary image an arc, much of it
     tessellated near the axis."""
     a = np.radians(170.0)

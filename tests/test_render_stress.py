@@ -20,7 +20,7 @@ RING_SIZE = (400, 300)
 
 
 def ring_scene(r, size=RING_SIZE):
-    """The issue's ring: observer at r = 20, a lit sphere of radius 0.5 at r = 3 on the far
+    """The ring scene: observer at r = 20, a lit sphere of radius 0.5 at r = 3 on the far
     axis, 25 deg field, ambient 0.6, light at the observer."""
     cam = looking_at((0.0, 0.0, -20.0), fov_deg=25.0, size=size)
     mesh = r.upload(models.sphere(colour=(1.0, 1.0, 1.0)))
@@ -66,7 +66,7 @@ def test_einstein_ring_against_a_per_pixel_reference(gl, renderers, ring_referen
     speckles). Coverage (the reference's ring pixels drawn): 99.85 % at 400x300 since the
     geometry stage cuts generated edges that bend by 1-4 px in two instead of dropping them
     (88 % before), 100 % with the triangles the axis pierces drawn as polar patches (the
-    default; the issue's 800x600: 97.3 %, was 89.6 %). The ring's position: every drawn pixel
+    default; at 800x600: 97.3 %). The ring's position: every drawn pixel
     within 1 px of the reference's ring."""
     ref, order = ring_reference
     ring = (order >= 1) & (order <= 2)
@@ -81,17 +81,17 @@ def test_einstein_ring_against_a_per_pixel_reference(gl, renderers, ring_referen
         drawn = interior & (img > 10)
         off = np.abs(img - ref) > 0.1 * np.maximum(ref, 1.0)
         assert off[drawn].mean() <= 0.005, off[drawn].mean()
-        # the issue's 0.5 % of ring pixels off, dark ones counted
+        # 0.5 % of ring pixels off, dark ones counted
         assert drawn.sum() / interior.sum() >= 0.995, (polar, drawn.sum() / interior.sum())
         assert ((img > 10) & near_ring).sum() == 0
         assert (frame.stats["polar"] > 0) == polar
 
 
 def test_einstein_ring_at_800x600(gl, renderers):
-    """The issue's ring scene at its own 800x600 against the per-pixel reference: within 10 %
+    """The ring scene at 800x600 against the per-pixel reference: within 10 %
     at 99.5 % of the drawn ring pixels, and drawn at 99.5 % of the reference's ring (measured
     100.0 % since the compute tessellator; 97.35 % with GL's tessellation stages, 89.6 % at the
-    issue's start). Pixels drawn over 1 px outside the reference's ring: at most 10 (measured 2,
+    the paper's way). Pixels drawn over 1 px outside the reference's ring: at most 10 (measured 2,
     where the renderer's and the reference's thin secondary images of the sphere's near cap
     disagree, not understood; the tessellation stages drew 9)."""
     size = (800, 600)

@@ -1,6 +1,6 @@
 """The lensed sky (bhlut.sky, renderer/sky.py, bhlut_sky.glsl): the swept angle against the
 elliptic-integral closed form (tests/reference.py: Carlson R_F, shares no code with bhlut) and
-the weak-field deflection; the table's lookup over the issue's region; the GLSL lookup against
+the weak-field deflection; the table's lookup over the target region; the GLSL lookup against
 its host twin; the sky drawn (stars stay points, the grid's lines where they belong); scene
 fields refused in one line."""
 
@@ -30,7 +30,7 @@ def closed_sweep(v, psi):
 
 
 def region(n, seed):
-    """The issue's region: v log-uniform in [1.001, 1000], psi - psi_c log-uniform from 1e-4 rad
+    """The target region: v log-uniform in [1.001, 1000], psi - psi_c log-uniform from 1e-4 rad
     to pi - psi_c, rounded as the renderer has them (float32 v and pi - psi)."""
     rng = np.random.default_rng(seed)
     v = 1.0 + np.exp(rng.uniform(np.log(1e-3), np.log(999.0), n))
@@ -50,7 +50,7 @@ def table(tmp_path_factory):
 
 def test_sweep_matches_the_closed_form():
     """The build's float64 RK4 quadrature against Carlson's R_F: within 1e-3 deg over the
-    issue's region (measured 1.2e-4 deg; 96 steps a segment), captured exactly below the
+    target region (measured 1.2e-4 deg; 96 steps a segment), captured exactly below the
     shadow's edge, 0 (to 1e-12) for the radial outward ray."""
     v, psi = region(4000, 11)
     err = np.degrees(np.abs(np.asarray(sky.sweep(v, psi)) - closed_sweep(v, psi)))
@@ -76,7 +76,7 @@ def test_far_field_sweep_is_the_weak_deflection():
 
 def test_table_lookup_within_0_02_deg(table):
     """The lookup (the renderer's float32 bilinear interpolation) against the closed form at the
-    renderer's float32 inputs, over the issue's region: within 0.02 deg (the issue's target;
+    renderer's float32 inputs, over the target region: within 0.02 deg (the target;
     measured 0.009 deg on 40,000 other samples pushed up by a local search,
     benchmarks/sky.py). Without the edge passed in two float32 parts, the error next to the
     edge was 0.14 deg (the rounded edge, magnified by 1 / (psi - psi_c))."""
@@ -88,7 +88,7 @@ def test_table_lookup_within_0_02_deg(table):
 
 def test_glsl_sky_lookup_matches_host_twin(gl, table):
     """bhlut_sky_sweep (GLSL, in a compute shader) against SkyTable.sample: the same float32
-    formulas, within 1e-4 rad, 0.3 of the issue's 0.02 deg (measured 4e-5 rad: llvmpipe's log
+    formulas, within 1e-4 rad, 0.3 of the 0.02-deg target (measured 4e-5 rad: llvmpipe's log
     and the rounding of the texel coordinates, times the sweep's slope of up to 0.03 rad a
     column next to the edge)."""
     from bhlut.sky import edge_split
