@@ -20,6 +20,8 @@ demo: $(STAMP)
 	$(VENV)/bin/bhlut demo
 
 test: $(STAMP)
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/lint-imports
 	$(VENV)/bin/python -m pytest -q -n auto --durations=12
 
 bench: $(STAMP)

@@ -6,7 +6,8 @@ disc's silhouette edges in pixels, and the frequency ratio g inside the disc.
 Scene (units a = 1, the Schwarzschild radius): a geometrically thin disc (a scene's default
 disc: in the xz-plane, normal +y) from r = 3 (the innermost stable orbit) to 12, its material on
 circular geodesics; a static observer at r = 25, 80 deg from the disc's normal, looking at the
-hole, up the normal's projection; (x, y, z) here is GYOTO's (x, -z, y), a rotation; pinhole camera, 60 deg across 800 px. GYOTO (units M = 1/2, so every length is
+hole, up the normal's projection; (x, y, z) here is GYOTO's (x, -z, y), a rotation; pinhole
+camera, 60 deg across 800 px. GYOTO (units M = 1/2, so every length is
 doubled): metric KerrBL with spin 0, Astrobj ThinDisk (optically thick: the first crossing, as
 our depth test keeps), a ZAMO observer (static, spin 0) with a Rectilinear screen of 800 x 800
 pixels and FieldOfView 60 deg across, of which the middle 600 rows are ours. The screen's
@@ -133,7 +134,8 @@ def fits_read(path: Path) -> tuple[dict, np.ndarray]:
     return cards, np.frombuffer(raw[at:at + 8 * n], ">f8").reshape(shape).astype(np.float64)
 
 
-def run_gyoto(trace: np.ndarray, workdir: Path, threads: int) -> tuple[np.ndarray, np.ndarray, float]:
+def run_gyoto(trace: np.ndarray, workdir: Path,
+              threads: int) -> tuple[np.ndarray, np.ndarray, float]:
     """GYOTO's intensity and redshift on our 800x600 pixels where `trace` is set (the screen is
     800 x 800; ours its middle rows)."""
     w, h = SIZE
@@ -222,7 +224,8 @@ def markdown(p) -> str:
         f"disc's normal, pinhole {FOV_DEG:g} deg across {SIZE[0]}x{SIZE[1]}, both image orders "
         "(GYOTO: all). Edges compared within "
         f"{BAND_PX} px of ours, g on every {SAMPLE_STEP}th pixel off that band (over {BAND_PX} px "
-        "inside both images' edges). See the module's docstring for the conventions and what is not "
+        "inside both images' edges). See the module's docstring for the conventions and what "
+        "is not "
         "compared.", "",
         "| measure | value | target |", "|---|---|---|",
         f"| edge displacement, our edge pixels to GYOTO's: mean | "
@@ -243,7 +246,7 @@ def markdown(p) -> str:
         f"{100 * r['g_rel_max']:.3f} / {100 * r['g_rel_p99']:.3f} / "
         f"{100 * r['g_rel_mean']:.3f} % | <= 1 % |", "",
         "![bhlut's g, GYOTO's g on its traced pixels, and the silhouettes](gyoto_disc.png)",
-        "", f"Reproduce: `.venv/bin/python benchmarks/gyoto_disc.py` (needs `gyoto`: "
+        "", "Reproduce: `.venv/bin/python benchmarks/gyoto_disc.py` (needs `gyoto`: "
         "`apt-get install gyoto-bin`).", ""])
 
 

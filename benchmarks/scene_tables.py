@@ -4,7 +4,8 @@ the demo scene's own.
 For each domain (viewer radii, vertex radii) and memory (4, 16, 64 MB an order): the general 3D
 table on the shipped meshes, and the scene table `renderer.scene_table` builds for it (a viewer
 slice for a single radius, else a slab over the viewer range of the same memory, its split
-searched and order 1's warps scanned on training samples of the domain). Errors: psi against the float64
+searched and order 1's warps scanned on training samples of the domain). Errors: psi against
+the float64
 solver over held-out samples of the domain (v, p log-uniform, theta uniform; seed 7, never
 seen by an optimiser), max and mean, and the max raised by a local ascent from the 32 worst
 (`bhlut.accuracy.ascend`); build seconds (the scene table's on an empty store: the slab search

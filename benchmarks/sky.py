@@ -56,7 +56,8 @@ def local_search(tab, v, psi, worst):
         bc = float(sky.edge_beta(jnp.asarray(v[i])))
         z0 = np.array([np.log(v[i] - 1.0), np.log(psi[i] - (np.pi - bc))])
         r = minimize(neg, z0, method="Nelder-Mead",
-                     options={"maxfev": 120, "initial_simplex": z0 + [[0, 0], [0.01, 0], [0, 0.01]]})
+                     options={"maxfev": 120,
+                              "initial_simplex": z0 + [[0, 0], [0.01, 0], [0, 0.01]]})
         if -r.fun > best[0]:
             best = (-r.fun, (1.0 + float(np.exp(r.x[0])), float(np.exp(r.x[1]))))
     return best

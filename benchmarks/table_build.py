@@ -94,7 +94,8 @@ def main(argv=None):
         cur = run_at_revision(None, ["table_build.py", "--build-json", str(mb), *save("cur")])
         rows.append({**cur, "baseline_seconds": base})
         print(rows[-1], flush=True)
-    a, b = np.load(tmp / f"cur{COMPARE_MB}.npy"), np.load(tmp / f"{args.baselines[0]}{COMPARE_MB}.npy")
+    a = np.load(tmp / f"cur{COMPARE_MB}.npy")
+    b = np.load(tmp / f"{args.baselines[0]}{COMPARE_MB}.npy")
     agree = agreement(a, b, args.baselines[0])
     acc = node_accuracy(bhlut.build(split_for_memory(max(sizes) << 20), orders=(1,),
                                     progress=False))
@@ -125,7 +126,8 @@ def report(revs, rows, acc, agree) -> None:
            f"psi max {agree['psi_max_deg']:.2e} deg, gamma max {agree['gamma_max_deg']:.2e} deg, "
            f"d max relative {agree['d_max_rel']:.1e}; in units in the last place of the stored "
            "values (psi, gamma, d, e): " + ", ".join(f"{u:g}" for u in agree["max_ulps"])
-           + " (psi is stored minus its base, so its ulps are those of a small number).", "", "![build time against size](table_build.png)",
+           + " (psi is stored minus its base, so its ulps are those of a small number).", "",
+           "![build time against size](table_build.png)",
            "", "Reproduce: `.venv/bin/python benchmarks/table_build.py`", ""]
     write("table_build", {"baselines": revs, "rows": rows, "node_accuracy": acc,
                           "agreement": agree}, "\n".join(md))

@@ -275,7 +275,8 @@ def _cmd_inspect(args) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
-    parser = _Parser(prog="bhlut", description="Black-hole lensing lookup tables for rasterization.")
+    parser = _Parser(prog="bhlut",
+                     description="Black-hole lensing lookup tables for rasterization.")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
     s = sub.add_parser("solve", help="solve one viewer-vertex ray and print JSON")
     s.add_argument("v", type=float, help="viewer radius, in (1, 1000] (units a = 1)")

@@ -10,7 +10,8 @@ One format for tables of every shape (3D, slab, viewer slice: `bhlut.table.Layer
 | 8 | header length H, uint64 |
 | H | header, UTF-8 JSON (below) |
 | pad | zero bytes up to a multiple of 16 from the file start |
-| ... | payload: for each entry of `layers`, nv * nu * nt * 4 float32 (C order, shape (nv, nu, nt, 4), the RGBA texel (psi minus the base, gamma, d, e)) |
+| ... | payload: for each entry of `layers`, nv * nu * nt * 4 float32 (C order, shape |
+|     | (nv, nu, nt, 4), the RGBA texel (psi minus the base, gamma, d, e)) |
 
 Header fields (version 3): `format` ("bhlut-table"), `version`, `layers` (one per ray order,
 in payload order, `Layer.describe()`: `order`, `grid` {nv, nu, nt}, `mesh` (the MeshParams

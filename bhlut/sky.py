@@ -95,7 +95,8 @@ def _v_axis():
 @dataclass(frozen=True)
 class SkyTable:
     """The swept angle on a grid of (log(v - 1), x = log(psi - psi_c)), x from log(SKY_DPSI_LO)
-    to log(pi - psi_c) in SKY_NX equal steps per row (the last node psi = pi). `data` (SKY_NV, SKY_NX) float32."""
+    to log(pi - psi_c) in SKY_NX equal steps per row (the last node psi = pi). `data`
+    (SKY_NV, SKY_NX) float32."""
 
     data: np.ndarray
 

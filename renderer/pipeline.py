@@ -317,7 +317,8 @@ def edge_lists(faces) -> tuple:
 
 
 class GpuModel:
-    """A triangle model's vertex and index buffers, its edge lists, and per ray order the classifier's
+    """A triangle model's vertex and index buffers, its edge lists, and per ray order the
+    classifier's
     outputs (plain and tessellation lists, edge levels, vertex images, edge depths) and the
     vertex arrays drawing them."""
 
@@ -369,7 +370,8 @@ class GpuModel:
         self.compute_tess = renderer.tessellator == "compute"
         start = SUB_START if self.compute_tess else 0
         self.sub_caps = {o: (start, start) for o in renderer.orders}   # vertices, triangles
-        sizes["sub_verts"], sizes["sub_index"] = SUB_VERTEX_BYTES * start, SUB_TRIANGLE_BYTES * start
+        sizes["sub_verts"] = SUB_VERTEX_BYTES * start
+        sizes["sub_index"] = SUB_TRIANGLE_BYTES * start
         for name in self.PER_ORDER:
             setattr(self, name, {o: ctx.buffer(reserve=max(sizes[name], 16))
                                  for o in renderer.orders})
@@ -411,7 +413,8 @@ class GpuModel:
         if (nv, nt) == (cv, ct):
             return False
         ctx = self._renderer.ctx
-        for name, size in (("sub_verts", SUB_VERTEX_BYTES * nv), ("sub_index", SUB_TRIANGLE_BYTES * nt)):
+        for name, size in (("sub_verts", SUB_VERTEX_BYTES * nv),
+                           ("sub_index", SUB_TRIANGLE_BYTES * nt)):
             getattr(self, name)[order].release()
             getattr(self, name)[order] = ctx.buffer(reserve=size)
         self.sub_img[order].release()

@@ -52,7 +52,8 @@ def image(table, order: int, viewer, points, beta=(0.0, 0.0, 0.0)):
     vh = V / v
     ph = P / np.maximum(p, 1e-20)[..., None]
     theta = np.arctan2(np.linalg.norm(np.cross(vh, ph), axis=-1), (ph * vh).sum(-1))
-    side = _unit_or(ph - (ph * vh).sum(-1, keepdims=True) * vh, perpendicular(np.broadcast_to(vh, P.shape)))
+    side = _unit_or(ph - (ph * vh).sum(-1, keepdims=True) * vh,
+                    perpendicular(np.broadcast_to(vh, P.shape)))
     # on the axis the limit from the side's direction (behind the hole +side, in front -side)
     behind = (ph * vh).sum(-1, keepdims=True) < 0
     tang = _unit_or(vh - (vh * ph).sum(-1, keepdims=True) * ph, np.where(behind, side, -side))

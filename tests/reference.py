@@ -27,7 +27,8 @@ def cubic_roots(c):
     three = c <= 4.0 / 27.0
     a = np.arccos(np.clip(1.0 - 13.5 * np.where(three, c, 0.0), -1.0, 1.0)) / 3.0
     k = np.arange(3)[:, None] if c.ndim else np.arange(3)
-    trig = 1.0 / 3.0 + (2.0 / 3.0) * np.cos(a[None] - 2.0 * np.pi * (k.reshape((3,) + (1,) * c.ndim)) / 3.0)
+    kk = k.reshape((3,) + (1,) * c.ndim)
+    trig = 1.0 / 3.0 + (2.0 / 3.0) * np.cos(a[None] - 2.0 * np.pi * kk / 3.0)
     # Cardano for the single real root: u = t + 1/3, t^3 - t/3 + (c - 2/27) = 0
     q = c - 2.0 / 27.0
     disc = np.sqrt(np.maximum(q * q / 4.0 - 1.0 / 729.0, 0.0))
@@ -101,10 +102,12 @@ def _deeper(psi, v, p, sweep):
     u_tp = np.where(has_peri | has_apo, u_tp, horizon_or_far)
     lo1 = np.minimum(uv, u_tp)
     hi1 = np.maximum(uv, u_tp)
-    leg1 = sweep_between(lo1, hi1, roots)  # sweep of the first leg (to turning point / horizon / infinity)
+    # sweep of the first leg (to the turning point, the horizon or infinity)
+    leg1 = sweep_between(lo1, hi1, roots)
     # reach u_p on leg 1?
     on1 = (up >= lo1) & (up <= hi1)
-    s_to_p1 = sweep_between(np.minimum(uv, up).clip(lo1, hi1), np.maximum(uv, up).clip(lo1, hi1), roots)
+    s_to_p1 = sweep_between(np.minimum(uv, up).clip(lo1, hi1),
+                            np.maximum(uv, up).clip(lo1, hi1), roots)
     turning = has_peri | has_apo
     # Without a turning point the first leg continues beyond the horizon (inward) or infinity.
     # Case A: sweep within the first leg
@@ -119,7 +122,8 @@ def _deeper(psi, v, p, sweep):
     s2 = sweep_between(np.minimum(u_tp, up), np.maximum(u_tp, up), roots)
     b_peri = (up < u_tp) & (s2 > rem)
     b_apo = (up > u_tp) & (s2 < rem) | (up <= u_tp)
-    caseB = np.where(turning, np.where(inward, b_peri, b_apo), inward)  # fell in: deeper; escaped: not
+    # fell in: deeper; escaped: not
+    caseB = np.where(turning, np.where(inward, b_peri, b_apo), inward)
     res = np.where(in_leg1, caseA, caseB)
     return res
 

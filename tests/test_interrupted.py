@@ -103,7 +103,8 @@ def test_killed_store_write_is_recomputed(tmp_path):
 
 def test_export_killed_at_any_moment_leaves_the_previous_file_or_a_whole_one(tmp_path):
     """`bhlut export` itself, killed by SIGKILL at four moments spread over a run (after the
-    table is in the store, so the run is mostly starting, loading and writing the 512 KB file): each time
+    table is in the store, so the run is mostly starting, loading and writing the 512 KB
+    file): each time
     the target holds either the previous file or the whole new one (it loads, checksum
     included), never a part. (The moments are spread, not aimed: that a write killed half way
     leaves the previous file is shown above, with the write held open.)"""

@@ -15,8 +15,8 @@ T = RNG.uniform(0, np.pi, N)
 
 def test_forward_then_inverse_is_identity():
     # float64 round trip; 1e-9 relative leaves room for the quadratic's conditioning.
-    l, u, t = mesh.to_unit(V, P, T, MeshParams())
-    v2, p2, t2 = mesh.from_unit(l, u, t)
+    lv, u, t = mesh.to_unit(V, P, T, MeshParams())
+    v2, p2, t2 = mesh.from_unit(lv, u, t)
     np.testing.assert_allclose(np.asarray(v2), V, rtol=1e-12)
     np.testing.assert_allclose(np.asarray(p2), P, rtol=1e-9)
     np.testing.assert_allclose(np.asarray(t2), T, atol=1e-9)
@@ -25,10 +25,10 @@ def test_forward_then_inverse_is_identity():
 def test_rel_mapping_forward_inverse_and_definition():
     # "rel": y = (p - r_bh) / (p - r_bh + v), theta / pi; float64 round trip, and y's meaning
     # checked from its definition (y = 1/2 at p - r_bh = v, y -> 1 far away, 0 at the hole).
-    l, y, t = (np.asarray(x) for x in mesh.to_unit(V, P, T, MeshParams(), "rel"))
+    lv, y, t = (np.asarray(x) for x in mesh.to_unit(V, P, T, MeshParams(), "rel"))
     np.testing.assert_allclose(y * (P - mesh.R_BH + V), P - mesh.R_BH, rtol=1e-12)
     np.testing.assert_allclose(t, T / np.pi, rtol=1e-15)
-    v2, p2, t2 = mesh.from_unit(l, y, t, mapping="rel")
+    v2, p2, t2 = mesh.from_unit(lv, y, t, mapping="rel")
     np.testing.assert_allclose(np.asarray(v2), V, rtol=1e-12)
     np.testing.assert_allclose(np.asarray(p2), P, rtol=1e-9)
     np.testing.assert_allclose(np.asarray(t2), T, atol=1e-12)

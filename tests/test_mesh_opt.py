@@ -61,7 +61,8 @@ def real_interpolation(params, cell, v, p, theta, order):
     w = np.ones(psi.shape)
     for a, (x, ax, n) in enumerate(zip(unit, mesh.AXES, GRID)):
         c, k, pw, c2, k2 = mesh.axis_params(params, ax)
-        f = np.clip((1 - pw) * np.asarray(mesh.warp(x, c, k)) + pw * np.asarray(mesh.warp(x, c2, k2)),
+        f = np.clip((1 - pw) * np.asarray(mesh.warp(x, c, k))
+                    + pw * np.asarray(mesh.warp(x, c2, k2)),
                     0, 1) * (n - 1) - cell[:, a]
         if a == 0:
             w *= _catmull_rom_weights(f)[:, offsets[:, 0] + 1]

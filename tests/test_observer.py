@@ -167,17 +167,11 @@ def test_scene_observer_refusals():
 
 
 def _xvfb_run():
-    import os
     import shutil
-    import subprocess
 
-    if shutil.which("xvfb-run") is None and shutil.which("apt-get") and os.geteuid() == 0:
-        subprocess.run(["apt-get", "install", "-y", "-q", "xvfb"], capture_output=True,
-                       timeout=600)
     path = shutil.which("xvfb-run")
     if path is None:
-        pytest.skip("a real window needs Debian's xvfb (xvfb-run), which is not installed and "
-                    "could not be installed here (needs root and apt)")
+        pytest.skip("a real window needs Xvfb: apt-get install xvfb")
     return path
 
 

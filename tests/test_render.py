@@ -6,7 +6,6 @@ from __future__ import annotations
 
 import math
 import os
-import shutil
 import subprocess
 import sys
 from pathlib import Path
@@ -463,12 +462,9 @@ def test_trimesh_formats_load(tmp_path, ext):
 
 def _assimp_models():
     base = Path("/usr/share/assimp/models/3DS")
-    if not base.is_dir() and shutil.which("apt-get") and os.geteuid() == 0:
-        subprocess.run(["apt-get", "install", "-y", "-q", "assimp-testmodels"],
-                       capture_output=True, timeout=600)
     if not base.is_dir():
-        pytest.skip("real .3DS files come from Debian's assimp-testmodels package, which is not "
-                    "installed and could not be installed here (needs root and apt)")
+        pytest.skip("real .3DS files come from Debian's assimp-testmodels: "
+                    "apt-get install assimp-testmodels")
     return base
 
 

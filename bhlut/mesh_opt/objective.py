@@ -141,7 +141,8 @@ def interpolated_psi(params: MeshParams, sizes, cell, psi0, v, p, theta, order: 
         psi = jnp.where(cu == 0, geodesic.viewer_limit(cv, c_theta_c), psi)
     # as the table stores it: minus the base, added back at the sample
     psi = psi - base.at_nodes(cv, cp, ct, cu, c_theta_c)
-    if interpolation is Interpolation.CUBIC_V_EX:   # (offsets viewer-major: four planes of four nodes)
+    # (offsets viewer-major: four planes of four nodes)
+    if interpolation is Interpolation.CUBIC_V_EX:
         planes = extrapolated_ends(tuple(psi[:, 4 * k:4 * k + 4] for k in range(4)),
                                    cell[:, :1], grid.nv)
         psi = jnp.concatenate(planes, axis=-1)
