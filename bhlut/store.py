@@ -6,11 +6,15 @@ each (tables as `.bhlut`, arrays as `.npy` with a `.json` checksum beside), name
 the SHA-256 of the entry's content description (for a table its layers: mapping, base,
 interpolation, grid, mesh, viewer range; the solver's version and steps; the file format).
 Writes are atomic (`bhlut.atomic`); every read is checked (the table file's checksum, the
-array's SHA-256), and a missing, stale or damaged entry is rebuilt, never trusted.
+array's SHA-256), and a missing, stale or damaged entry is rebuilt, never trusted. An entry is
+built under an exclusive lock on a `.lock` file beside it, so processes sharing the store (test
+workers, several renders) build it once: the others wait and read it.
 """
 
 from __future__ import annotations
 
+import contextlib
+import fcntl
 import hashlib
 import json
 import os
@@ -56,11 +60,30 @@ def table_path(layers, steps: int = TABLE_STEPS, folder=None) -> Path:
     return Path(folder or cache_dir()) / f"{shape}-o{orders}-{k}.bhlut"
 
 
+@contextlib.contextmanager
+def _locked(path: Path):
+    """An exclusive lock on `path`'s `.lock` file for the block (released when it ends, or
+    when the process dies)."""
+    path.parent.mkdir(parents=True, exist_ok=True)
+    with open(path.with_name(path.name + ".lock"), "a") as f:
+        fcntl.flock(f, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(f, fcntl.LOCK_UN)
+
+
 def table(layers, *, steps: int = TABLE_STEPS, quiet: bool = False, folder=None, info=None):
     """The table of `layers` (`bhlut.table.Layer`, any shape): read from the store, or built
-    (float64 nodes, `steps` RK4 steps) and stored. `info` is added to a new table's info."""
+    (float64 nodes, `steps` RK4 steps) and stored, under the entry's lock. `info` is added to a
+    new table's info."""
     layers = list(layers)
     path = table_path(layers, steps, folder)
+    with _locked(path):
+        return _table(layers, path, steps, quiet, info)
+
+
+def _table(layers, path: Path, steps: int, quiet: bool, info):
     if path.is_file():
         try:
             tab = load_table(path)
@@ -85,8 +108,11 @@ def array(name: str, spec: dict, compute, folder=None) -> np.ndarray:
     checksum holds, else `compute()`d and stored."""
     arr = load_array(name, spec, folder)
     if arr is None:
-        arr = compute()
-        save_array(name, spec, arr, folder)
+        with _locked(_array_path(name, spec, folder)):
+            arr = load_array(name, spec, folder)   # (another process may have stored it)
+            if arr is None:
+                arr = compute()
+                save_array(name, spec, arr, folder)
     return arr
 
 

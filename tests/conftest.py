@@ -45,8 +45,10 @@ def small_table():
 
 @pytest.fixture(scope="session")
 def render_cache(tmp_path_factory):
-    """A private cache folder, so the tests never depend on the user's cache."""
-    return tmp_path_factory.mktemp("bhlut-cache")
+    """The tests' own store, not the user's: one folder shared by the xdist workers of a run
+    (the store's entry locks let one worker build the default table while the others wait and
+    read it)."""
+    return tmp_path_factory.getbasetemp().parent / "bhlut-cache"
 
 
 @pytest.fixture(scope="session")

@@ -137,3 +137,28 @@ def test_export_killed_at_any_moment_leaves_the_previous_file_or_a_whole_one(tmp
             assert sorted(load_table(target).orders) == [1, 2]
             payload = read_header(target)[0]["payload_bytes"]
             assert payload > 0 and got[-payload:] == whole[-payload:], k
+
+
+def test_processes_sharing_the_store_compute_an_entry_once(tmp_path):
+    """Three processes ask the store for the same missing entry at once: one computes it (its
+    computation takes 2 s and leaves a mark), the others wait on the entry's lock and read it;
+    all three get the same array."""
+    import subprocess
+    import sys
+
+    code = ("import sys, time, numpy as np\n"
+            "from bhlut import store\n"
+            "def compute():\n"
+            "    open(sys.argv[2] + '/computed-' + sys.argv[3], 'w').close()\n"
+            "    time.sleep(2.0)\n"
+            "    return np.arange(5.0)\n"
+            "a = store.array('shared', {'k': 1}, compute, folder=sys.argv[1])\n"
+            "print(a.sum())\n")
+    marks = tmp_path / "marks"
+    marks.mkdir()
+    procs = [subprocess.Popen([sys.executable, "-c", code, str(tmp_path / "store"), str(marks),
+                               str(i)], stdout=subprocess.PIPE, text=True) for i in range(3)]
+    outs = [p.communicate(timeout=120)[0].strip() for p in procs]
+    assert all(p.returncode == 0 for p in procs)
+    assert outs == ["10.0"] * 3
+    assert len(list(marks.iterdir())) == 1
