@@ -12,6 +12,8 @@ import moderngl
 
 from bhlut.encoding import glsl_defines
 
+from . import contract
+
 GLSL_VERSION = "#version 430\n"
 
 
@@ -30,9 +32,11 @@ def shader_source(name: str) -> str:
 
 
 def header(*defines: str) -> str:
-    """`#version`, the given `#define` lines, then the constants and registry codes of
-    `bhlut.encoding.glsl_defines` (so no shader types them)."""
-    return GLSL_VERSION + "".join(f"#define {d}\n" for d in defines) + glsl_defines()
+    """`#version`, the given `#define` lines, the GPU contract's (`renderer.contract`:
+    bindings, units, the statistics block, list codes, workgroup sizes), then the constants and
+    registry codes of `bhlut.encoding.glsl_defines` (so no shader types them)."""
+    lines = (*defines, *contract.defines())
+    return GLSL_VERSION + "".join(f"#define {d}\n" for d in lines) + glsl_defines()
 
 
 _UNSET = object()

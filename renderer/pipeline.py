@@ -56,27 +56,30 @@ from bhlut.geodesic import shadow_psi
 
 from bhlut.sky import edge_split
 
-from . import colour, sky as sky_mod
+from . import colour, contract, sky as sky_mod
 from .camera import Camera
 from .model import outward
 from .project import perpendicular
 from .gl import create_context, flush, header, set_uniform, shader_source
 from .lookup_gpu import layer_defines, set_mesh_uniforms, upload_table
 
-COMPACT_BLOCK = 256  # triangles a block of the list compaction (scene_classify.glsl)
 MAX_DEPTH = 6        # edges of at most 2^6 = 64 parts (GL's guaranteed tessellation limit)
 D_MAX = 1.0e5        # depth range of d mapped to the depth buffer (log scale)
 # Bytes between the statistics blocks of two draws: a multiple of the SSBO offset alignment
 # (256) and of the 20-byte indirect draw command (moderngl addresses commands by index).
 STATS_STRIDE = 1280
-STATS = ("triangles", "tessellated", "depth_sum", "dropped", "culled", "plain", "sub_drawn",
-         "sub_dropped", "polar", "sub_cut")
-CMD_PLAIN, CMD_TESS, CMD_POLAR = 10, 15, 20   # uint offsets of the draw commands in a block
+STATS = contract.COUNTERS
+# uint offsets in a statistics block (renderer/contract.py): the draw commands, the compute
+# tessellator's indirect dispatches (its vertex pass, its triangle pass) and the sizes it
+# needs, and the edge rule's depth search (pass 2b)
+CMD_PLAIN, CMD_TESS, CMD_POLAR = (contract.stat_offset(f"{k}_cmd") for k in ("plain", "tess",
+                                                                             "polar"))
 COMMAND_BYTES = 20
-# uint offsets in a statistics block of the compute tessellator's indirect dispatches (its
-# vertex pass, its triangle pass) and of the sizes it needs (scene_classify.glsl)
-SUB_VERTEX_GROUPS, SUB_UNIT_GROUPS, SUB_NEED_VERTICES, SUB_NEED_TRIANGLES = 25, 28, 31, 32
-EDGE_GROUPS = 34   # ... and of the edge rule's depth search (pass 2b)
+SUB_VERTEX_GROUPS, SUB_UNIT_GROUPS, SUB_NEED_VERTICES, SUB_NEED_TRIANGLES = (
+    contract.stat_offset(k) for k in ("sub_vertex_groups", "sub_unit_groups",
+                                      "sub_need_vertices", "sub_need_triangles"))
+EDGE_GROUPS = contract.stat_offset("edge_groups")
+BIND, IMAGE, TEX = contract.BUFFERS, contract.IMAGES, contract.TEXTURES
 SUB_VERTEX_BYTES, SUB_TRIANGLE_BYTES = 48, 12   # a generated vertex (3 vec4), index triangle
 SUB_PER = 8            # generated vertices or triangles an invocation (scene_subdivide.glsl)
 TEX_WIDTH = 4096        # texels a row of the classifier's textures and images (element i at
@@ -131,8 +134,8 @@ def _programs(ctx, tessellator: str = "compute", light_time: bool = False,
     for k in (1, 2, "2b", 3, 4, 5, 6):
         search = ("BHLUT_EDGE_SEARCH 1",) if k == "2b" else ()
         progs[f"pass{k}"] = ctx.compute_shader(
-            header(f"BHLUT_PASS {str(k)[0]}", f"BHLUT_BLOCK {COMPACT_BLOCK}",
-                   f"BHLUT_SUB_PER {SUB_PER}", f"BHLUT_TEX_WIDTH {TEX_WIDTH}", *search, *extra)
+            header(f"BHLUT_PASS {str(k)[0]}", f"BHLUT_SUB_PER {SUB_PER}",
+                   f"BHLUT_TEX_WIDTH {TEX_WIDTH}", *search, *extra)
             + _lib() + edge + shade + shader_source("bhlut_polar.glsl") + model_tex
             + shader_source("scene_classify.glsl"))
     for k in (7, 8) if tessellator == "compute" else ():
@@ -327,12 +330,14 @@ class GpuModel:
                  "edge_fails", "vshade")
     # what the compute passes hand on as images (scene_classify.glsl: image unit, components,
     # dtype, and texels per vertex, edge or triangle)
-    IMAGES = {"vclip": (0, 4, "f4", "vertices", 1), "vdir": (1, 4, "f4", "vertices", 1),
-              "vflags": (2, 1, "u4", "vertices", 1), "edge_depth": (3, 1, "i4", "edges", 1),
-              "patches": (5, 4, "u4", "triangles", 3)}   # (unit 4: the tessellator's sub_img)
+    IMAGES = {"vclip": (IMAGE["vclip"], 4, "f4", "vertices", 1),
+              "vdir": (IMAGE["vdir"], 4, "f4", "vertices", 1),
+              "vflags": (IMAGE["vflags"], 1, "u4", "vertices", 1),
+              "edge_depth": (IMAGE["edge_depth"], 1, "i4", "edges", 1),
+              "patches": (IMAGE["patches"], 4, "u4", "triangles", 3)}   # (and the sub_img)
     # the model's textures (texture unit); the table is unit 0, the blackbody colours 1, the
     # sky 2 and 3
-    MODEL_TEXTURES = {"vertex_tex": 4, "edge_tex": 5, "face_tex": 6, "tri_edge_tex": 7}
+    MODEL_TEXTURES = {k: TEX[k] for k in ("vertex_tex", "edge_tex", "face_tex", "tri_edge_tex")}
 
     def __init__(self, renderer, model):
         ctx = renderer.ctx
@@ -361,7 +366,7 @@ class GpuModel:
             setattr(self, name, {o: _linear_texture(ctx, size, comps, dtype,
                                                     np.zeros((size, comps), dtype))
                                  for o in renderer.orders})
-        self.blocks_n = (n + COMPACT_BLOCK - 1) // COMPACT_BLOCK
+        self.blocks_n = (n + contract.BLOCK - 1) // contract.BLOCK
         sizes = {"plain": 12 * n, "tess": 12 * n, "levels": 16 * n, "vimg": 48 * self.vertices,
                  "marks": 4 * n, "blocks": 24 * self.blocks_n,
                  "levels_all": 16 * n, "polar": 36 * n, "polar_levels": 16 * n,
@@ -426,15 +431,17 @@ class GpuModel:
     def sub_bindings(self, order: int) -> dict:
         """{binding: storage buffer} of scene_subdivide.glsl (its textures and images are
         those `bind_classify` bound)."""
-        return {4: self.vimg[order],
-                6: self.sub_verts[order], 7: self.sub_index[order]}
+        return {BIND["vimg"]: self.vimg[order], BIND["sub"]: self.sub_verts[order],
+                BIND["sub_index"]: self.sub_index[order]}
 
     def bindings(self, order: int) -> dict:
         """{binding: storage buffer} of scene_classify.glsl."""
-        return {3: self.plain[order], 4: self.tess[order], 5: self.levels[order],
-                6: self.vimg[order], 10: self.marks[order], 11: self.blocks[order],
-                12: self.levels_all[order], 13: self.polar[order], 14: self.polar_levels[order],
-                16: self.edge_fails[order], 17: self.vshade[order]}
+        names = {"plain": self.plain, "tess": self.tess, "levels": self.levels,
+                 "vimg": self.vimg, "class": self.marks, "blocks": self.blocks,
+                 "levels_all": self.levels_all, "polar": self.polar,
+                 "polar_levels": self.polar_levels, "edge_fails": self.edge_fails,
+                 "vshade": self.vshade}
+        return {BIND[k]: b[order] for k, b in names.items()}
 
     def bind_classify(self, order: int) -> None:
         """The storage buffers, textures and images of scene_classify.glsl."""
@@ -508,8 +515,8 @@ class Renderer:
                 put(prog, "bhlut_polar_on", 1.0 if polar else 0.0)
                 put(prog, "bhlut_depth_log", float(np.log1p(D_MAX)))
                 put(prog, "bhlut_bb_log_range", rng)
-                put(prog, "bhlut_table", 0)
-                put(prog, "bhlut_blackbody", 1)
+                put(prog, "bhlut_table", TEX["table"])
+                put(prog, "bhlut_blackbody", TEX["blackbody"])
                 for name, unit in GpuModel.MODEL_TEXTURES.items():
                     put(prog, f"bhlut_{name}", unit)
         head = header()
@@ -525,8 +532,8 @@ class Renderer:
             vertex_shader=head + shader_source("background_vert.glsl"),
             fragment_shader=background_frag(flat)) for flat in (False, True)}
         for prog in self.backgrounds.values():
-            put(prog, "bhlut_sky_table", 2)
-            put(prog, "bhlut_sky_image", 3)
+            put(prog, "bhlut_sky_table", TEX["sky_table"])
+            put(prog, "bhlut_sky_image", TEX["sky_image"])
         # the flat background's shadow as polygons (`shadow_polygons`): a black fan, and the
         # band across the edge with the background's per-pixel test
         self.shadow_fill = ctx.program(
@@ -579,7 +586,7 @@ class Renderer:
             tex = self.ctx.texture((data.shape[1], data.shape[0]), 1, data.tobytes(), dtype="f4")
             tex.filter = (moderngl.NEAREST, moderngl.NEAREST)
             self._sky_table = tex
-        self._sky_table.use(2)
+        self._sky_table.use(TEX["sky_table"])
         if sky.image is not None:
             if self._sky_image[0] is not sky.image:
                 if self._sky_image[1] is not None:
@@ -590,7 +597,7 @@ class Renderer:
                 tex.filter = (moderngl.LINEAR_MIPMAP_LINEAR, moderngl.LINEAR)
                 tex.repeat_y = False
                 self._sky_image = (sky.image, tex)
-            self._sky_image[1].use(3)
+            self._sky_image[1].use(TEX["sky_image"])
 
     def upload(self, model) -> GpuModel:
         return GpuModel(self, model)
@@ -675,7 +682,7 @@ class Renderer:
         # drawn over it), instead of its per-pixel lookup and star search again (12-16 ms a
         # frame of the demo at 800x600). Drawn whole into it when the camera or sky changes.
         cached = not flat and quantity is None
-        self.blackbody.use(1)
+        self.blackbody.use(TEX["blackbody"])
         light = camera.position if light is None else light
         # All classification first (both orders, every object), then all drawing: the
         # rasteriser's threads then work on one order's triangles while the next is prepared,
@@ -711,11 +718,12 @@ class Renderer:
 
         for s, (o, i) in enumerate(slots):
             progs, model = self.programs[o], items[i].model
-            self.textures[o].use(0)
-            self.stats_buf.bind_to_storage_buffer(0, offset=s * stride, size=stride)
+            self.textures[o].use(TEX["table"])
+            self.stats_buf.bind_to_storage_buffer(BIND["stats"], offset=s * stride, size=stride)
             model.bind_classify(o)
             nb = model.blocks_n
-            lanes = (nb + 7) // 8   # passes 4 and 6: one invocation a block, 8 a workgroup
+            # passes 4 and 6: one invocation a block, BLOCK_GROUP a workgroup
+            lanes = (nb + contract.BLOCK_GROUP - 1) // contract.BLOCK_GROUP
             put(progs["pass5"], "bhlut_sub_vcap", model.sub_caps[o][0])
             put(progs["pass5"], "bhlut_sub_tcap", model.sub_caps[o][1])
             for k, count, groups in ((1, model.vertices, None), (2, model.edges, None),
@@ -729,12 +737,13 @@ class Renderer:
                     if k == "2b":   # over the edges pass 2 listed (indirect)
                         prog.run_indirect(self.stats_buf, offset=s * stride + 4 * groups)
                     else:
-                        prog.run(group_x=(count + 63) // 64 if groups is None else groups)
+                        prog.run(group_x=(count + contract.GROUP - 1) // contract.GROUP
+                                 if groups is None else groups)
                     ctx.memory_barrier()
             if model.compute_tess:   # the compute tessellator, sized by pass 5 (indirect)
                 for k, b in model.sub_bindings(o).items():
                     b.bind_to_storage_buffer(k)
-                model.sub_img[o].bind_to_image(4, read=True, write=True)
+                model.sub_img[o].bind_to_image(IMAGE["sub"], read=True, write=True)
                 for k, at in ((7, SUB_VERTEX_GROUPS), (8, SUB_UNIT_GROUPS)):
                     prog = progs[f"pass{k}"]
                     set_object(prog, i)
@@ -771,10 +780,10 @@ class Renderer:
         tess_mode = moderngl.PATCHES if self.tessellator == "stages" else moderngl.TRIANGLES
         for s, (o, i) in enumerate(slots):
             progs, model = self.programs[o], items[i].model
-            self.textures[o].use(0)
-            self.stats_buf.bind_to_storage_buffer(0, offset=s * stride, size=stride)
-            model.levels[o].bind_to_storage_buffer(5)
-            model.polar_levels[o].bind_to_storage_buffer(14)
+            self.textures[o].use(TEX["table"])
+            self.stats_buf.bind_to_storage_buffer(BIND["stats"], offset=s * stride, size=stride)
+            model.levels[o].bind_to_storage_buffer(BIND["levels"])
+            model.polar_levels[o].bind_to_storage_buffer(BIND["polar_levels"])
             for kind, mode, cmd in (("plain", moderngl.TRIANGLES, CMD_PLAIN),
                                     ("tess", tess_mode, CMD_TESS),
                                     ("polar", moderngl.PATCHES, CMD_POLAR)):

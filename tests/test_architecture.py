@@ -107,3 +107,46 @@ def test_unknown_registry_names_are_refused():
             kind.parse(name)
     with pytest.raises(ValueError, match="'nope'"):
         encoding.preset(1, "nope")
+
+
+# A binding point, image unit, workgroup size or statistics offset written as a number in a
+# shader: the GPU contract (renderer/contract.py) defines them, and the header carries them.
+LITERAL_CONTRACT = (r"\bbinding\s*=\s*\d", r"\blocal_size_[xyz]\s*=\s*\d",
+                    r"\bbhlut_stats\s*\[\s*\d", r"\.use\(\s*\d")
+
+
+def test_no_shader_types_a_binding_unit_offset_or_workgroup_size():
+    import re
+
+    found = []
+    for path in sorted((ROOT / "renderer" / "shaders").glob("*.glsl")):
+        for n, line in enumerate(path.read_text().splitlines(), 1):
+            for pat in LITERAL_CONTRACT[:3]:
+                if re.search(pat, line):
+                    found.append(f"{path.name}:{n}: {line.strip()}")
+    assert not found, found
+
+
+def test_the_host_binds_by_the_contract():
+    """renderer/ binds no buffer, image or texture unit by a number of its own."""
+    import re
+
+    found = []
+    for path in sorted((ROOT / "renderer").glob("*.py")):
+        for n, line in enumerate(path.read_text().splitlines(), 1):
+            if re.search(r"bind_to_(storage_buffer|image)\(\s*\d|\.use\(\s*\d", line):
+                found.append(f"{path.name}:{n}: {line.strip()}")
+    assert not found, found
+
+
+def test_the_contract_reaches_every_shader_header():
+    from renderer import contract
+    from renderer.gl import header
+
+    text = header()
+    for d in contract.defines():
+        assert f"#define {d}\n" in text
+    assert len(set(contract.BUFFERS.values())) == len(contract.BUFFERS)
+    assert len(set(contract.IMAGES.values())) == len(contract.IMAGES)
+    assert len(set(contract.TEXTURES.values())) == len(contract.TEXTURES)
+    assert contract.stat_offset("plain_cmd") * 4 % 20 == 0   # indirect commands by index

@@ -5,7 +5,7 @@ import numpy as np
 
 from bhlut.encoding import Base
 from bhlut.table import _interpolate
-from renderer.lookup_gpu import gpu_lookup
+from gpu_lookup import gpu_lookup
 
 
 def _samples(n, seed):

@@ -15,8 +15,8 @@ in float ts_facing[];
 out vec4 te_colour;
 out float te_facing;
 
-layout(std430, binding = 0) buffer BhlutStats { uint bhlut_stats[]; };  // see scene_classify
-const int BHLUT_STAT_SUB_DRAWN = 6, BHLUT_STAT_SUB_DROPPED = 7, BHLUT_STAT_SUB_CUT = 9;
+// the statistics block as uints (its fields at BHLUT_STAT_*: renderer/contract.py)
+layout(std430, binding = BHLUT_BIND_STATS) buffer BhlutStats { uint bhlut_stats[]; };
 uniform float bhlut_sub_check;   // 1: apply the rule to generated triangles (0: for comparison)
 
 BhlutPoint bhlut_corner_point(int i) {

@@ -13,7 +13,7 @@ in vec4 vs_colour[];
 out vec4 te_colour;
 out float te_facing;
 
-layout(std430, binding = 5) readonly buffer BhlutLevels { vec4 bhlut_levels[]; };
+layout(std430, binding = BHLUT_BIND_LEVELS) readonly buffer BhlutLevels { vec4 bhlut_levels[]; };
 const int BHLUT_GS_DEPTH = 3;
 
 void bhlut_emit(float n, int i, int j) {

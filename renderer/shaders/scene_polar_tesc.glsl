@@ -17,7 +17,7 @@ out vec3 tc_world[];
 out vec3 tc_normal[];
 out vec4 tc_colour[];
 
-layout(std430, binding = 14) readonly buffer BhlutPolarLevels { vec4 bhlut_polar_levels[]; };
+layout(std430, binding = BHLUT_BIND_POLAR_LEVELS) readonly buffer BhlutPolarLevels { vec4 bhlut_polar_levels[]; };
 
 float bhlut_edge_level(int e) {
     vec4 l = bhlut_polar_levels[gl_PrimitiveID / 3];

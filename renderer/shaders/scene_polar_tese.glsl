@@ -10,7 +10,7 @@ in vec4 tc_colour[];
 out vec4 te_colour;
 out float te_facing;
 
-layout(std430, binding = 14) readonly buffer BhlutPolarLevels { vec4 bhlut_polar_levels[]; };
+layout(std430, binding = BHLUT_BIND_POLAR_LEVELS) readonly buffer BhlutPolarLevels { vec4 bhlut_polar_levels[]; };
 
 void main() {
     vec3 A = tc_world[0], B = tc_world[1], C = tc_world[2];

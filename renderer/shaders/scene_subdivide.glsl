@@ -20,25 +20,24 @@
 // points' colours). The layout (offsets per list triangle) comes from passes 4-6, the
 // invocation counts from pass 5 through indirect dispatch: nothing is read back.
 // Include after bhlut_edge.glsl, bhlut_shade.glsl and bhlut_model_tex.glsl.
-layout(local_size_x = 64) in;
+layout(local_size_x = BHLUT_GROUP) in;
 
-layout(std430, binding = 0) buffer BhlutStats { uint bhlut_stats[]; };  // see scene_classify
-const uint BHLUT_STAT_TESSELLATED = 1u, BHLUT_STAT_SUB_DRAWN = 6u, BHLUT_STAT_SUB_DROPPED = 7u,
-           BHLUT_STAT_SUB_CUT = 9u, BHLUT_STAT_SUB_NEED_VERTICES = 31u, BHLUT_STAT_SUB_UNITS = 33u;
-layout(std430, binding = 4) readonly buffer BhlutVimg { vec4 bhlut_vimg[]; };
+// the statistics block as uints (its fields at BHLUT_STAT_*: renderer/contract.py)
+layout(std430, binding = BHLUT_BIND_STATS) buffer BhlutStats { uint bhlut_stats[]; };
+layout(std430, binding = BHLUT_BIND_VIMG) readonly buffer BhlutVimg { vec4 bhlut_vimg[]; };
 // the tessellation list's patches (scene_classify.glsl's pass 6), 3 texels each: vertices,
 // levels (float bits), offsets of the generated vertices, index triangles and work units
-layout(rgba32ui, binding = 5) readonly uniform uimage2D bhlut_patch_img;
+layout(rgba32ui, binding = BHLUT_IMAGE_PATCHES) readonly uniform uimage2D bhlut_patch_img;
 // pass 1's clip positions and directions (scene_classify.glsl), as images
-layout(rgba32f, binding = 0) readonly uniform image2D bhlut_vclip_img;
-layout(rgba32f, binding = 1) readonly uniform image2D bhlut_vdir_img;
+layout(rgba32f, binding = BHLUT_IMAGE_VCLIP) readonly uniform image2D bhlut_vclip_img;
+layout(rgba32f, binding = BHLUT_IMAGE_VDIR) readonly uniform image2D bhlut_vdir_img;
 // a generated vertex of a patch near the axis (pass 7), 2 texels: its clip position as in
 // bhlut_sub, and (ok, 0, 0, 0); pass 8's rule reads them (an image loads for all lanes at
 // once, bhlut_sub lane by lane: 2.2 of its 5.6 ms at the peer's scene near alignment)
-layout(rgba32f, binding = 4) uniform image2D bhlut_sub_img;
+layout(rgba32f, binding = BHLUT_IMAGE_SUB) uniform image2D bhlut_sub_img;
 // 3 a generated vertex: clip position, shaded colour (alpha 0: not drawn), (facing, ok, 0, 0)
-layout(std430, binding = 6) buffer BhlutSub { vec4 bhlut_sub[]; };
-layout(std430, binding = 7) writeonly buffer BhlutSubIndex { uint bhlut_sub_index[]; };
+layout(std430, binding = BHLUT_BIND_SUB) buffer BhlutSub { vec4 bhlut_sub[]; };
+layout(std430, binding = BHLUT_BIND_SUB_INDEX) writeonly buffer BhlutSubIndex { uint bhlut_sub_index[]; };
 
 // A generated edge near the axis bending by this share of the rule's tolerance or more is cut
 // in 2. The uniform grid samples a patch more thinly than GL's tessellator (about 2/3 of its

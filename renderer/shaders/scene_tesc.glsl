@@ -15,7 +15,7 @@ out vec4 tc_clip[];
 out vec3 tc_dir[];
 out vec4 tc_emit[];
 
-layout(std430, binding = 5) readonly buffer BhlutLevels { vec4 bhlut_levels[]; };
+layout(std430, binding = BHLUT_BIND_LEVELS) readonly buffer BhlutLevels { vec4 bhlut_levels[]; };
 
 void main() {
     int id = gl_InvocationID;

@@ -12,7 +12,7 @@ out vec4 ts_colour;           // shaded (bhlut_shade.glsl); alpha 0: not drawn
 out float ts_facing;
 out float ts_check;           // 1: the patch lies near the axis (negative inner level)
 
-layout(std430, binding = 5) readonly buffer BhlutLevels { vec4 bhlut_levels[]; };
+layout(std430, binding = BHLUT_BIND_LEVELS) readonly buffer BhlutLevels { vec4 bhlut_levels[]; };
 
 
 void main() {
