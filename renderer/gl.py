@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import ctypes
 import functools
+import re
 from importlib import resources
 
 import moderngl
@@ -27,8 +28,43 @@ def create_context(require: int = 430) -> moderngl.Context:
 
 
 def shader_source(name: str) -> str:
-    """Text of a packaged shader file (renderer/shaders/NAME)."""
+    """Text of a packaged shader file (renderer/shaders/NAME), as it is."""
     return resources.files("renderer").joinpath("shaders", name).read_text()
+
+
+def shader_names() -> tuple:
+    """The packaged shader files, sorted: a file's source-string number in `#line` is its
+    index here plus one (0 is the generated header)."""
+    return tuple(sorted(f.name for f in resources.files("renderer").joinpath("shaders").iterdir()
+                        if f.name.endswith(".glsl")))
+
+
+_INCLUDE = re.compile(r'^\s*#include\s+"([\w.]+)"\s*$')
+
+
+def resolve(name: str, _done: set | None = None) -> str:
+    """A shader file with its `#include "file.glsl"` lines replaced by those files (each once a
+    program, depth first: an include's includes come before it), `#line` directives keeping
+    compiler messages at the right file (its number in `shader_names`) and line."""
+    done = set() if _done is None else _done
+    if name in done:
+        return ""
+    done.add(name)
+    number = shader_names().index(name) + 1
+    out = [f"#line 1 {number}\n"]
+    for n, line in enumerate(shader_source(name).splitlines(keepends=True), 1):
+        m = _INCLUDE.match(line)
+        if m is None:
+            out.append(line)
+            continue
+        out.append(resolve(m.group(1), done))
+        out.append(f"#line {n + 1} {number}\n")
+    return "".join(out)
+
+
+def program_source(name: str, *defines: str) -> str:
+    """A stage's whole source: the header with `defines`, then the shader file resolved."""
+    return header(*defines) + resolve(name)
 
 
 def header(*defines: str) -> str:

@@ -60,7 +60,7 @@ from . import colour, contract, sky as sky_mod
 from .camera import Camera
 from .model import outward
 from .project import perpendicular
-from .gl import create_context, flush, header, set_uniform, shader_source
+from .gl import create_context, flush, program_source, set_uniform
 from .lookup_gpu import layer_defines, set_mesh_uniforms, upload_table
 
 MAX_DEPTH = 6        # edges of at most 2^6 = 64 parts (GL's guaranteed tessellation limit)
@@ -90,59 +90,45 @@ TESSELLATORS = ("compute", "stages", "geometry")
 put = set_uniform
 
 
-def _lib() -> str:
-    return (shader_source("bhlut_lookup.glsl") + shader_source("bhlut_aberration.glsl")
-            + shader_source("bhlut_project.glsl"))
-
-
 def _programs(ctx, tessellator: str = "compute", light_time: bool = False,
               layer: tuple = ()) -> dict:
     """The programs of one ray order: the compute passes (1-6 classify, 7-8 the compute
     tessellator), and the draws: "plain", "polar" and the tessellation list's "tess".
     `layer`: the order's table layer compiled in (`lookup_gpu.layer_defines`)."""
     extra = (*layer, *(("BHLUT_LIGHT_TIME 1",) if light_time else ()))
-    head = header(*extra)
-    lib = head + _lib()
-    shade = shader_source("bhlut_shade.glsl")
-    edge = shader_source("bhlut_edge.glsl")
-    frag = head + shader_source("scene_frag.glsl")
-    plain = header("BHLUT_PLAIN 1", *extra) + _lib()
-    polar = lib + edge + shader_source("bhlut_polar.glsl")
+
+    def src(name, *defines):
+        return program_source(name, *defines, *extra)
+
+    frag = src("scene_frag.glsl")
     if tessellator == "compute":
-        tess = ctx.program(vertex_shader=head + shader_source("scene_sub_vert.glsl"),
-                           fragment_shader=frag)
+        tess = ctx.program(vertex_shader=src("scene_sub_vert.glsl"), fragment_shader=frag)
     elif tessellator == "stages":
-        tess = ctx.program(vertex_shader=lib + shader_source("scene_vert.glsl"),
-                           tess_control_shader=head + shader_source("scene_tesc.glsl"),
-                           tess_evaluation_shader=lib + shade + shader_source("scene_tese.glsl"),
-                           geometry_shader=lib + edge + shader_source("scene_geom.glsl"),
-                           fragment_shader=frag)
+        tess = ctx.program(vertex_shader=src("scene_vert.glsl"),
+                           tess_control_shader=src("scene_tesc.glsl"),
+                           tess_evaluation_shader=src("scene_tese.glsl"),
+                           geometry_shader=src("scene_geom.glsl"), fragment_shader=frag)
     else:
-        tess = ctx.program(vertex_shader=lib + shader_source("scene_vert.glsl"),
-                           geometry_shader=lib + shade + shader_source("scene_gs_tess.glsl"),
-                           fragment_shader=frag)
+        tess = ctx.program(vertex_shader=src("scene_vert.glsl"),
+                           geometry_shader=src("scene_gs_tess.glsl"), fragment_shader=frag)
     progs = {
-        "plain": ctx.program(vertex_shader=plain + shader_source("scene_vert.glsl"),
+        "plain": ctx.program(vertex_shader=program_source("scene_vert.glsl", "BHLUT_PLAIN 1",
+                                                          *extra),
                              fragment_shader=frag),
         "tess": tess,
-        "polar": ctx.program(vertex_shader=lib + shader_source("scene_vert.glsl"),
-                             tess_control_shader=polar + shader_source("scene_polar_tesc.glsl"),
-                             tess_evaluation_shader=polar + shade
-                             + shader_source("scene_polar_tese.glsl"),
+        "polar": ctx.program(vertex_shader=src("scene_vert.glsl"),
+                             tess_control_shader=src("scene_polar_tesc.glsl"),
+                             tess_evaluation_shader=src("scene_polar_tese.glsl"),
                              fragment_shader=frag)}
-    model_tex = shader_source("bhlut_model_tex.glsl")
     for k in (1, 2, "2b", 3, 4, 5, 6):
         search = ("BHLUT_EDGE_SEARCH 1",) if k == "2b" else ()
-        progs[f"pass{k}"] = ctx.compute_shader(
-            header(f"BHLUT_PASS {str(k)[0]}", f"BHLUT_SUB_PER {SUB_PER}",
-                   f"BHLUT_TEX_WIDTH {TEX_WIDTH}", *search, *extra)
-            + _lib() + edge + shade + shader_source("bhlut_polar.glsl") + model_tex
-            + shader_source("scene_classify.glsl"))
+        progs[f"pass{k}"] = ctx.compute_shader(src(
+            "scene_classify.glsl", f"BHLUT_PASS {str(k)[0]}", f"BHLUT_SUB_PER {SUB_PER}",
+            f"BHLUT_TEX_WIDTH {TEX_WIDTH}", *search))
     for k in (7, 8) if tessellator == "compute" else ():
-        progs[f"pass{k}"] = ctx.compute_shader(
-            header(f"BHLUT_PASS {k}", f"BHLUT_SUB_PER {SUB_PER}", f"BHLUT_TEX_WIDTH {TEX_WIDTH}",
-                   *extra) + _lib() + edge + shade + model_tex
-            + shader_source("scene_subdivide.glsl"))
+        progs[f"pass{k}"] = ctx.compute_shader(src(
+            "scene_subdivide.glsl", f"BHLUT_PASS {k}", f"BHLUT_SUB_PER {SUB_PER}",
+            f"BHLUT_TEX_WIDTH {TEX_WIDTH}"))
     return progs
 
 
@@ -519,17 +505,15 @@ class Renderer:
                 put(prog, "bhlut_blackbody", TEX["blackbody"])
                 for name, unit in GpuModel.MODEL_TEXTURES.items():
                     put(prog, f"bhlut_{name}", unit)
-        head = header()
         # the background with a sky, and compiled for the flat colour alone (llvmpipe runs
         # every branch of a 4x4 pixel block, so the flat colour paid for the sky's code:
         # 13 ms a frame at 800x600 against 1-2)
         def background_frag(flat: bool) -> str:
-            return (header(*sky_mod.defines(), *(("BHLUT_FLAT_BACKGROUND 1",) if flat else ()))
-                    + shader_source("bhlut_aberration.glsl") + shader_source("bhlut_sky.glsl")
-                    + shader_source("background_frag.glsl"))
+            return program_source("background_frag.glsl", *sky_mod.defines(),
+                                  *(("BHLUT_FLAT_BACKGROUND 1",) if flat else ()))
 
         self.backgrounds = {flat: ctx.program(
-            vertex_shader=head + shader_source("background_vert.glsl"),
+            vertex_shader=program_source("background_vert.glsl"),
             fragment_shader=background_frag(flat)) for flat in (False, True)}
         for prog in self.backgrounds.values():
             put(prog, "bhlut_sky_table", TEX["sky_table"])
@@ -537,10 +521,10 @@ class Renderer:
         # the flat background's shadow as polygons (`shadow_polygons`): a black fan, and the
         # band across the edge with the background's per-pixel test
         self.shadow_fill = ctx.program(
-            vertex_shader=head + shader_source("shadow_vert.glsl"),
-            fragment_shader=head + shader_source("shadow_fill_frag.glsl"))
+            vertex_shader=program_source("shadow_vert.glsl"),
+            fragment_shader=program_source("shadow_fill_frag.glsl"))
         self.shadow_band = ctx.program(
-            vertex_shader=head + shader_source("shadow_vert.glsl"),
+            vertex_shader=program_source("shadow_vert.glsl"),
             fragment_shader=background_frag(True))
         n = SHADOW_EDGE_POINTS
         self._shadow_buf = ctx.buffer(reserve=8 * ((n + 2) + 2 * (n + 1)))

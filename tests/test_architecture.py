@@ -150,3 +150,31 @@ def test_the_contract_reaches_every_shader_header():
     assert len(set(contract.IMAGES.values())) == len(contract.IMAGES)
     assert len(set(contract.TEXTURES.values())) == len(contract.TEXTURES)
     assert contract.stat_offset("plain_cmd") * 4 % 20 == 0   # indirect commands by index
+
+
+@pytest.mark.parametrize("name", ["scene_classify.glsl", "scene_polar_tese.glsl",
+                                  "scene_subdivide.glsl", "background_frag.glsl"])
+def test_the_shader_loader_resolves_includes_with_line_directives(name):
+    """`renderer.gl.resolve`: no `#include` left, every file once, and each line where its
+    `#line` says it is (file number and line), so compiler messages point at the right place."""
+    import re
+
+    from renderer.gl import resolve, shader_names, shader_source
+
+    text = resolve(name)
+    assert "#include" not in text
+    names = shader_names()
+    seen, where = [], None
+    for line in text.splitlines():
+        m = re.match(r"#line (\d+) (\d+)$", line)
+        if m:
+            n, f = int(m.group(1)), names[int(m.group(2)) - 1]
+            if n == 1:
+                seen.append(f)
+            where = (f, n)
+            continue
+        f, n = where
+        assert shader_source(f).splitlines()[n - 1] == line, (f, n)
+        where = (f, n + 1)
+    assert len(seen) == len(set(seen)) and seen[0] == name
+    assert "bhlut_lookup.glsl" in seen or name == "background_frag.glsl"

@@ -222,13 +222,13 @@ def test_a_still_camera_reuses_its_sky_and_a_moved_one_redraws_it(gl, renderers,
     assert np.array_equal(shared[2], fresh[1]) and np.array_equal(shared[3], fresh[0])
 
 
-def test_a_scene_of_sky_alone(gl, gl_ctx, renderers, render_cache, tmp_path, capsys,
-                              monkeypatch):
+def test_a_scene_of_sky_alone(gl, gl_ctx, renderers, render_cache, tmp_path):
     """A scene without objects: the hole, its shadow and the lensed sky, with no object table
     built; its frame is the one a renderer with the table draws with no items, bit for bit,
-    and `bhlut render` writes it."""
-    from helpers import run_main
+    and `bhlut render` writes it (in a process of its own: the command makes a GL context,
+    which would be current in place of the tests' one)."""
     from renderer import scene as scene_mod
+    from test_render import run_cli
     from renderer.camera import looking_at
     from renderer.render import SceneRenderer
     from renderer.sky import Sky
@@ -245,8 +245,7 @@ def test_a_scene_of_sky_alone(gl, gl_ctx, renderers, render_cache, tmp_path, cap
     h, w = alone.shape[:2]
     assert alone[h // 2 - 3:h // 2 + 3, w // 2 - 3:w // 2 + 3].max() == 0   # the shadow
     assert (alone.max(-1) > 100).mean() > 0.02                              # the grid
-    monkeypatch.setenv("BHLUT_CACHE_DIR", str(render_cache))   # (the sky table built above)
     (tmp_path / "sky.toml").write_text('[observer]\nsize = [160, 120]\n[sky]\nkind = "grid"\n')
-    rc, _, err = run_main(["render", tmp_path / "sky.toml", "--out", tmp_path / "sky.png"],
-                          capsys)
-    assert rc == 0 and (tmp_path / "sky.png").is_file(), err
+    res = run_cli("render", str(tmp_path / "sky.toml"), "--out", str(tmp_path / "sky.png"),
+                  env={"BHLUT_CACHE_DIR": str(render_cache)})   # (the sky table built above)
+    assert res.returncode == 0 and (tmp_path / "sky.png").is_file(), res.stderr

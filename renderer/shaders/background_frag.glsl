@@ -3,8 +3,9 @@
 // sky table (bhlut_sky.glsl) gives where the ray goes (captured: the shadow, black). The sky
 // (BHLUT_SKY_* codes from renderer/sky.py): a flat colour, a coordinate grid, a procedural
 // star field whose stars stay points (sized by the pixel's footprint on the sky, so lensing
-// moves and multiplies them but does not smear them), or an equirectangular image. Include
-// after bhlut_aberration.glsl and bhlut_sky.glsl.
+// moves and multiplies them but does not smear them), or an equirectangular image.
+#include "bhlut_aberration.glsl"
+#include "bhlut_sky.glsl"
 out vec4 frag;
 uniform vec2 bhlut_viewport;       // image size in pixels
 uniform vec3 bhlut_viewer;

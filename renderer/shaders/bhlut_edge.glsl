@@ -1,9 +1,10 @@
 // bhlut edge rule (paper Sec. 6), shared by the classifying compute shader and the tessellation
-// control stage. Include after bhlut_project.glsl. An edge AB is cut into 2^k equal parts, k the
+// control stage. An edge AB is cut into 2^k equal parts, k the
 // least depth at which every part's projected midpoint lies within bhlut_tol_px of the
 // midpoint of the part's projected ends (the recursive halving of Chung and Field, with every
 // part of one edge at the same depth). Returns k, or bhlut_max_depth + 1 where the rule still
 // fails at bhlut_max_depth (the paper: such a triangle is not drawn).
+#include "bhlut_project.glsl"
 
 uniform int bhlut_max_depth;  // largest depth drawn (6: 64 parts, GL's minimum tessellation limit)
 uniform float bhlut_tol_px;   // the rule's tolerance (1 pixel)

@@ -11,7 +11,8 @@
 // columns (bhlut_column) hit the far edge at the points the neighbour across it uses (uniform
 // along it, at the edge rule's level), so no cracks open, and every row uses the same columns.
 // Used by the classifier (which triangles) and by the polar tessellation stages
-// (scene_polar_tesc.glsl, scene_polar_tese.glsl). Include after bhlut_edge.glsl.
+// (scene_polar_tesc.glsl, scene_polar_tese.glsl).
+#include "bhlut_edge.glsl"
 
 // X on the line through the hole along the axis; false where the plane (nearly) contains the
 // axis, or X lies in front of the hole. Both orders: the secondary image of a pierced

@@ -1,11 +1,12 @@
-// bhlut projection: where the viewer sees a vertex, for one ray order. Include after
-// bhlut_lookup.glsl and bhlut_aberration.glsl. Twin of renderer/project.py (tested to agree).
+// bhlut projection: where the viewer sees a vertex, for one ray order. Twin of renderer/project.py (tested to agree).
 // The table gives the direction in the viewer's static frame; a moving viewer's follows by
 // aberration (bhlut_aberration.glsl), and its frequency ratio by its Doppler factor.
 //
 // World coordinates: Cartesian, hole at the origin, Schwarzschild r = |x| (units a = 1).
 // The viewer's local orthonormal static frame is identified with the world axes (its radial
 // axis is the world direction of the viewer's position). The camera is a pinhole in that frame.
+#include "bhlut_lookup.glsl"
+#include "bhlut_aberration.glsl"
 
 uniform sampler3D bhlut_table;
 uniform vec3 bhlut_viewer;      // viewer position, 1 < |V| <= 1000

@@ -2,7 +2,8 @@
 // treatment: the colour's temperature is scaled by the frequency ratio and mapped back through
 // the blackbody colours (ratio form: a colour is unchanged where the ratio is 1). Used by the
 // plain path's vertex stage and the tessellation evaluation stage; the fragment stage only
-// interpolates. Include after bhlut_project.glsl.
+// interpolates.
+#include "bhlut_project.glsl"
 
 uniform vec3 bhlut_light;          // point light, world position
 uniform float bhlut_ambient;       // share of light that does not depend on the normal

@@ -18,7 +18,10 @@
 //    same scene rendered differently at thousands of pixels from run to run. With the compute
 //    tessellator (scene_subdivide.glsl) passes 4-6 also lay out its output: per tessellation-list
 //    triangle its generated vertices, index triangles and work units, offsets in the same order.
-// Include after bhlut_polar.glsl and bhlut_model_tex.glsl.
+#include "bhlut_edge.glsl"
+#include "bhlut_shade.glsl"
+#include "bhlut_polar.glsl"
+#include "bhlut_model_tex.glsl"
 #if BHLUT_PASS == 5
 layout(local_size_x = BHLUT_SERIAL_GROUP) in;
 #elif BHLUT_PASS >= 4

@@ -4,7 +4,8 @@
 // were set by the rule): a generated triangle whose edge still bends by a pixel or more has that
 // edge cut in 2 (where it bends by under 4 pixels) and is drawn as a fan from its
 // centroid; beyond, it is dropped, as the paper drops triangles at depth 7.
-// Include after bhlut_edge.glsl.
+//
+#include "bhlut_edge.glsl"
 layout(triangles) in;
 layout(triangle_strip, max_vertices = 18) out;
 

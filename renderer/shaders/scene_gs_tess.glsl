@@ -3,7 +3,9 @@
 // k its largest edge depth from the classify pass but at most BHLUT_GS_DEPTH = 3 (8 rows of
 // strips, 80 vertices: this driver's output limit of 1,024 vertices, and of components, allows
 // no more), every vertex looked up and shaded. Deeper triangles are drawn at depth 3 (coarser
-// than the rule asks). Include after bhlut_shade.glsl.
+// than the rule asks).
+#include "bhlut_project.glsl"
+#include "bhlut_shade.glsl"
 layout(triangles) in;
 layout(triangle_strip, max_vertices = 80) out;
 

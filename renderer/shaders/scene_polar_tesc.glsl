@@ -5,6 +5,7 @@
 // inside the triangle and its arc of the ring at the centre get theirs from their bend
 // (bhlut_polar_level), found from the curve alone, so the two sectors sharing a ray cut it
 // alike; a piece that does not exist gets level 0 (discarded).
+#include "bhlut_polar.glsl"
 layout(vertices = 3) out;
 
 in vec3 vs_world[];

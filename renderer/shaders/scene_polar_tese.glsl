@@ -1,7 +1,8 @@
 // Tessellation evaluation of the polar list: the point of the piece at (azimuth u, fraction v
 // from near to far boundary), looked up (from its side where it is the axis point itself),
-// its normal and colour interpolated over the triangle, shaded. Include after bhlut_shade.glsl
-// and bhlut_polar.glsl.
+// its normal and colour interpolated over the triangle, shaded.
+#include "bhlut_polar.glsl"
+#include "bhlut_shade.glsl"
 layout(quads, equal_spacing, ccw) in;
 
 in vec3 tc_world[];

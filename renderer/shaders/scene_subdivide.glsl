@@ -19,7 +19,9 @@
 // one a generated triangle: its index triangles (and near the axis the rule, and the extra
 // points' colours). The layout (offsets per list triangle) comes from passes 4-6, the
 // invocation counts from pass 5 through indirect dispatch: nothing is read back.
-// Include after bhlut_edge.glsl, bhlut_shade.glsl and bhlut_model_tex.glsl.
+#include "bhlut_edge.glsl"
+#include "bhlut_shade.glsl"
+#include "bhlut_model_tex.glsl"
 layout(local_size_x = BHLUT_GROUP) in;
 
 // the statistics block as uints (its fields at BHLUT_STAT_*: renderer/contract.py)

@@ -1,4 +1,6 @@
 // Tessellation evaluation: every generated vertex is looked up in the table and projected.
+#include "bhlut_project.glsl"
+#include "bhlut_shade.glsl"
 layout(triangles, equal_spacing, ccw) in;
 
 in vec3 tc_world[];

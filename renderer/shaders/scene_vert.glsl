@@ -3,6 +3,7 @@
 // shading the first compute pass stored (scene_classify.glsl) as its attributes and feeds the
 // fragment stage; without it it looks the vertex up itself
 // and feeds the tessellation stages, which reuse the lookup at the triangle's corners.
+#include "bhlut_project.glsl"
 in vec3 in_pos;
 in vec3 in_normal;
 in vec4 in_colour;              // linear RGB and its colour temperature (K)
