@@ -178,3 +178,9 @@ def test_the_shader_loader_resolves_includes_with_line_directives(name):
         where = (f, n + 1)
     assert len(seen) == len(set(seen)) and seen[0] == name
     assert "bhlut_lookup.glsl" in seen or name == "background_frag.glsl"
+
+
+def test_no_shader_file_over_250_lines():
+    long = {p.name: n for p in (ROOT / "renderer" / "shaders").glob("*.glsl")
+            if (n := len(p.read_text().splitlines())) > 250}
+    assert not long, long

@@ -22,6 +22,7 @@
 #include "bhlut_shade.glsl"
 #include "bhlut_polar.glsl"
 #include "bhlut_model_tex.glsl"
+#include "bhlut_axis.glsl"
 #if BHLUT_PASS == 5
 layout(local_size_x = BHLUT_SERIAL_GROUP) in;
 #elif BHLUT_PASS >= 4
@@ -91,18 +92,6 @@ const uint BHLUT_V_BACK = 64u;      // a closed model's vertex facing away (bhlu
 const uint BHLUT_V_SIDES = 1920u;   // strictly on the + / - side of the planes through the
                                     // axis normal to e1 and to e2 (bits 7-10, bhlut_axis_sides)
 
-// The bits of BHLUT_V_SIDES for world point P: the axis (the line through the hole along the
-// viewer's direction) lies in both planes, so a triangle whose corners share a bit misses it
-// (a margin of 1e-6 |P| leaves the rounding to bhlut_pierced's exact test).
-uint bhlut_axis_sides(vec3 P) {
-    vec3 axis = normalize(bhlut_viewer);
-    vec3 e1 = bhlut_any_perp(axis);
-    vec3 e2 = cross(axis, e1);
-    float m = 1e-6 * length(P), s1 = dot(P, e1), s2 = dot(P, e2);
-    return (s1 > m ? 128u : 0u) | (s1 < -m ? 256u : 0u) | (s2 > m ? 512u : 0u)
-           | (s2 < -m ? 1024u : 0u);
-}
-
 uniform mat4 bhlut_model;
 uniform uint bhlut_count;     // vertices, edges or triangles of the pass
 uniform float bhlut_cull;     // 1: cull triangles wholly outside the view
@@ -130,31 +119,9 @@ BhlutImage bhlut_stored(uint i) {
 }
 #endif
 
-// Does the half-line from the hole's centre along d pierce triangle abc (Moller-Trumbore)?
-bool bhlut_pierced(vec3 a, vec3 b, vec3 c, vec3 d) {
-    vec3 e1 = b - a, e2 = c - a;
-    vec3 pv = cross(d, e2);
-    float det = dot(e1, pv);
-    if (abs(det) < 1e-20) return false;
-    float inv = 1.0 / det;
-    vec3 tv = -a;
-    float u = dot(tv, pv) * inv;
-    if (u < 0.0 || u > 1.0) return false;
-    vec3 qv = cross(tv, e1);
-    float v = dot(d, qv) * inv;
-    if (v < 0.0 || u + v > 1.0) return false;
-    return dot(e2, qv) * inv > 0.0;
-}
-
-// Distance of P from the half-line from the hole's centre along the unit vector d.
-float bhlut_ray_distance(vec3 P, vec3 d) {
-    float t = dot(P, d);
-    return t > 0.0 ? length(P - t * d) : length(P);
-}
-
 // A triangle for the polar list, its edges' levels; those failing at the largest depth are
-// stored negative, cut at the largest depth uniformly in azimuth (bhlut_polar.glsl: the
-// triangle across such an edge is not drawn, so nothing needs the same points).
+// stored negative, cut at the largest depth uniformly in azimuth round the axis line
+// (bhlut_polar.glsl: points of the edge alone, so the piece across it meets the same ones).
 void bhlut_polar_edges(uint t, int k0, int k1, int k2) {
     bhlut_class[t] = BHLUT_POLAR_LIST;
     ivec3 k = ivec3(k0, k1, k2);
@@ -163,140 +130,15 @@ void bhlut_polar_edges(uint t, int k0, int k1, int k2) {
     bhlut_levels_all[t] = vec4(mix(l, -l, vec3(greaterThan(k, ivec3(bhlut_max_depth)))), 0.0);
 }
 
-uint bhlut_sat_add(uint a, uint b) {   // sums of sizes saturate instead of wrapping
-    uint c = a + b;
-    return c < a ? 0xFFFFFFFFu : c;
-}
 
-// What the compute tessellator makes of tessellation-list triangle t (scene_subdivide.glsl):
-// its generated vertices, index triangles and work units (generated triangles)
-uvec3 bhlut_sub_sizes(uint t) {
-    float inner = bhlut_levels_all[t].w;
-    uint n = uint(abs(inner));
-    bool near = inner < 0.0;
-    uint grid = (n + 1u) * (n + 2u) / 2u;
-    return uvec3(grid + (near ? 3u * n * (n + 1u) / 2u : 0u), (near ? 4u : 1u) * n * n, n * n);
-}
+#if BHLUT_PASS >= 4
+#include "scene_compact.glsl"
+#endif
 
 void main() {
     uint t = gl_GlobalInvocationID.x;
-#if BHLUT_PASS == 4
-    // the marks of block t counted, in order
-    uint t0 = t * uint(BHLUT_BLOCK);
-    if (t0 >= bhlut_count) return;
-    uint t1 = min(t0 + uint(BHLUT_BLOCK), bhlut_count);
-    uint np = 0u, nt = 0u, nq = 0u, nc = 0u, nd = 0u, ds = 0u;
-    uvec3 sizes = uvec3(0u);
-    for (uint k = t0; k < t1; ++k) {
-        uint m = bhlut_class[k];
-        np += m == BHLUT_PLAIN_LIST ? 1u : 0u;
-        nt += m == BHLUT_TESS_LIST ? 1u : 0u;
-        nq += m == BHLUT_POLAR_LIST ? 1u : 0u;
-        nc += m == BHLUT_CULLED ? 1u : 0u;
-        nd += m == BHLUT_DROPPED ? 1u : 0u;
-        // the largest edge depth: the inner level is 2^kmax (its sign: checked near the axis)
-        if (m == BHLUT_TESS_LIST) ds += uint(findMSB(uint(abs(bhlut_levels_all[k].w))));
-        if (m == BHLUT_TESS_LIST && bhlut_compute_tess > 0.5) {
-            uvec3 z = bhlut_sub_sizes(k);
-            sizes = uvec3(bhlut_sat_add(sizes.x, z.x), bhlut_sat_add(sizes.y, z.y),
-                          bhlut_sat_add(sizes.z, z.z));
-        }
-    }
-    atomicAdd(n_triangles, t1 - t0);
-    if (nc > 0u) atomicAdd(n_culled, nc);
-    if (nd > 0u) atomicAdd(n_dropped, nd);
-    if (ds > 0u) atomicAdd(depth_sum, ds);
-    uint b = 6u * t;
-    bhlut_blocks[b] = np;
-    bhlut_blocks[b + 1u] = nt;
-    bhlut_blocks[b + 2u] = nq;
-    bhlut_blocks[b + 3u] = sizes.x;
-    bhlut_blocks[b + 4u] = sizes.y;
-    bhlut_blocks[b + 5u] = sizes.z;
-    return;
-#elif BHLUT_PASS == 5
-    // exclusive offsets of the blocks (bhlut_count of them), and the draw counts
-    uint np = 0u, nt = 0u, nq = 0u;
-    uvec3 sizes = uvec3(0u);
-    for (uint b = 0u; b < bhlut_count; ++b) {
-        uint cp = bhlut_blocks[6u * b], ct = bhlut_blocks[6u * b + 1u];
-        uint cq = bhlut_blocks[6u * b + 2u];
-        uvec3 z = uvec3(bhlut_blocks[6u * b + 3u], bhlut_blocks[6u * b + 4u],
-                        bhlut_blocks[6u * b + 5u]);
-        bhlut_blocks[6u * b] = np;
-        bhlut_blocks[6u * b + 1u] = nt;
-        bhlut_blocks[6u * b + 2u] = nq;
-        bhlut_blocks[6u * b + 3u] = sizes.x;
-        bhlut_blocks[6u * b + 4u] = sizes.y;
-        bhlut_blocks[6u * b + 5u] = sizes.z;
-        np += cp;
-        nt += ct;
-        nq += cq;
-        sizes = uvec3(bhlut_sat_add(sizes.x, z.x), bhlut_sat_add(sizes.y, z.y),
-                      bhlut_sat_add(sizes.z, z.z));
-    }
-    plain_cmd[0] = 3u * np;
-    polar_cmd[0] = 9u * nq;
-    n_tessellated = nt;
-    sub_need_vertices = sizes.x;
-    sub_need_triangles = sizes.y;
-    if (bhlut_compute_tess < 0.5) {
-        tess_cmd[0] = 3u * nt;
-        sizes = uvec3(0u);
-    } else if (sizes.x > bhlut_sub_vcap || sizes.y > bhlut_sub_tcap) {
-        // too many for the buffers: not drawn (the host grows them and draws the frame again)
-        sizes = uvec3(0u);
-    }
-    if (bhlut_compute_tess > 0.5) tess_cmd[0] = 3u * sizes.y;
-    sub_units = sizes.z;
-    n_sub_drawn = sizes.z;   // less those the rule drops (scene_subdivide.glsl)
-    uint per = uint(BHLUT_GROUP * BHLUT_SUB_PER);   // (scene_subdivide.glsl: that many a workgroup)
-    sub_vertex_groups = uint[3]((sizes.x + per - 1u) / per, 1u, 1u);
-    sub_unit_groups = uint[3]((sizes.z + per - 1u) / per, 1u, 1u);
-    return;
-#elif BHLUT_PASS == 6
-    // block t's triangles written at their slots, in order, from the block's offsets
-    uint t0 = t * uint(BHLUT_BLOCK);
-    if (t0 >= bhlut_count) return;
-    uint t1 = min(t0 + uint(BHLUT_BLOCK), bhlut_count);
-    uint b = 6u * t;
-    uint np = bhlut_blocks[b], nt = bhlut_blocks[b + 1u], nq = bhlut_blocks[b + 2u];
-    uvec3 base = uvec3(bhlut_blocks[b + 3u], bhlut_blocks[b + 4u], bhlut_blocks[b + 5u]);
-    for (uint k = t0; k < t1; ++k) {
-        uint m = bhlut_class[k];
-        if (m == BHLUT_NONE || m >= BHLUT_CULLED) continue;
-        uvec3 f = bhlut_face(k);
-        uint i0 = f.x, i1 = f.y, i2 = f.z;
-        if (m == BHLUT_PLAIN_LIST) {
-            bhlut_plain[3u * np] = i0;
-            bhlut_plain[3u * np + 1u] = i1;
-            bhlut_plain[3u * np + 2u] = i2;
-            ++np;
-        } else if (m == BHLUT_POLAR_LIST) {   // three patches: the triangle's pieces
-            for (uint j = 0u; j < 3u; ++j) {
-                bhlut_polar[9u * nq + 3u * j] = i0;
-                bhlut_polar[9u * nq + 3u * j + 1u] = i1;
-                bhlut_polar[9u * nq + 3u * j + 2u] = i2;
-            }
-            bhlut_polar_levels[nq] = bhlut_levels_all[k];
-            ++nq;
-        } else {
-            if (bhlut_compute_tess > 0.5) {
-                imageStore(bhlut_patch_img, bhlut_texel(3u * nt), uvec4(i0, i1, i2, 0u));
-                imageStore(bhlut_patch_img, bhlut_texel(3u * nt + 1u),
-                           floatBitsToUint(bhlut_levels_all[k]));
-                imageStore(bhlut_patch_img, bhlut_texel(3u * nt + 2u), uvec4(base, 0u));
-                uvec3 z = bhlut_sub_sizes(k);
-                base = uvec3(bhlut_sat_add(base.x, z.x), bhlut_sat_add(base.y, z.y),
-                             bhlut_sat_add(base.z, z.z));
-            }
-            bhlut_tess[3u * nt] = i0;
-            bhlut_tess[3u * nt + 1u] = i1;
-            bhlut_tess[3u * nt + 2u] = i2;
-            bhlut_levels[nt] = bhlut_levels_all[k];
-            ++nt;
-        }
-    }
+#if BHLUT_PASS >= 4
+    bhlut_compact(t);
     return;
 #endif
     if (t >= bhlut_count) return;
