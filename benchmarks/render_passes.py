@@ -95,8 +95,7 @@ def driver_costs(rounds: int) -> dict:
     import moderngl
 
     from render_fps import peer_scene
-    from renderer import pipeline
-    from renderer.gl import create_context, header
+    from renderer.gl import create_context, header, resolve
     from renderer.lookup_gpu import layer_defines
     from renderer.render import SceneRenderer
 
@@ -145,7 +144,7 @@ def driver_costs(rounds: int) -> dict:
     looks = {}
     for name, defines in (("layer as uniforms", ()),
                           ("layer compiled in", layer_defines(r.table, 1))):
-        p = ctx.compute_shader(header(*defines) + pipeline._lib() + _LOOKUP_MAIN)
+        p = ctx.compute_shader(header(*defines) + resolve("bhlut_project.glsl") + _LOOKUP_MAIN)
         for k in ref:
             member = ref[k]
             if hasattr(member, "value") and k in p:

@@ -17,7 +17,8 @@ from scipy.ndimage import binary_dilation
 
 from renderer import models, project, scene as scene_mod
 from renderer.camera import Camera, looking_at
-from renderer.pipeline import DrawItem, Renderer, edge_lists
+from renderer.gpu_model import edge_lists
+from renderer.pipeline import DrawItem, Renderer
 
 ROOT = Path(__file__).resolve().parents[1]
 BHLUT = [sys.executable, "-m", "bhlut"]
@@ -723,13 +724,13 @@ def test_compute_tessellator_grows_its_buffers(gl_ctx, render_table, renderers, 
     """A renderer whose compute tessellator starts with room for 64 generated vertices grows
     its buffers on the first frame that needs more, draws that frame again, and gives the image
     of a renderer that had room from the start, bit for bit."""
-    from renderer import pipeline
+    from renderer import gpu_model
 
     size = (400, 300)
     ref = renderers(size)
     cam, items = arcs_scene(ref, size)
     want = ref.render(cam, items)
-    monkeypatch.setattr(pipeline, "SUB_START", 64)
+    monkeypatch.setattr(gpu_model, "SUB_START", 64)
     small = Renderer(render_table, size, ctx=gl_ctx)
     cam, items2 = arcs_scene(small, size)
     assert all(c == (64, 64) for c in items2[0].model.sub_caps.values())
