@@ -63,9 +63,9 @@ from bhlut.parsing import parse_memory, parse_orders
 from . import disc as disc_mod, observer, sky as sky_mod
 from .camera import Camera
 from .models import BUILTIN, FILE_TYPES
+from .scene_fields import axis_angle, flag, known, num, rgb, vec
+from .scene_observer import camera, forward
 
-DEMO_OBSERVER = dict(position=[0.0, 2.0, -25.0], look_at=[0.0, 0.0, 0.0], up=[0.0, 1.0, 0.0],
-                     fov=40.0, size=[800, 600])
 DEMO_ORBIT = dict(radius=8.0, axis=[0.0, 1.0, 0.0], phase=0.0)
 
 
@@ -119,7 +119,7 @@ class SceneObject:
         rot = self.rotation
         if self.orbit is not None:
             pos = self.orbit.position(t)
-            rot = _axis_angle(self.orbit.axis, self.orbit.angle(t)) @ rot
+            rot = axis_angle(self.orbit.axis, self.orbit.angle(t)) @ rot
             velocity = np.zeros(3)
             spin = self.orbit.omega * self.orbit.axis
         else:
@@ -185,7 +185,7 @@ class Scene:
         if not self.moving:
             return self.camera
         s = self.motion.state(t)
-        fwd = _forward(self.look, s)
+        fwd = forward(self.look, s)
         up = np.asarray(self.camera.up, np.float64)
         if abs(float(up @ fwd)) > (1.0 - 1e-6) * np.linalg.norm(fwd) * np.linalg.norm(up):
             up = np.cross(fwd, [1.0, 0.0, 0.0] if abs(fwd[0]) < 0.9 * np.linalg.norm(fwd)
@@ -194,190 +194,26 @@ class Scene:
                       self.camera.size, tuple(s.beta))
 
 
-def _axis_angle(axis, angle) -> np.ndarray:
-    a = np.asarray(axis, np.float64)
-    a = a / np.linalg.norm(a)
-    k = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
-    return np.eye(3) + math.sin(angle) * k + (1 - math.cos(angle)) * (k @ k)
-
-
-def _vec(d, key, where, default=None, n=3):
-    x = d.get(key, default)
-    try:
-        v = np.asarray(x, np.float64)
-        ok = v.shape == (n,) and np.all(np.isfinite(v))
-    except (TypeError, ValueError):
-        ok = False
-    if not ok:
-        raise ValueError(f"{where}.{key} must be a list of {n} numbers, got {x!r}")
-    return v
-
-
-def _num(d, key, where, default, lo=None, hi=None, lo_open=True):
-    x = d.get(key, default)
-    if isinstance(x, bool) or not isinstance(x, (int, float)) or not math.isfinite(x):
-        raise ValueError(f"{where}.{key} must be a number, got {x!r}")
-    if lo is not None and (x <= lo if lo_open else x < lo):
-        raise ValueError(f"{where}.{key} must be {'>' if lo_open else '>='} {lo:g}, got {x!r}")
-    if hi is not None and x > hi:
-        raise ValueError(f"{where}.{key} must be <= {hi:g}, got {x!r}")
-    return float(x)
-
-
-def _known(d, keys, where):
-    if not isinstance(d, dict):
-        raise ValueError(f"{where} must be a table/object, got {d!r}")
-    bad = sorted(set(d) - set(keys), key=str)
-    if bad:
-        import difflib
-
-        near = difflib.get_close_matches(str(bad[0]), keys, n=1, cutoff=0.6)
-        hint = f"did you mean {near[0]!r}? " if near else ""
-        raise ValueError(f"{where}: unknown field {bad[0]!r} ({hint}known: "
-                         f"{', '.join(sorted(keys))})")
-
-
-def _colour(d, key, where, default):
-    if key not in d and default is None:
-        return None
-    c = _vec(d, key, where, default)
-    if np.any(c < 0) or np.any(c > 1):
-        raise ValueError(f"{where}.{key} must be RGB in [0, 1], got {d.get(key)!r}")
-    return tuple(float(x) for x in c)
-
-
-def _camera(d) -> tuple:
-    """(Camera at t = 0, Motion, clock, look) of the `[observer]` table."""
-    w = "observer"
-    _known(d, ("position", "look_at", "direction", "up", "fov", "size", "fall", "orbit", "path",
-               "clock"), w)
-    moves = [k for k in ("fall", "orbit", "path") if k in d]
-    if len(moves) > 1:
-        raise ValueError(f"observer: give one of fall, orbit and path, not {' and '.join(moves)}")
-    if "direction" in d and "look_at" in d:
-        raise ValueError("observer: give look_at or direction, not both")
-    clock = d.get("clock", "coordinate")
-    if clock not in ("coordinate", "proper"):
-        raise ValueError(f"observer.clock must be \"coordinate\" or \"proper\", got {clock!r}")
-    size = d.get("size", DEMO_OBSERVER["size"])
-    if (not isinstance(size, (list, tuple)) or len(size) != 2
-            or not all(isinstance(s, int) and not isinstance(s, bool) for s in size)):
-        raise ValueError(f"observer.size must be two integers [width, height], got {size!r}")
-    up = tuple(_vec(d, "up", w, DEMO_OBSERVER["up"]))
-    fov = _num(d, "fov", w, DEMO_OBSERVER["fov"], 0.0, 179.0)
-    if "path" in d:
-        if any(k in d for k in ("position", "look_at", "direction")):
-            raise ValueError("observer: a path gives the positions and view targets; drop "
-                             "position, look_at and direction")
-        motion = _path(d["path"])
-        look = ("path", None)
-    else:
-        pos = _vec(d, "position", w, DEMO_OBSERVER["position"])
-        if "fall" in d:
-            motion = _fall(d["fall"], pos if "position" in d else None)
-        elif "orbit" in d:
-            motion = _observer_orbit(d["orbit"], pos)
-        else:
-            motion = observer.Static(pos)
-        if "direction" in d:
-            look = ("direction", _vec(d, "direction", w))
-        elif "look_at" in d or motion.__class__ is observer.Static:
-            look = ("target", _vec(d, "look_at", w, DEMO_OBSERVER["look_at"]))
-        else:
-            look = ("target", np.zeros(3))   # a moving observer looks at the hole by default
-    s0 = motion.state(0.0)
-    if look[0] == "target" and "look_at" in d and _same_point(look[1], s0.position):
-        raise ValueError(f"observer.look_at {list(map(float, look[1]))} is the observer's own "
-                         "position: it gives no view direction")
-    cam = Camera(tuple(s0.position), tuple(_forward(look, s0)), up, fov, tuple(size),
-                 tuple(s0.beta))
-    return cam, motion, clock, look
-
-
-def _same_point(a, b) -> bool:
-    a, b = np.asarray(a, np.float64), np.asarray(b, np.float64)
-    return float(np.linalg.norm(a - b)) <= 1e-9 * max(1.0, float(np.linalg.norm(b)))
-
-
-def _forward(look, state) -> np.ndarray:
-    kind, x = look
-    if kind == "direction":
-        return np.asarray(x, np.float64)
-    target = state.target if kind == "path" else x
-    f = np.asarray(target, np.float64) - state.position
-    return f if np.linalg.norm(f) > 1e-9 else -state.position
-
-
-def _fall(d, pos) -> observer.Fall:
-    w = "observer.fall"
-    _known(d, ("from", "end"), w)
-    frm = d.get("from", "infinity")
-    if frm == "infinity":
-        r0 = math.inf
-    else:
-        r0 = _num(d, "from", w, 30.0, 1.0)
-        if r0 > R_MAX:
-            raise ValueError(f"{w}.from must be <= {R_MAX:g} or \"infinity\", got {frm!r}")
-    # from rest at r = from: the fall starts there, on the line of `position` (default: the
-    # demo observer's); from rest at infinity: it starts at `position` (default r = 30)
-    line = np.asarray(DEMO_OBSERVER["position"] if pos is None else pos, np.float64)
-    line = line / np.linalg.norm(line)
-    if math.isfinite(r0):
-        start = line * r0
-    else:
-        start = pos if pos is not None else 30.0 * line
-    return observer.Fall(start, r0, _num(d, "end", w, 1.1, 1.0))
-
-
-def _observer_orbit(d, pos) -> observer.Orbit:
-    w = "observer.orbit"
-    _known(d, ("radius", "axis"), w)
-    r = _num(d, "radius", w, float(np.linalg.norm(pos)), 0.0)
-    axis = _vec(d, "axis", w, [0.0, 1.0, 0.0])
-    if np.linalg.norm(axis) == 0:
-        raise ValueError(f"{w}.axis must not be zero")
-    return observer.Orbit(r, axis, pos)
-
-
-def _path(keys) -> observer.Path:
-    w = "observer.path"
-    if not isinstance(keys, list) or len(keys) < 2:
-        raise ValueError(f"{w} must be a list of at least two keyframes, got {keys!r}")
-    times, positions, targets = [], [], []
-    for i, k in enumerate(keys):
-        wk = f"{w}[{i}]"
-        _known(k, ("time", "position", "look_at"), wk)
-        times.append(_num(k, "time", wk, float(i), lo=None))
-        positions.append(_vec(k, "position", wk))
-        targets.append(_vec(k, "look_at", wk, [0.0, 0.0, 0.0]))
-        if _same_point(targets[-1], positions[-1]):
-            raise ValueError(f"{wk}.look_at is the keyframe's own position: it gives no view "
-                             "direction")
-    if any(b <= a for a, b in zip(times, times[1:])):
-        raise ValueError(f"{w}: keyframe times must increase, got {times}")
-    return observer.Path(np.array(times), np.array(positions), np.array(targets))
-
-
 def _orbit(d, where, viewer) -> Orbit:
-    _known(d, ("radius", "axis", "phase", "start"), where)
-    r = _num(d, "radius", where, DEMO_ORBIT["radius"], 1.5)
+    known(d, ("radius", "axis", "phase", "start"), where)
+    r = num(d, "radius", where, DEMO_ORBIT["radius"], 1.5)
     if r > R_MAX:
         raise ValueError(f"{where}.radius must be <= {R_MAX:g}, got {r:g}")
-    axis = _vec(d, "axis", where, DEMO_ORBIT["axis"])
+    axis = vec(d, "axis", where, DEMO_ORBIT["axis"])
     if np.linalg.norm(axis) == 0:
         raise ValueError(f"{where}.axis must not be zero")
     axis = axis / np.linalg.norm(axis)
-    start = _vec(d, "start", where, -viewer) if "start" in d else -np.asarray(viewer)
+    start = vec(d, "start", where, -viewer) if "start" in d else -np.asarray(viewer)
     start = start - (start @ axis) * axis
     if np.linalg.norm(start) < 1e-9:   # observer on the axis: any direction in the plane
         start = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
     return Orbit(r, axis, start / np.linalg.norm(start),
-                 math.radians(_num(d, "phase", where, 0.0)))
+                 math.radians(num(d, "phase", where, 0.0)))
 
 
 def _object(d, i, viewer) -> SceneObject:
     w = f"objects[{i}]"
-    _known(d, ("model", "position", "orientation", "scale", "colour", "color", "velocity",
+    known(d, ("model", "position", "orientation", "scale", "colour", "color", "velocity",
                "orbit", "disc"), w)
     model = d.get("model", "apollo")
     if not isinstance(model, str):
@@ -389,21 +225,21 @@ def _object(d, i, viewer) -> SceneObject:
     if "color" in d:
         d = dict(d, colour=d["color"])
     rot = _orientation(d, w, [0.0, 0.0, 0.0])
-    vel = _vec(d, "velocity", w, [0.0, 0.0, 0.0])
+    vel = vec(d, "velocity", w, [0.0, 0.0, 0.0])
     if np.linalg.norm(vel) >= 1.0:
         raise ValueError(f"{w}.velocity must be slower than light (|v| < 1), got {vel.tolist()}")
     orbit = _orbit(d["orbit"], f"{w}.orbit", viewer) if "orbit" in d else None
     if orbit is not None and ("velocity" in d or "position" in d):
         raise ValueError(f"{w}: an orbit sets the position and velocity; drop them")
-    return SceneObject(model, _vec(d, "position", w, [0.0, 0.0, 8.0]), rot,
-                       _num(d, "scale", w, 1.0, 0.0), _colour(d, "colour", w, None), vel, orbit)
+    return SceneObject(model, vec(d, "position", w, [0.0, 0.0, 8.0]), rot,
+                       num(d, "scale", w, 1.0, 0.0), rgb(d, "colour", w, None), vel, orbit)
 
 
 def _orientation(d, w, default) -> np.ndarray:
     """The rotation of `orientation` (degrees about x, y, z, applied x, y, z)."""
-    ang = np.radians(_vec(d, "orientation", w, default))
-    return (_axis_angle([0, 0, 1], ang[2]) @ _axis_angle([0, 1, 0], ang[1])
-            @ _axis_angle([1, 0, 0], ang[0]))
+    ang = np.radians(vec(d, "orientation", w, default))
+    return (axis_angle([0, 0, 1], ang[2]) @ axis_angle([0, 1, 0], ang[1])
+            @ axis_angle([1, 0, 0], ang[0]))
 
 
 def _disc_object(d, w) -> SceneObject:
@@ -415,12 +251,12 @@ def _disc_object(d, w) -> SceneObject:
             raise ValueError(f"{w}: a disc is centred on the hole and its material orbits by "
                              f"itself; drop {k!r} (set its size with disc.inner, disc.outer)")
     spec = d.get("disc", {})
-    _known(spec, ("inner", "outer", "thickness", "resolution", "temperature", "profile"),
+    known(spec, ("inner", "outer", "thickness", "resolution", "temperature", "profile"),
            f"{w}.disc")
     kw = {}
     for k in ("inner", "outer", "thickness", "temperature"):
         if k in spec:
-            kw[k] = _num(spec, k, f"{w}.disc", 0.0)
+            kw[k] = num(spec, k, f"{w}.disc", 0.0)
     if "resolution" in spec:
         res = spec["resolution"]
         if (not isinstance(res, list) or len(res) != 2
@@ -434,14 +270,14 @@ def _disc_object(d, w) -> SceneObject:
     except ValueError as exc:
         raise ValueError(f"{w}.{exc}") from None
     rot = _orientation(d, w, [-90.0, 0.0, 0.0])
-    return SceneObject("disc", np.zeros(3), rot, 1.0, _colour(d, "colour", w, None),
+    return SceneObject("disc", np.zeros(3), rot, 1.0, rgb(d, "colour", w, None),
                        np.zeros(3), None, disc=disc)
 
 
 def from_dict(doc: dict, source: str = "", base: Path | None = None) -> Scene:
-    _known(doc, ("observer", "table", "objects", "background", "light", "ambient", "orders",
+    known(doc, ("observer", "table", "objects", "background", "light", "ambient", "orders",
                  "colour_shift", "duration", "sky", "beaming", "lensing", "light_time"), "scene")
-    cam, motion, clock, look = _camera(doc.get("observer", {}))
+    cam, motion, clock, look = camera(doc.get("observer", {}))
     observer_pos = np.asarray(cam.position)
     objs = doc.get("objects", [])
     if not isinstance(objs, list):
@@ -452,7 +288,7 @@ def from_dict(doc: dict, source: str = "", base: Path | None = None) -> Scene:
             p = Path(o.model)
             o.model = str(p if p.is_absolute() else base / p)
     table = doc.get("table", {})
-    _known(table, ("file", "memory", "slice"), "table")
+    known(table, ("file", "memory", "slice"), "table")
     tslice = table.get("slice", True)
     if not isinstance(tslice, bool):
         raise ValueError(f"table.slice must be true or false, got {tslice!r}")
@@ -476,20 +312,13 @@ def from_dict(doc: dict, source: str = "", base: Path | None = None) -> Scene:
     light = doc.get("light")
     duration = doc.get("duration")
     return Scene(cam, objects, tfile, memory, tslice,
-                 _colour(doc, "background", "scene", [0.02, 0.02, 0.05]),
-                 None if light is None else tuple(_vec(doc, "light", "scene")),
-                 _num(doc, "ambient", "scene", 0.25, 0.0, 1.0, lo_open=False), orders, shift,
-                 None if duration is None else _num(doc, "duration", "scene", 1.0, 0.0), source,
+                 rgb(doc, "background", "scene", [0.02, 0.02, 0.05]),
+                 None if light is None else tuple(vec(doc, "light", "scene")),
+                 num(doc, "ambient", "scene", 0.25, 0.0, 1.0, lo_open=False), orders, shift,
+                 None if duration is None else num(doc, "duration", "scene", 1.0, 0.0), source,
                  motion=motion, clock=clock, look=look, sky=_sky(doc.get("sky", {}), base),
-                 beaming=_beaming(doc.get("beaming", 0)), lensing=_flag(doc, "lensing"),
-                 light_time=_flag(doc, "light_time", False))
-
-
-def _flag(doc, key, default=True) -> bool:
-    x = doc.get(key, default)
-    if not isinstance(x, bool):
-        raise ValueError(f"scene: {key} must be true or false, got {x!r}")
-    return x
+                 beaming=_beaming(doc.get("beaming", 0)), lensing=flag(doc, "lensing"),
+                 light_time=flag(doc, "light_time", False))
 
 
 def _beaming(b) -> int:
@@ -500,7 +329,7 @@ def _beaming(b) -> int:
 
 
 def _sky(d, base) -> sky_mod.Sky:
-    _known(d, ("kind", "image", "lensing"), "sky")
+    known(d, ("kind", "image", "lensing"), "sky")
     image = d.get("image")
     kind = d.get("kind", "image" if image is not None else "none")
     if not isinstance(kind, str) or kind not in sky_mod.KINDS:

@@ -15,13 +15,15 @@ ROOT = Path(__file__).resolve().parents[1]
 
 
 def scene_fields() -> set:
-    """Every field name `renderer/scene.py` accepts: the key lists given to `_known`."""
-    tree = ast.parse((ROOT / "renderer" / "scene.py").read_text())
+    """Every field name the scene parser accepts (renderer/scene.py, scene_observer.py): the
+    key lists given to `scene_fields.known`."""
     names = set()
-    for node in ast.walk(tree):
-        if (isinstance(node, ast.Call) and getattr(node.func, "id", None) == "_known"
-                and len(node.args) >= 2 and isinstance(node.args[1], ast.Tuple)):
-            names |= {e.value for e in node.args[1].elts if isinstance(e, ast.Constant)}
+    for name in ("scene.py", "scene_observer.py"):
+        tree = ast.parse((ROOT / "renderer" / name).read_text())
+        for node in ast.walk(tree):
+            if (isinstance(node, ast.Call) and getattr(node.func, "id", None) == "known"
+                    and len(node.args) >= 2 and isinstance(node.args[1], ast.Tuple)):
+                names |= {e.value for e in node.args[1].elts if isinstance(e, ast.Constant)}
     return names
 
 
