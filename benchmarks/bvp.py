@@ -4,7 +4,7 @@ For RK4 step counts 16..512, float32 and float64, both orders: solves per second
 three runs on 200,000 uniform-domain points, compiled first) and max/mean |psi error| against
 the closed form (Carlson R_F, tests/reference.py) on 20,567 points: 10,000 log-uniform radii,
 10,000 uniform radii and the domain's edges. The truth is computed at the float64 inputs: the
-solver forms v - 1, p - 1 and v - p in float64 before rounding (`bvp.Inputs`), so it answers
+solver forms v - 1, p - 1 and v - p in float64 before rounding (`bvp_problem.Inputs`), so it answers
 for them (a truth at float32-rounded inputs put errors of 5e-4 deg on viewers at v = 1.0005,
 where rounding v moves v - 1 by 1e-4 relative). Writes benchmarks/results/bvp.{json,md,png}.
 

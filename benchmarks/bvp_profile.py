@@ -2,18 +2,18 @@
 
 On the speed sets of `benchmarks/bvp.py` (float32, 64 RK4 steps, 200,000 rays, v and p
 uniform or log-uniform in (1, 1000], both orders), each stage of the chord path
-(`bvp._chord_pass`, then `bvp._finish` for the elements it leaves) compiled and timed on
+(`bvp_chord._chord_pass`, then `bvp._finish` for the elements it leaves) compiled and timed on
 its own, with the inputs it gets inside the solve, in ns an element (best of `--rounds`):
 
-- inputs: v - 1, p - 1 and v - p formed in float64, then rounded (`bvp._inputs`);
-- problem: the stand-ins and shared quantities (`bvp._problem`);
+- inputs: v - 1, p - 1 and v - p formed in float64, then rounded (`bvp_problem._inputs`);
+- problem: the stand-ins and shared quantities (`bvp_problem._problem`);
 - coarse solves: the safeguarded Newton steps on rays of a few and of steps / 5 (order 1) or
-  / 4 (order 2) RK4 steps (`bvp._coarse`), the last iteration apart;
+  / 4 (order 2) RK4 steps (`bvp_start._coarse`), the last iteration apart;
 - last coarse iteration: that iteration's forward-mode pass over the coarse ray (the
-  derivatives the chord iteration steps with; the time's move needs none: `bvp._time_move`);
+  derivatives the chord iteration steps with; the time's move needs none: `bvp_chord._time_move`);
 - full residual: the 64-step ray of the first chord step;
 - full traced ray: the 64-step ray with the time, traced for the values and the check;
-- values: psi, gamma, d and e from the traced ray (`bvp._values`);
+- values: psi, gamma, d and e from the traced ray (`bvp_problem._values`);
 - chord pass: all of the above but the inputs, in one compiled call (XLA fuses across
   stages, so it need not be their sum);
 - tail: the elements the chord pass leaves (the count beside it), finished on the device;
@@ -37,7 +37,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 import bhlut  # noqa: E402
 import jax  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
-from bhlut import bvp  # noqa: E402
+from bhlut import bvp, bvp_chord, bvp_problem, bvp_start  # noqa: E402
 from bhlut.jit import jit  # noqa: E402
 from bvp import speed_inputs  # noqa: E402  (benchmarks/bvp.py)
 from common import RESULTS, write  # noqa: E402
@@ -62,20 +62,20 @@ def best_ns(fn, n, rounds):
 
 
 def stage_functions(order):
-    """{stage: compiled function} of the chord path's stages (`bvp._chord_pass`'s steps)."""
-    *coarse, (c_steps, c_its) = bvp._coarse(STEPS, order)
+    """{stage: compiled function} of the chord path's stages (`bvp_chord._chord_pass`'s steps)."""
+    *coarse, (c_steps, c_its) = bvp_start._coarse(STEPS, order)
     first = (*coarse, (c_steps, c_its - 1))
 
     def last_coarse(pr, q0):
-        return jax.jvp(lambda q: bvp._shot(pr, q, c_steps), (q0,), (jnp.ones_like(q0),))
+        return jax.jvp(lambda q: bvp_problem._shot(pr, q, c_steps), (q0,), (jnp.ones_like(q0),))
 
     return {
-        "problem": jit(lambda x: bvp._problem(x, order, bvp.R_MAX)),
-        "coarse solves": jit(lambda pr: bvp._start(pr, order, first)),
+        "problem": jit(lambda x: bvp_problem._problem(x, order, bvp.R_MAX)),
+        "coarse solves": jit(lambda pr: bvp_start._start(pr, order, first)),
         "last coarse iteration": jit(last_coarse),
-        "full residual": jit(lambda pr, q: bvp._residual(pr, STEPS)(q, None)),
-        "full traced ray": jit(lambda pr, q: bvp._traced(pr, q, STEPS)),
-        "values": jit(lambda x, pr, q, w, t: bvp._values(x, pr, q, w, t,
+        "full residual": jit(lambda pr, q: bvp_problem._residual(pr, STEPS)(q, None)),
+        "full traced ray": jit(lambda pr, q: bvp_chord._traced(pr, q, STEPS)),
+        "values": jit(lambda x, pr, q, w, t: bvp_problem._values(x, pr, q, w, t,
                                                          jnp.ones_like(q, bool))),
     }
 
@@ -83,8 +83,8 @@ def stage_functions(order):
 def profile_case(v, p, theta, order, rounds):
     """{stage: ns an element} and the number of elements the chord pass leaves."""
     n = v.size
-    x = bvp._inputs(v, p, theta, jnp.float32)
-    out = {"inputs": best_ns(lambda: bvp._inputs(v, p, theta, jnp.float32), n, rounds)}
+    x = bvp_problem._inputs(v, p, theta, jnp.float32)
+    out = {"inputs": best_ns(lambda: bvp_problem._inputs(v, p, theta, jnp.float32), n, rounds)}
     fns = stage_functions(order)
     pr = fns["problem"](x)
     q0 = fns["coarse solves"](pr)
@@ -95,12 +95,12 @@ def profile_case(v, p, theta, order, rounds):
     for name, fn in fns.items():
         out[name] = best_ns(lambda fn=fn, a=args[name]: fn(*a), n, rounds)
     kw = dict(order=order, steps=STEPS)
-    out["chord pass"] = best_ns(lambda: bvp._chord_pass(x, **kw), n, rounds)
-    sol, ch = bvp._chord_pass(x, **kw)
+    out["chord pass"] = best_ns(lambda: bvp_chord._chord_pass(x, **kw), n, rounds)
+    sol, ch = bvp_chord._chord_pass(x, **kw)
     bad = np.flatnonzero(~np.asarray(sol.converged))
 
     def tail():   # (the tail takes its input's buffers)
-        return bvp._finish(bvp.Solution(*(a.copy() for a in sol)), x, ch, 40, kw)
+        return bvp._finish(bvp_problem.Solution(*(a.copy() for a in sol)), x, ch, 40, kw)
 
     out["tail"] = best_ns(tail, n, rounds) if bad.size else 0.0
     out["solve"] = best_ns(lambda: bhlut.solve(v, p, theta, order), n, rounds)

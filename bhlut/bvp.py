@@ -35,31 +35,24 @@ start from the float32 root (`solve_nodes`).
 from __future__ import annotations
 
 from functools import partial
-from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
-from . import geodesic, vecmath
+from . import vecmath
 from .constants import P_MAX, R_MAX
 from .jit import jit
-from .rootfind import SafeguardedNewton, unrolled_steps
+from .rootfind import SafeguardedNewton
+from .bvp_chord import _chord_pass, _chord_trace, _traced
+from .bvp_problem import (Inputs, Solution, _inputs, _newton_step, _problem, _psi_resolution,
+                          _residual, _rtol, _values)
+from .bvp_start import _coarse, _start
 
 jax.config.update("jax_enable_x64", True)
 
 SOLVER_VERSION = "2"   # 2: the time from the rays' nodes (`geodesic.shoot_with_time`)
-
-
-class Solution(NamedTuple):
-    """Result of `solve`: arrays of the broadcast input shape."""
-
-    psi: jax.Array
-    gamma: jax.Array
-    d: jax.Array
-    e: jax.Array
-    converged: jax.Array
 
 
 def _check_domain(name, x, lo, hi, lo_open):
@@ -118,41 +111,6 @@ def solve(v, p, theta, order: int = 1, *, steps: int = 64, dtype="float32",
     return _solve_two_pass(x, int(newton_steps), kw)
 
 
-class Inputs(NamedTuple):
-    """The solver's inputs, with the three differences on which psi, d and e are
-    ill-conditioned formed before rounding to the working precision.
-
-    Next to the viewer psi turns with (v - p) / |VP| and next to the horizon with v - 1: formed
-    from float32-rounded v and p these lose up to all their digits (v = 10, p = 9.9999,
-    theta = 1e-3 was 8e-4 deg off; v = 1.001, p = 1.0010001, theta = 1e-4 was 1.8 deg off).
-    Formed in float64 and then rounded, each keeps its own relative precision, and psi is well
-    conditioned in it, so the float32 solver answers for the inputs it was given.
-    """
-
-    v: jax.Array
-    p: jax.Array
-    theta: jax.Array
-    vm1: jax.Array  # v - 1
-    pm1: jax.Array  # p - 1
-    vmp: jax.Array  # v - p
-
-
-def _inputs(v, p, theta, dt) -> Inputs:
-    if any(isinstance(a, jax.core.Tracer) for a in (v, p, theta)):
-        return _differences(v, p, theta, dt, dt)
-    # formed in float64 in one compiled function (op by op, each operation of a new shape
-    # was a compilation of its own: 0.04 s each)
-    return _differences_jit(*(jnp.asarray(a, jnp.float64) for a in (v, p, theta)), dt=dt)
-
-
-def _differences(v, p, theta, hi, dt) -> Inputs:
-    v, p, theta = jnp.broadcast_arrays(*(jnp.asarray(a, hi) for a in (v, p, theta)))
-    return Inputs(*(a.astype(dt) for a in (v, p, theta, v - 1, p - 1, v - p)))
-
-
-_differences_jit = jit(partial(_differences, hi=jnp.float64), static_argnames="dt")
-
-
 # Newton iterations of the first pass over all elements where there is no chord pass
 # (`_chord_pass`): rays of fewer than 32 steps (no coarse solves either) and float64 batches,
 # after the coarse solves. The few elements that need more are gathered and finished in a
@@ -164,26 +122,6 @@ _differences_jit = jit(partial(_differences, hi=jnp.float64), static_argnames="d
 _FIRST_PASS = {1: 2, 2: 2}
 _FIRST_PASS_COARSE = 3
 _SECOND_PASS_SIZES = (256, 4096, 65536)   # the first: batches below 4x it get no second pass
-
-
-def _coarse(steps, order, nodes=False):
-    """(RK4 steps, most Newton iterations) of the coarse solves before the full one: a few
-    steps a ray bring the start close, the last stage's rays within about their truncation
-    error. The stages are written out unrolled (`rootfind.unrolled_steps`); some counts
-    compile to code many times slower, so a change here must be timed
-    (`benchmarks/bvp_profile.py`, `benchmarks/bvp.py --speed-only`). Order 1: (4, 2) and
-    (steps / 8, 2); order 2: (6, 1), (10, 2), (steps / 4, 2), the schedules that left the
-    fewest elements to the tail at the least time on the speed sets. `nodes`: the schedule of
-    the float64 table nodes' float32 start (`_node_start`): (4, 4), (steps / 5, 2) and (8, 4),
-    (steps / 4, 3)."""
-    if steps < 32:
-        return ()
-    if nodes:
-        return (((4, 4), (max(8, steps // 5), 2)) if order == 1 else
-                ((8, 4), (max(8, steps // 4), 3)))
-    if order == 1:
-        return ((4, 2), (max(8, steps // 8), 2))
-    return ((6, 1), (10, 2), (max(8, steps // 4), 2))
 
 
 def _solve_two_pass(x: Inputs, newton_steps, kw):
@@ -310,199 +248,6 @@ _POLISH_ROUNDS = 6
 _POLISH_BLOCK = 16384
 
 
-def shooting_residual(q, v, p, sweep, steps: int, vm1=None, vmp=None):
-    """The shooting residual whose root in q = cot(psi) is the ray: (u(sweep) - u_p) / u_p.
-
-    The ray leaves the viewer at radius v at incidence angle psi and is integrated over the
-    swept angle `sweep` (theta for order 1, 2 pi - theta for order 2); zero when it arrives at
-    radius p. It increases with q, and is nearly linear in it (u'(0) = u_v sqrt(1 - u_v) q).
-    Smooth in all four arguments, so the implicit-function theorem gives the solution's
-    derivatives from its partial derivatives (`bhlut.mesh_opt.implicit`). `vm1` = v - 1 and
-    `vmp` = v - p, if given, are used instead of forming them (see `Inputs`).
-    """
-    vm1 = v - 1 if vm1 is None else vm1
-    vmp = v - p if vmp is None else vmp
-    u0 = 1 / v
-    k0 = u0 * jnp.sqrt(vm1 / v)  # u'(0) = k0 cot(psi)
-    du, _w = geodesic.shoot(u0, k0 * q, sweep, steps)
-    return _end_residual(du, v, p, vmp)
-
-
-def _end_residual(du, v, p, vmp):
-    """The shooting residual of a ray whose end has u - u_v = du (`shooting_residual`)."""
-    return (du - vmp / (v * p)) / (1 / p)  # u_p - u_v formed without cancellation
-
-
-def _log_ratio(vm1, pm1, vmp):
-    """ln((v - 1) / (p - 1)) = ln(1 + (v - p) / (p - 1)): log1p where the ratio is near 1 (next
-    to the viewer), the plain log of the ratio elsewhere (log1p(-1 + 6e-8) rounds to log(0)
-    in float32: found by `benchmarks/stress.py`, v = 1 + 1.3e-6, p = 119)."""
-    x = vmp / pm1
-    near = jnp.abs(x) < 0.5
-    return jnp.where(near, jnp.log1p(jnp.where(near, x, 0.0)), jnp.log(vm1 / pm1))
-
-
-class _Problem(NamedTuple):
-    """A batch's shooting problems as solved: out-of-domain and radial elements replaced by
-    harmless stand-ins (`_problem`), with the quantities the solve and the values share."""
-
-    in_domain: jax.Array
-    radial: jax.Array
-    sweep: jax.Array   # stand-in sweeps
-    v: jax.Array       # stand-in radii and differences
-    p: jax.Array
-    vm1: jax.Array
-    pm1: jax.Array
-    vmp: jax.Array
-    u0: jax.Array
-    up: jax.Array
-    k0: jax.Array      # u'(0) = k0 cot(psi)
-
-
-def _problem(x: Inputs, order, r_max) -> _Problem:
-    v, p, theta = x.v, x.p, x.theta
-    dt = v.dtype
-    pi = jnp.asarray(np.pi, dt)
-    # v - 1 > 0 rather than v > 1: v = 1 + 1e-9 rounds to 1 in float32, its difference does not
-    in_domain = ((x.vm1 > 0) & (v <= R_MAX) & (x.pm1 > 0) & (p <= r_max) & (theta >= 0)
-                 & (theta <= pi))
-    sweep = theta if order == 1 else 2 * pi - theta
-    # Order 1 at theta = 0 is the radial ray (no sweep): solved in closed form (`_values`).
-    # Such elements get a harmless stand-in problem so that they cannot disturb the batch. So
-    # are sweeps below sqrt(tiny) (1.5e-154 rad in float64, 1.1e-19 in float32): their psi, at
-    # most the sweep over (v - p) / p, is below the closed form's rounding, and cot(psi)^2
-    # would overflow (found by tests/test_properties.py: theta = 1.3e-233 did not converge).
-    radial = sweep <= jnp.sqrt(jnp.finfo(dt).tiny)
-    sweep_s = jnp.where(radial, jnp.asarray(0.5, dt), sweep)
-    stand_in = ~in_domain | radial
-    v_s = jnp.where(in_domain, v, 2.0)
-    p_s = jnp.where(stand_in, v_s, p)
-    vm1 = jnp.where(in_domain, x.vm1, 1.0)
-    pm1 = jnp.where(stand_in, vm1, x.pm1)
-    vmp = jnp.where(stand_in, 0.0, x.vmp)
-    u0 = 1 / v_s
-    # 1 - 1/r is formed as (r - 1)/r, with r - 1 from `Inputs`.
-    k0 = u0 * jnp.sqrt(vm1 / v_s)
-    return _Problem(in_domain, radial, sweep_s, v_s, p_s, vm1, pm1, vmp, u0, 1 / p_s, k0)
-
-
-def _rtol(dt, rtol):
-    """The Newton step accepted as converged, relative: eps^0.75 unless given. The step just
-    taken is then accurate to about its square (quadratic convergence), far below rounding."""
-    return float(jnp.finfo(dt).eps) ** 0.75 if rtol is None else rtol
-
-
-def _residual(pr: _Problem, steps):
-    """The shooting residual of the batch's problems as an optimistix function of q."""
-    def fn(q, _args):
-        return _shot(pr, q, steps)[0]
-    return fn
-
-
-# The coarse solves' derivative by order: a forward difference (two plain rays; True) or the
-# forward-mode pass (a ray carrying its tangent too, in two of RK4's complex pairs instead of
-# one: about three plain rays). Measured on the speed sets (float32, 200,000 rays, two runs,
-# `benchmarks/bvp_profile.py`): order 2's chord pass 317-334 -> 237-256 ns an element, the
-# elements left unchanged (0.12-0.14 / 4.0-4.1 %); order 1's (rays of 4 and 12 steps) 197-221
-# against 203-213 ns, no gain. The difference's step is sqrt(eps) relative; its error (about
-# that, relative) is far below the coarse rays' own (they only start the full solve).
-_COARSE_DIFFERENCE = {1: False, 2: True}
-
-
-# Bozza's (2002) strong-deflection constant for Schwarzschild: the deflection of a ray from
-# and to infinity is -ln(b / b_c - 1) + ln(216 (7 - 4 sqrt 3)) - pi
-_SDL_B = float(np.log(216 * (7 - 4 * np.sqrt(3))) - np.pi)
-
-
-def _strong_deflection_q(pr: _Problem):
-    """cot(psi) of a secondary ray between radii outside the photon sphere, from the
-    strong-deflection limit: the sweep from infinity past the periapsis and back is
-    pi - ln(b / b_c - 1) + _SDL_B; what the legs from radius u to infinity leave out is, at
-    b = b_c, int_0^u du / ((2/3 - u) sqrt(u + 1/3)) = 2 (atanh(sqrt(u + 1/3)) - atanh(1 /
-    sqrt 3)) in closed form. Measured as the order-2 start (20,000 rays of the speed sets
-    outside the photon sphere, |q - q_root| / (1 + |q_root|), median / 90th percentile):
-    uniform radii 3.9e-2 / 0.79 against 0.18 / 1.6 from the critical direction, log-uniform
-    5.9e-3 / 0.15 against 6.6e-2 / 0.47 (after the first coarse stage, (6, 2): 2.3e-2 / 0.45
-    and 4.4e-3 / 6.6e-2); the chord pass with the coarse stages as they were then left 263 of
-    200,000 uniform elements against 4,286."""
-    def leg(u):
-        s = jnp.sqrt(jnp.minimum(u + 1 / 3, 1 - 1e-6))
-        return jnp.log((1 + s) / (1 - s)) - float(np.log((1 + 3 ** -0.5) / (1 - 3 ** -0.5)))
-    deflection = pr.sweep - np.pi + leg(pr.u0) + leg(pr.up)
-    b = geodesic.B_CRIT * (1 + jnp.exp(_SDL_B - deflection))
-    kb = pr.k0 * b
-    return jnp.sqrt(jnp.maximum((1 - kb) * (1 + kb), 0.0)) / kb
-
-
-def _weak_deflection_q(pr: _Problem):
-    """(cot(psi), b) of the thin-lens ray: legs as straight lines from the periapsis, bent by
-    the weak-field deflection 2 / b (4 G M / (c^2 b) in units a = 1). With the legs
-    linearised (acos(b / r) ~ pi / 2 - b / r) the sweep is pi - b (u_v + u_p) + 2 / b, a
-    quadratic in b: b = (sqrt(delta^2 + 8 D) - delta) / (2 D), delta = sweep - pi,
-    D = u_v + u_p; at delta = 0 (the vertex right behind the hole) the Einstein ring,
-    b = sqrt(2 v p / (v + p)). Where this is the start is measured in `_start`."""
-    dd = pr.u0 + pr.up
-    delta = pr.sweep - np.pi
-    b = (jnp.sqrt(delta * delta + 8 * dd) - delta) / (2 * dd)
-    kb = pr.k0 * b
-    return jnp.sqrt(jnp.maximum((1 - kb) * (1 + kb), 0.0)) / kb, b
-
-
-# The weak-deflection start's domain, by order. Order 1: where the sweep is within
-# sqrt(_WEAK_RING * 8 D) of pi (the flat-space direction's error there is the ring's angle);
-# order 2: where its b is above _WEAK_B (beyond that the strong-deflection limit's is closer).
-# Measured as the start on 40,000 rays of each speed set, |q - q_root| / (1 + |q_root|) at
-# theta > 2.5, median / 90th percentile (float64 64-step roots): order 1, uniform radii
-# 0.015 / 0.042 against 0.11 / 1.5 from the flat direction (ring factor 1: 0.031 / 0.12,
-# 16: 0.0099 / 0.032, but at theta < 2.5 the 90th percentile rose from 0.017 to 0.061);
-# order 2, uniform 0.24 / 0.41 against 0.75 / 2.5 from the strong-deflection limit (b above
-# 6: 0.32 / 0.70, 10: 0.50 / 1.2), log-uniform 0.056 / 0.15 against 0.057 / 0.20.
-_WEAK_RING = 4.0
-_WEAK_B = 4.0
-
-
-def _start(pr: _Problem, order, coarse_steps):
-    """A start in q: the flat-space direction (order 1) or the photon sphere's (order 2),
-    the thin-lens ray's where the deflection is weak (`_weak_deflection_q`) and, order 2,
-    the strong-deflection limit's between radii outside the photon sphere, refined by the
-    `coarse_steps` solves ((RK4 steps, most iterations) each)."""
-    dt = pr.v.dtype
-    tiny = jnp.finfo(dt).tiny
-    # the largest |q| a guess may have: sweeps below sqrt(tiny) are the radial stand-ins
-    q_max = float(1e3 / np.sqrt(float(tiny)))
-    if order == 1:
-        # Start from the flat-space direction, cot psi_flat (psi_flat: `geodesic.flat_psi`)
-        # (|sin|: float32's pi rounds up, and sin(theta) came out negative at theta = pi,
-        # a start on the wrong side: 178 deg off with 16 steps)
-        half, half_cos = vecmath.sincos(0.5 * pr.sweep)
-        guess = (pr.vmp + 2 * pr.p * half * half) / (pr.p * jnp.abs(2 * half * half_cos))
-        # next to theta = pi (the vertex behind the hole) the thin-lens ray's
-        q_weak, _b = _weak_deflection_q(pr)
-        delta = pr.sweep - np.pi
-        guess = jnp.where(delta * delta < _WEAK_RING * 8 * (pr.u0 + pr.up), q_weak, guess)
-    else:
-        # Secondary rays pass close to the photon sphere: start from its critical angle
-        # psi_c (the bracket takes care of the logarithmic winding)
-        sin_c = jnp.clip(geodesic.B_CRIT * pr.k0, tiny, 1.0)
-        cot_c = jnp.sqrt((1 - sin_c) * (1 + sin_c)) / sin_c
-        guess = jnp.where(pr.v > 1.5, cot_c, -cot_c)
-        # between radii outside the photon sphere, the strong-deflection limit's direction
-        guess = jnp.where((pr.v > 1.5) & (pr.p > 1.5), _strong_deflection_q(pr), guess)
-        # and where the deflection is weak (sweeps next to pi), the thin-lens ray's
-        q_weak, b_weak = _weak_deflection_q(pr)
-        guess = jnp.where(b_weak > _WEAK_B, q_weak, guess)
-    guess = jnp.clip(jnp.nan_to_num(guess, nan=0.0), -q_max, q_max)
-    # Solves with few RK4 steps (a fraction of the cost) give the full solve a start within
-    # the coarse rays' truncation error, from which one or two Newton steps converge.
-    eps = float(jnp.finfo(dt).eps)
-    coarse = SafeguardedNewton(rtol=eps ** 0.5, atol=0.0, increasing=True,
-                               difference=eps ** 0.5 if _COARSE_DIFFERENCE[order] else None)
-    for c_steps, c_its in coarse_steps:
-        guess = unrolled_steps(coarse, lambda q, c_steps=c_steps: _residual(pr, c_steps)(q, None),
-                               guess, c_its, dict(lower=-jnp.inf, upper=jnp.inf))
-    return guess
-
-
 def _solve_batch(x: Inputs, guess=None, *, order, steps, newton_steps, r_max=R_MAX,
                  coarse_steps=(), rtol=None, chord=None):
     """(Solution, q = cot psi of the root) of a batch; `guess`: a start in q (default: the
@@ -540,20 +285,6 @@ _solve = jit(_solve_batch, static_argnames=("order", "steps", "newton_steps", "r
                                             "coarse_steps", "rtol"))
 
 
-def _psi_resolution(q, eps):
-    """Two units in the last place of psi = acot(q), expressed in q: dpsi = -dq / (1 + q^2);
-    psi within a factor 2 from t = tan(psi / 2) for q >= 0 (2 t) and pi - 2 t for q < 0."""
-    a = jnp.abs(q)
-    r = jnp.where(a > 1, a * jnp.sqrt(1 + 1 / jnp.maximum(a, 1) ** 2), jnp.sqrt(1 + q * q))
-    t = 1 / (a + r)
-    return 2 * eps * jnp.where(q >= 0, 2 * r * (r * t), (np.pi - 2 * t) * r * r)
-
-
-def _impact(pr: _Problem, q):
-    """The impact parameter b of the ray leaving the viewer with cot(psi) = q."""
-    return 1 / (pr.k0 * jnp.sqrt(1 + q * q))
-
-
 # float32 Newton steps of the full rays in `_node_start`, by order
 _NODE_START_STEPS = {1: 1, 2: 2}
 
@@ -570,163 +301,6 @@ def _node_start(x: Inputs, *, order, steps, r_max):
         q, df = _newton_step(pr, q, steps)
     stand_in = pr.radial | ~pr.in_domain
     return q, jnp.where(stand_in, jnp.nan, df)
-
-
-def _newton_step(pr: _Problem, q, steps):
-    """(q after one Newton step of the `steps`-step residual, the derivative it was taken
-    with); q is kept where the derivative is not positive or the step not finite."""
-    f, df = jax.jvp(lambda q: _residual(pr, steps)(q, None), (q,), (jnp.ones_like(q),))
-    step = q - f / jnp.where(df > 0, df, 1.0)
-    return jnp.where((df > 0) & jnp.isfinite(step), step, q), df
-
-
-class _Chord(NamedTuple):
-    """The chord iteration's derivatives (`_chord_pass`): the coarse rays' derivatives in q
-    of the residual and of u' at the ray's end. (The time's needs none: `_time_move`.)"""
-
-    df: jax.Array
-    dw: jax.Array
-
-
-# the chord iteration's measured contraction accepted: the derivative it steps with is then
-# within a factor 2 of the full rays' own (the steps' ratio is 1 - f'_full / f'_coarse), so
-# a step's size bounds the error of q before it to within that factor
-_CHORD_CONTRACTION = 0.5
-
-
-def _shot(pr: _Problem, q, steps):
-    """(residual, u' at the end) of the rays with cot(psi) = q."""
-    du, w_end = geodesic.shoot(pr.u0, pr.k0 * q, pr.sweep, steps)
-    return _end_residual(du, pr.v, pr.p, pr.vmp), w_end
-
-
-def _time_move(pr: _Problem, q, f, w_end):
-    """The change of the ray's time d (`_values`) when q moves so that the ray's end, now at
-    residual f and u' = w_end, reaches the vertex (u_p - u_end = -f u_p), to first order.
-
-    From the eikonal: the time T(r, phi) in which light from the viewer reaches a point has
-    the ray's momentum as its gradient, dT/dr = -b w / (1 - u) at fixed phi (first integral:
-    b |w| = sqrt(1 - b^2 u^2 (1 - u))). d is T with the end's tortoise term taken at p
-    instead of at the end, which removes sign(w) / (1 - u) of it, so
-    dd/du_end = -sign(w) (1 - b |w|) / (u^2 (1 - u)) = -sign(w) b^2 / (1 + b |w|) (the first
-    integral again): closed form, no derivative of the time along the ray (its forward-mode
-    lanes doubled the coarse rays' cost: 86-92 against 44-45 ns an element, 16 steps).
-    Against the forward-mode derivative of the 256-step float64 rays' d at the roots of the
-    speed sets: within 1e-5 relative at the 99th percentile, except where the vertex is a
-    turning point (w -> 0), where d has a kink (the turning point's side changes) and the
-    move is not made (`_chord_trace`). Against the 64-step rays' own derivative: 3e-8 to 5e-5
-    at the median, 6e-4 to 1e-1 at the 99th percentile (the time rule's kink term, at the
-    first node past the turning point, moves with q: the discrete d's derivative wobbles
-    while d itself stays within 2e-6 to 4e-5 of 8,192-step rays', `geodesic.shoot_with_time`);
-    the moves are a last step's size, and the chord pass's d against the float64 solver is
-    as before (speed sets and stress sweeps)."""
-    b = _impact(pr, q)
-    return jnp.sign(w_end) * (b * b / (1 + b * jnp.abs(w_end))) * (f * pr.up)
-
-
-def _traced(pr: _Problem, q, steps):
-    """(residual, u' at the end, bounded time) of the rays with cot(psi) = q."""
-    du, w_end, t_bounded = geodesic.shoot_with_time(pr.u0, pr.k0 * q, _impact(pr, q),
-                                                    pr.sweep, steps)
-    return _end_residual(du, pr.v, pr.p, pr.vmp), w_end, t_bounded
-
-
-# The chord pass's tolerances for the values' moves along its last step (`_chord_trace`), in
-# units of the working precision's eps: gamma's within 4 (2.7e-5 deg in float32; the target is
-# 1e-4 deg), d's within 16, relative. d in float32 is itself that far off: against the float64
-# solver its error is 8 eps at the 99th percentile of the log-uniform order-2 speed set (the
-# rounding of the time's samples and the tortoise terms) and 240 at its worst; a tighter bound
-# on d sends elements to the tail without making d better.
-_GAMMA_MOVE_ULPS = 4
-_D_MOVE_ULPS = 16
-
-
-def _chord_trace(x: Inputs, pr: _Problem, ch: _Chord, q, steps):
-    """(values of the ray with cot(psi) = q + the next step, unflagged; the next step from q,
-    NaN where not finite; a function of the contraction: the values' moves are within their
-    tolerance), from one traced ray at q. The step's end is formed from the step
-    with the chord derivative, and the values there: psi, b and the vertex's u' in closed form
-    (`_values`), u' at the ray's end from the traced ray's, moved along the step with the
-    coarse rays' derivative, and the time from the traced ray's, moved by the end's move to
-    the vertex (`_time_move`). What is left is the step's error (the derivative's error,
-    measured by the contraction, times the step) times the values' derivatives."""
-    f, w_end, t_bounded = _traced(pr, q, steps)
-    step = -f / ch.df
-    step = jnp.where(jnp.isfinite(step), step, jnp.nan)
-    s = jnp.where(jnp.isfinite(step), step, 0.0)
-    w = w_end + s * ch.dw
-    dd = jnp.where(jnp.isfinite(step), _time_move(pr, q, f, w_end), 0.0)
-    sol = _values(x, pr, q + s, w, t_bounded, jnp.ones_like(q, bool), q_time=q, w_time=w_end,
-                  d_move=dd)
-    # the values' own tolerance: the moves' errors (at most the contraction times the moves)
-    # below `_GAMMA_MOVE_ULPS` units in the last place of gamma and `_D_MOVE_ULPS` of d. gamma
-    # depends on the moved u' only next to a turning point (|u'| <= A, `_values`); beyond it,
-    # where the move's error cannot carry u' across A, only u''s sign is used, and gamma comes
-    # from q in closed form
-    a_p = _vertex_a(pr)
-    eps = float(jnp.finfo(q.dtype).eps)
-
-    w_move = jnp.abs(s * ch.dw)
-
-    def move_ok(rho):
-        w_err = rho * w_move
-        gamma_ok = ((a_p * w_err <= _GAMMA_MOVE_ULPS * eps * (a_p * a_p + w * w))
-                     | (jnp.abs(w) - w_err > a_p))
-        # (d's move: not across the kink where the vertex is a turning point, u' = 0)
-        d_ok = ((rho * jnp.abs(dd) <= _D_MOVE_ULPS * eps * sol.d)
-                & (jnp.abs(w_end) > w_err + w_move))
-        return gamma_ok & d_ok
-    return sol, step, move_ok
-
-
-def _chord_tolerances(q, step, eps):
-    """(two units in the last place of psi in q at both ends of the step, the Newton solver's
-    own tolerance: that or eps^0.75 relative)."""
-    res = jnp.minimum(_psi_resolution(q, eps), _psi_resolution(q + step, eps))
-    return res, jnp.maximum(res, _rtol(q.dtype, None) * (1 + jnp.abs(q)))
-
-
-def _chord_accepted(step, rho, res, tol):
-    """The chord iteration has converged: the step is below the Newton solver's tolerance and
-    q's error after it, at most the contraction times the step, below two units in the last
-    place of psi (or q was already that close before the step)."""
-    a = jnp.abs(step)
-    return (a <= tol) & (rho <= _CHORD_CONTRACTION) & ((rho * a <= res) | (a <= res))
-
-
-@jit(static_argnames=("order", "steps", "r_max"))
-def _chord_pass(x: Inputs, *, order, steps, r_max=R_MAX):
-    """(Solution, (q1: the q of the last ray traced, the `_Chord` derivatives)) of a batch from
-    the coarse solves (`_coarse`) and the chord iteration on the full rays: Newton steps taken
-    with the derivative of the last coarse rays (with steps / 5 steps: within 1e-3 relative of
-    the full rays' on 99 % of the speed benchmark's rays, 25 % at most), so the full rays need
-    no forward-mode pass.
-
-    One step from the coarse root q0 to q1; the ray traced at q1 for its values also gives the
-    residual there and with it the next step (`_chord_trace`), whose ratio to the first
-    measures the derivative's error (their ratio is 1 - f'_full / f'_coarse where the error of
-    q is not rounding noise). Converged by `_chord_accepted`; the rest are finished by the
-    safeguarded solver from q1 (`_tail`)."""
-    pr = _problem(x, order, r_max)
-    eps = float(jnp.finfo(x.v.dtype).eps)
-    *coarse, (c_steps, c_its) = _coarse(steps, order)
-    q0 = _start(pr, order, (*coarse, (c_steps, c_its - 1)))
-    # the last coarse iteration, with the derivatives of the residual and of u' at the end
-    (f, _w), (df, dw) = jax.jvp(lambda q: _shot(pr, q, c_steps), (q0,), (jnp.ones_like(q0),))
-    ok = (df > 0) & jnp.isfinite(df) & jnp.isfinite(dw)
-    df = jnp.where(ok, df, 1.0)
-    q0 = jnp.where(ok, q0 - f / df, q0)
-    first = -_residual(pr, steps)(q0, None) / df
-    ok = ok & jnp.isfinite(first)
-    q1 = jnp.where(ok, q0 + first, q0)
-    ch = _Chord(df, jnp.where(ok, dw, 0.0))
-    sol, step, move_ok = _chord_trace(x, pr, ch, q1, steps)
-    rho = jnp.where(ok, jnp.abs(step) / jnp.abs(first), jnp.inf)
-    res, tol = _chord_tolerances(q1, step, eps)
-    # (both steps below the resolution: q0 was that close already, noise decides the ratio)
-    converged = ok & ((_chord_accepted(step, rho, res, tol) & move_ok(rho))
-                      | ((jnp.abs(first) <= res) & (jnp.abs(step) <= res) & move_ok(1.0)))
-    return sol._replace(converged=sol.converged & (converged | pr.radial)), (q1, ch)
 
 
 @jit(static_argnames=("order", "steps", "newton_steps", "r_max"))
@@ -786,65 +360,3 @@ def _polish(x: Inputs, q0, df, *, order, steps, r_max=R_MAX):
     return _values(x, pr, q, w_end, t_bounded, small), q, jnp.where(valid, secant, df)
 
 
-def _vertex_a(pr: _Problem):
-    """A = u_p sqrt(1 - u_p) at the vertex: gamma = atan2(A, u'(vertex)) (`_values`)."""
-    return pr.up * jnp.sqrt(pr.pm1 / pr.p)
-
-
-def _pi_below(dt):
-    """The largest value not above pi, psi's upper bound (float32's pi rounds up, and atan2's
-    float32 result can be that rounded pi)."""
-    return jnp.asarray(np.pi if np.dtype(dt) == np.float64 else
-                       np.nextafter(np.float32(np.pi), np.float32(0)), dt)
-
-
-def _values(x: Inputs, pr: _Problem, q, w_end, t_bounded, converged, *, q_time=None,
-            w_time=None, d_move=0.0) -> Solution:
-    """The Solution of rays with cot(psi) = q whose end has u' = w_end and bounded time
-    t_bounded (`geodesic.shoot_with_time`); `converged`: the root finder's flags. `q_time`,
-    `w_time`: the q and end u' of the ray the time was traced on, if another (default q,
-    w_end), and `d_move` a change added to its d (`_chord_trace`)."""
-    q_time = q if q_time is None else q_time
-    w_time = w_end if w_time is None else w_time
-    dt = x.v.dtype
-    pi = jnp.asarray(np.pi, dt)
-    psi = jnp.minimum(vecmath.atan2(jnp.ones_like(q), q), _pi_below(dt))
-    # gamma = atan2(A, u'(vertex)), A = u_p sqrt(1 - u_p). Away from a turning point at the
-    # vertex u' is taken from the first integral, u'^2 = 1/b^2 - A^2, with the sign of the
-    # integrated u': the integrated value inherits the exponential sensitivity of grazing rays
-    # to psi's rounding (float32 gamma was 0.8 deg off for secondary rays, b is not sensitive).
-    # Next to a turning point (|u'| < A, gamma within 45 deg of pi / 2) the difference would
-    # cancel and the integrated u' is used.
-    a_p = _vertex_a(pr)
-    w_first = jnp.sign(w_end) * jnp.sqrt(jnp.maximum(pr.k0 * pr.k0 * (1 + q * q) - a_p * a_p,
-                                                     0.0))
-    gamma = vecmath.atan2(a_p, jnp.where(jnp.abs(w_end) > a_p, w_first, w_end))
-
-    rs_v = pr.v + jnp.log(pr.vm1)
-    rs_p = pr.p + jnp.log(pr.pm1)
-    rs_vp = pr.vmp + _log_ratio(pr.vm1, pr.pm1, pr.vmp)  # rs_v - rs_p without cancellation
-    w0_time = pr.k0 * q_time
-    periapsis = (w0_time > 0) & (w_time < 0)
-    apoapsis = (w0_time < 0) & (w_time > 0)
-    b_time = _impact(pr, q_time)
-    c = jnp.minimum(1 / (b_time * b_time), 4.0 / 27.0)
-    u_tp = geodesic.turning_point(c, periapsis)
-    rs_tp = geodesic.tortoise(jnp.clip(u_tp, 1e-6, 1 - 1e-7))
-    tv = jnp.where(periapsis | apoapsis, jnp.abs(rs_v - rs_tp) + jnp.abs(rs_tp - rs_p),
-                   jnp.abs(rs_vp))
-    d = tv + t_bounded + d_move
-    e = geodesic.redshift(x.v, x.p, x.vm1, x.pm1)   # of the real radii (not the stand-ins)
-    converged = (pr.in_domain & converged & jnp.isfinite(psi) & jnp.isfinite(d)
-                 & jnp.isfinite(gamma))
-
-    # Closed form for the radial order-1 ray (theta = 0).
-    inward = x.vmp > 0
-    psi_r = jnp.where(x.vmp == 0, pi / 2, jnp.where(inward, 0.0, pi))
-    gamma_r = psi_r
-    d_r = jnp.abs(x.vmp + _log_ratio(x.vm1, x.pm1, x.vmp))
-    radial = pr.radial
-    psi = jnp.where(radial, psi_r, psi)
-    gamma = jnp.where(radial, gamma_r, gamma)
-    d = jnp.where(radial, d_r, d)
-    converged = jnp.where(radial, pr.in_domain, converged)
-    return Solution(psi.astype(dt), gamma.astype(dt), d.astype(dt), e.astype(dt), converged)

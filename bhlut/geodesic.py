@@ -141,8 +141,8 @@ def redshift(v, p, vm1=None, pm1=None):
     """e = nu_observed / nu_emitted = sqrt((1 - 1/p) / (1 - 1/v)), static emitter and viewer.
 
     Formed as (p - 1) v / ((v - 1) p), exact near the horizon (`vm1` = v - 1 and `pm1` = p - 1,
-    if given, are used instead of forming them: `bvp.Inputs`). It depends on the radii alone,
-    so the table lookup evaluates it in closed form (as the shader's bhlut_redshift does)
+    if given, are used instead of forming them: `bvp_problem.Inputs`). It depends on the radii
+    alone, so the table lookup evaluates it in closed form (as the shader's bhlut_redshift does)
     instead of interpolating the stored channel, which near the horizon varies too fast for
     any mesh.
     """

@@ -3,7 +3,7 @@ arccos, sin and cos.
 
 XLA compiles `arctan2` and `arccos` on a CPU to a call of the C library's function for each
 element. Measured, float32, 200,000 elements: atan2 10.3 ns an element, arccos 9.5 ns, a
-polynomial arctan of a quotient 0.6 ns. In `bvp._values` the two atan2 and the turning point's
+polynomial arctan of a quotient 0.6 ns. In `_values` the two atan2 and the turning point's
 arccos were 30 of its 33 ns, more than a 64-step ray. XLA's own vectorised `arctan` cannot stand
 in: with `bhlut.jit`'s 512-bit vectors it returns wrong values (2.4 rad off, float32 and float64,
 from 2,000 elements up; tests/test_vecmath.py checks the package's other elementary functions

@@ -184,3 +184,9 @@ def test_no_shader_file_over_250_lines():
     long = {p.name: n for p in (ROOT / "renderer" / "shaders").glob("*.glsl")
             if (n := len(p.read_text().splitlines())) > 250}
     assert not long, long
+
+
+def test_no_python_module_over_450_lines():
+    long = {str(p.relative_to(ROOT)): n for pkg in PACKAGES for p in (ROOT / pkg).rglob("*.py")
+            if (n := len(p.read_text().splitlines())) > 450}
+    assert not long, long

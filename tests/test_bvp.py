@@ -30,7 +30,7 @@ def test_float64_matches_closed_form(ref):
 def test_default_float32_matches_closed_form(ref):
     # The default (float32, 64 steps) must stay within 1e-4 deg everywhere, of
     # the float64 inputs given: the solver forms v - 1, p - 1 and v - p before rounding
-    # (`bvp.Inputs`; rounding v = 1.0005 to float32 alone moves psi by ~1e-3 deg).
+    # (`bvp_problem.Inputs`; rounding v = 1.0005 to float32 alone moves psi by ~1e-3 deg).
     order, psi_ref = ref
     sol = bhlut.solve(V, P, T, order)
     assert sol.psi.dtype == np.float32
@@ -45,7 +45,7 @@ def test_default_float32_matches_closed_form(ref):
 @pytest.mark.parametrize("order", [1, 2])
 def test_time_move_is_the_derivative_of_the_depth(order):
     # The chord path moves d along its last step by the eikonal's closed form
-    # (`bvp._time_move`: dd/du_end = -sign(u') b^2 / (1 + b |u'|)) instead of the coarse rays'
+    # (`bvp_chord._time_move`: dd/du_end = -sign(u') b^2 / (1 + b |u'|)) instead of the coarse rays'
     # forward-mode derivative of the time. Against forward mode through the float64 rays of
     # 256 steps and the time rule (an independent route: the integrator's own derivative), at
     # the roots of 4,000 rays (log-uniform and uniform radii), vertices that are no turning
@@ -54,24 +54,24 @@ def test_time_move_is_the_derivative_of_the_depth(order):
     # 256-step rays' own error); a wrong sign or a missing factor is off by order 1.
     import jax
     import jax.numpy as jnp
-    from bhlut import bvp
+    from bhlut import bvp, bvp_chord, bvp_problem
 
     rng = np.random.default_rng(5)
     log_r = 1 + np.exp(rng.uniform(np.log(1e-3), np.log(999.0), (2, 2000)))
     v, p = np.concatenate([log_r, rng.uniform(1.001, 1000.0, (2, 2000))], axis=1)
     t = rng.uniform(0, np.pi, 4000)
     ref = bhlut.solve(v, p, t, order, dtype="float64")
-    x = bvp._inputs(v, p, t, np.float64)
-    pr = bvp._problem(x, order, bvp.R_MAX)
+    x = bvp_problem._inputs(v, p, t, np.float64)
+    pr = bvp_problem._problem(x, order, bvp.R_MAX)
     q = jnp.asarray(1 / np.tan(np.asarray(ref.psi)))
 
     def depth(q):
-        f, w, t_b = bvp._traced(pr, q, 256)
-        return bvp._values(x, pr, q, w, t_b, jnp.ones_like(q, bool)).d, (f, w)
+        f, w, t_b = bvp_chord._traced(pr, q, 256)
+        return bvp_problem._values(x, pr, q, w, t_b, jnp.ones_like(q, bool)).d, (f, w)
 
     (_d, (f, w)), (dd_dq, (df_dq, _dw)) = jax.jvp(depth, (q,), (jnp.ones_like(q),))
     # _time_move gives d's change for the end's move -f u_p; per unit of q that is f = -df/dq
-    closed = bvp._time_move(pr, q, -df_dq, w)
+    closed = bvp_chord._time_move(pr, q, -df_dq, w)
     rel = np.abs(np.asarray(closed - dd_dq)) / np.abs(np.asarray(dd_dq))
     keep = (np.abs(np.asarray(w)) > 1e-3) & ~np.asarray(pr.radial)
     assert keep.sum() > 3500
@@ -81,7 +81,7 @@ def test_time_move_is_the_derivative_of_the_depth(order):
 
 @pytest.mark.parametrize("order", [1, 2])
 def test_float32_gamma_and_depth_as_good_as_the_newton_solver(order):
-    # Batches of 1,024 and more take the chord iteration (`bvp._chord_pass`: full rays
+    # Batches of 1,024 and more take the chord iteration (`bvp_chord._chord_pass`: full rays
     # stepped with the coarse rays' derivative, the values' ray checking the step); smaller
     # ones the safeguarded Newton solver alone. Both in float32 against the float64 solver on
     # 20,000 log-uniform rays (the hard half: viewers next to the horizon, where the coarse
@@ -89,16 +89,16 @@ def test_float32_gamma_and_depth_as_good_as_the_newton_solver(order):
     # path's worst gamma and d may not exceed the Newton solver's by more than 25 % plus one
     # float32 unit (both are limited by the float32 rays' rounding there; without its values'
     # check the chord path was 0.17 deg off in gamma against 5e-3).
-    from bhlut import bvp
+    from bhlut import bvp, bvp_problem, bvp_start
 
     rng = np.random.default_rng(21)
     v, p = 1 + np.exp(rng.uniform(np.log(1e-3), np.log(999.0), (2, 20_000)))
     t = rng.uniform(0, np.pi, 20_000)
     ref = bhlut.solve(v, p, t, order, dtype="float64")
     chord = bhlut.solve(v, p, t, order)
-    x = bvp._inputs(v, p, t, np.float32)
+    x = bvp_problem._inputs(v, p, t, np.float32)
     newton = bvp._solve(x, order=order, steps=64, newton_steps=40,
-                        coarse_steps=bvp._coarse(64, order))[0]
+                        coarse_steps=bvp_start._coarse(64, order))[0]
     assert bool(np.all(chord.converged)) and bool(np.all(newton.converged))
 
     def worst(sol):
@@ -215,21 +215,21 @@ def test_orders_agree_behind_the_hole():
 @pytest.mark.parametrize("order", [1, 2])
 def test_thin_lens_start_next_to_theta_pi_against_the_closed_form(order):
     # The solver's start for far radii next to theta = pi is the thin-lens ray
-    # (`bvp._weak_deflection_q`: legs bent by the deflection's first term 2 / b). Its psi
+    # (`bvp_start._weak_deflection_q`: legs bent by the deflection's first term 2 / b). Its psi
     # lies within the series' next term of the closed form's: 15 pi / (16 b^2) against
     # 2 / b is 1.5 / b of the deflection, which moves b (and psi) by about half that; the
     # tolerance 1.2 / b leaves a factor 1.6 for the linearised legs (measured 0.72-0.82 / b).
     # The flat-space direction is off by the whole ring there (psi = 0 at theta = pi).
     import jax.numpy as jnp
 
-    from bhlut import bvp
+    from bhlut import bvp_problem, bvp_start
     from bhlut.constants import R_MAX
 
     v, p = np.array([500.0, 800.0, 300.0, 100.0]), np.array([500.0, 900.0, 1000.0, 200.0])
     theta = np.pi - np.array([0.0, 0.01, 0.03, 0.05])
-    pr = bvp._problem(bvp._inputs(v, p, theta, jnp.float64), order, R_MAX)
-    psi_start = np.arctan2(1.0, np.asarray(bvp._start(pr, order, ())))
-    _q, b = bvp._weak_deflection_q(pr)
+    pr = bvp_problem._problem(bvp_problem._inputs(v, p, theta, jnp.float64), order, R_MAX)
+    psi_start = np.arctan2(1.0, np.asarray(bvp_start._start(pr, order, ())))
+    _q, b = bvp_start._weak_deflection_q(pr)
     psi = reference_psi(v, p, theta, order)
     assert np.all(np.abs(psi_start / psi - 1) <= 1.2 / np.asarray(b))
 

@@ -1,7 +1,7 @@
 """Table node values as differentiable functions of the node position (implicit function theorem).
 
 A node's psi is the root of the shooting residual R(psi; v, p, sweep) = 0
-(`bhlut.bvp.shooting_residual`). Given a converged value psi0 at the node's current position
+(`bhlut.bvp_problem.shooting_residual`). Given a converged value psi0 at the node's current position
 (the table entry), one Newton step at the *moved* position x,
 
     q(x) = q0 - R(q0; x) / R_q(q0; x),   q = cot(psi),
@@ -17,7 +17,7 @@ from __future__ import annotations
 import jax
 import jax.numpy as jnp
 
-from ..bvp import shooting_residual
+from ..bvp_problem import shooting_residual
 
 
 def refined_psi(psi0, v, p, theta, order: int, steps: int = 64):
