@@ -23,7 +23,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bhlut import accuracy  # noqa: E402
-from bhlut.build import build  # noqa: E402
+from bhlut.builder import build  # noqa: E402
 from bhlut.meshfile import resolve_mesh  # noqa: E402
 from common import RESULTS, write  # noqa: E402
 

@@ -18,7 +18,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bhlut import accuracy  # noqa: E402
-from bhlut.build import build  # noqa: E402
+from bhlut.builder import build  # noqa: E402
 from bhlut.meshfile import resolve_mesh, start_mesh  # noqa: E402
 from bhlut.mesh_opt.optimize import METHODS, optimize  # noqa: E402
 from common import write  # noqa: E402

@@ -20,7 +20,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 from bhlut import accuracy  # noqa: E402
 from bhlut.mesh import MeshParams  # noqa: E402
 from bhlut.meshfile import START, default_mesh  # noqa: E402
-from bhlut.build import build  # noqa: E402
+from bhlut.builder import build  # noqa: E402
 from common import RESULTS, write  # noqa: E402
 
 

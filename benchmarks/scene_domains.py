@@ -30,7 +30,7 @@ import numpy as np
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bhlut import accuracy  # noqa: E402
-from bhlut.build import build_layers  # noqa: E402
+from bhlut.builder import build_layers  # noqa: E402
 from common import write  # noqa: E402
 
 TARGET_DEG = 0.02

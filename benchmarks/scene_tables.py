@@ -27,7 +27,7 @@ from pathlib import Path
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bhlut import accuracy  # noqa: E402
-from bhlut.build import build_layers  # noqa: E402
+from bhlut.builder import build_layers  # noqa: E402
 from common import RESULTS, write  # noqa: E402
 
 DOMAINS = {

@@ -3,7 +3,7 @@
 Units: a = 1 (the Schwarzschild radius). Angles in radians unless a name ends in `_deg`.
 """
 
-from .build import at_viewer, build, build_layers
+from .builder import at_viewer, build, build_layers
 from .bvp import Solution, solve, validate
 from .encoding import Base, Interpolation, Mapping
 from .fileformat import TableFileError, load_table, save_table

@@ -66,7 +66,7 @@ def _check_has_objects(scene, path) -> None:
 
 def _cmd_export(args) -> int:
     from .accuracy import HELD_OUT_SEED, Box, evaluate
-    from .build import build_layers
+    from .builder import build_layers
     from .fileformat import save_table
     from .meshfile import resolve_mesh
     from .table import Layer

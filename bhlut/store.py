@@ -24,7 +24,7 @@ from pathlib import Path
 import numpy as np
 
 from .atomic import atomic_write
-from .build import build_layers
+from .builder import build_layers
 from .bvp import SOLVER_VERSION
 from .fileformat import VERSION, TableFileError, load_table, save_table
 

@@ -70,7 +70,9 @@ DEMO_ORBIT = dict(radius=8.0, axis=[0.0, 1.0, 0.0], phase=0.0)
 
 
 @dataclass
-class Orbit:
+class ObjectOrbit:
+    """An object's circular geodesic about the hole (the observer's is `observer.Orbit`)."""
+
     radius: float
     axis: np.ndarray
     start: np.ndarray        # unit vector in the orbit plane at phase 0
@@ -102,7 +104,7 @@ class SceneObject:
     scale: float
     colour: tuple | None
     velocity: np.ndarray
-    orbit: Orbit | None
+    orbit: ObjectOrbit | None
     fit: float | None = None   # centre the model and scale it to this bounding radius first
     disc: disc_mod.DiscSpec | None = None   # model "disc": its parameters (renderer/disc.py)
 
@@ -194,7 +196,7 @@ class Scene:
                       self.camera.size, tuple(s.beta))
 
 
-def _orbit(d, where, viewer) -> Orbit:
+def _orbit(d, where, viewer) -> ObjectOrbit:
     known(d, ("radius", "axis", "phase", "start"), where)
     r = num(d, "radius", where, DEMO_ORBIT["radius"], 1.5)
     if r > R_MAX:
@@ -207,7 +209,7 @@ def _orbit(d, where, viewer) -> Orbit:
     start = start - (start @ axis) * axis
     if np.linalg.norm(start) < 1e-9:   # observer on the axis: any direction in the plane
         start = np.cross(axis, [1.0, 0.0, 0.0] if abs(axis[0]) < 0.9 else [0.0, 1.0, 0.0])
-    return Orbit(r, axis, start / np.linalg.norm(start),
+    return ObjectOrbit(r, axis, start / np.linalg.norm(start),
                  math.radians(num(d, "phase", where, 0.0)))
 
 

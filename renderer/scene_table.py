@@ -25,7 +25,7 @@ from pathlib import Path
 import numpy as np
 
 from bhlut import store
-from bhlut.build import build_layers, slice_layers
+from bhlut.builder import build_layers, slice_layers
 from bhlut.constants import R_MAX, V_LO
 from bhlut.fileformat import load_table, read_layers, save_table
 from bhlut.meshfile import resolve_mesh

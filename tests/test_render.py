@@ -116,7 +116,7 @@ def test_einstein_ring_matches_traced_rays_and_solver(gl_ctx, render_table, rend
     mid radius but not in an edge (hence 1 px + 0.5 px for the edges)."""
     import bhlut
     from bhlut import store
-    from bhlut.build import slice_layers
+    from bhlut.builder import slice_layers
 
     v, p, R = 20.0, 20.0, 0.25
     size = (400, 400)

@@ -23,7 +23,7 @@ import numpy as np
 from .. import accuracy
 from ..constants import NODE_BYTES
 from ..meshfile import mesh_doc, start_mesh
-from ..build import build
+from ..builder import build
 from .optimize import candidate_splits, optimize, refine, search_split
 
 # Table 2 of the paper: memory (MB) -> (primary max, primary mean, secondary max, secondary mean)

@@ -17,7 +17,7 @@ import jax.numpy as jnp
 import numpy as np
 import optimistix as optx
 
-from ..build import build
+from ..builder import build
 from ..mesh import FULL_VIEWER, Grid, MeshParams
 from ..meshfile import mesh_doc, start_mesh
 from . import objective
