@@ -185,20 +185,8 @@ BhlutPoint bhlut_piece_image(BhlutPiece q, float u, float v, float far_level) {
 // Cuts of a piece's curve through a, m (its middle) and b so that each part bends by less than
 // the rule's tolerance: a part of 1/N of an arc bends by about 1/N^2 of the whole (twice as
 // many, for safety), at most 2^bhlut_max_depth.
-float bhlut_polar_level_tol(BhlutPoint a, BhlutPoint m, BhlutPoint b, float tol_px) {
-    float dev = bhlut_deviation(a, m, b);
-    float n = 2.0 * ceil(sqrt(max(dev, 0.0) / tol_px));
-    return clamp(n, 1.0, float(1 << bhlut_max_depth));
-}
-
 float bhlut_polar_level(BhlutPoint a, BhlutPoint m, BhlutPoint b) {
-    return bhlut_polar_level_tol(a, m, b, bhlut_tol_px);
-}
-
-// The ring's arc at a sector's centre is a seam between two separately drawn images (orders 1
-// and 2 meet there, their columns at different azimuths): the pixels between their chords are
-// drawn by neither, so it is cut to a sixteenth of the tolerance (chords a sixteenth as far
-// from the ring, a quarter as long; a sector of a third of the ring at 80 px: 0.01 px).
-float bhlut_ring_level(BhlutPoint a, BhlutPoint m, BhlutPoint b) {
-    return bhlut_polar_level_tol(a, m, b, bhlut_tol_px / 16.0);
+    float dev = bhlut_deviation(a, m, b);
+    float n = 2.0 * ceil(sqrt(max(dev, 0.0) / bhlut_tol_px));
+    return clamp(n, 1.0, float(1 << bhlut_max_depth));
 }

@@ -67,9 +67,9 @@ void main() {
     float far_level = bhlut_edge_level(q.edges.z);   // negative: failed the rule
     float far_ = abs(far_level);
     // columns: as many as the arc of the ring at the centre needs, uniform in azimuth
-    // (bhlut_ring_level); where the far edge's points are shared, a power of two per part of
+    // (bhlut_polar_level); where the far edge's points are shared, a power of two per part of
     // it (so that the columns hit its points), enough for its widest part
-    float ring = q.axis ? bhlut_ring_level(bhlut_piece_image(q, 0.0, 0.0, -1.0),
+    float ring = q.axis ? bhlut_polar_level(bhlut_piece_image(q, 0.0, 0.0, -1.0),
                                             bhlut_piece_image(q, 0.5, 0.0, -1.0),
                                             bhlut_piece_image(q, 1.0, 0.0, -1.0)) : 1.0;
     float cols = max(ring, far_);
