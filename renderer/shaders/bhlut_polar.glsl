@@ -106,6 +106,12 @@ struct BhlutPiece {
     vec2 lev;      // their levels as the classifier stored them (bhlut_piece_levels)
 };
 
+// Triangle edge e's level (opposite corner e) of a triangle's stored levels l (negative:
+// the edge failed the rule).
+float bhlut_edge_of(vec4 l, int e) {
+    return e == 0 ? l.x : (e == 1 ? l.y : l.z);
+}
+
 #include "bhlut_polar_beside.glsl"
 
 // Piece k (0, 1, 2) of triangle ABC.

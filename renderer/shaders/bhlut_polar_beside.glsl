@@ -41,8 +41,7 @@ BhlutPiece bhlut_piece_beside(vec3 V[3], vec3 X, int k) {
 // A beside piece's boundary levels from its triangle's stored edge levels (signed).
 void bhlut_piece_levels(inout BhlutPiece q, vec4 l) {
     if (!q.beside) return;
-    q.lev = vec2(q.sides.x == 0 ? l.x : (q.sides.x == 1 ? l.y : l.z),
-                 q.sides.y == 0 ? l.x : (q.sides.y == 1 ? l.y : l.z));
+    q.lev = vec2(bhlut_edge_of(l, q.sides.x), bhlut_edge_of(l, q.sides.y));
 }
 
 // Parts of a beside piece's boundary (0 near, 1 far) that pass the rule's points of its

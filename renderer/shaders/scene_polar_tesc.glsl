@@ -22,7 +22,7 @@ layout(std430, binding = BHLUT_BIND_POLAR_LEVELS) readonly buffer BhlutPolarLeve
 
 float bhlut_edge_level(int e) {
     vec4 l = bhlut_polar_levels[gl_PrimitiveID / 3];
-    return e == 0 ? l.x : (e == 1 ? l.y : l.z);   // negative: failed the rule
+    return bhlut_edge_of(l, e);   // negative: failed the rule
 }
 
 float bhlut_ray_level(BhlutPiece q, int edge, float u, float far_level) {

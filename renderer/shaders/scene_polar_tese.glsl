@@ -18,7 +18,7 @@ void main() {
     BhlutPiece q = bhlut_piece(A, B, C, gl_PrimitiveID % 3);
     vec4 l = bhlut_polar_levels[gl_PrimitiveID / 3];
     bhlut_piece_levels(q, l);
-    float far_ = q.edges.z == 0 ? l.x : (q.edges.z == 1 ? l.y : l.z);
+    float far_ = bhlut_edge_of(l, q.edges.z);
     vec3 hint;
     vec3 P = bhlut_piece_point(q, gl_TessCoord.x, gl_TessCoord.y, far_, hint);
     BhlutImage img = bhlut_image_toward(P, hint);
