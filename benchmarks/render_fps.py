@@ -104,7 +104,7 @@ def main(argv=None) -> int:
             setup = time.perf_counter() - t0
             r = best_orbit(sr, frames, repeats)
             rb = orbit(sr, frames, read=True)
-            # the way before the compute tessellator, in the same run
+            # GL's tessellation stages beside the compute tessellator, in the same run
             r["fps_stages"] = best_orbit(SceneRenderer(sc, ctx=ctx, quiet=True,
                                                        tessellator="stages"),
                                          frames, repeats)["fps"]

@@ -48,8 +48,8 @@ def _time_move(pr: _Problem, q, f, w_end):
     at the median, 6e-4 to 1e-1 at the 99th percentile (the time rule's kink term, at the
     first node past the turning point, moves with q: the discrete d's derivative wobbles
     while d itself stays within 2e-6 to 4e-5 of 8,192-step rays', `geodesic.shoot_with_time`);
-    the moves are a last step's size, and the chord pass's d against the float64 solver is
-    as before (speed sets and stress sweeps)."""
+    the moves are a last step's size, and the chord pass's d stays within the float32 solver's
+    error against float64 (benchmarks/bvp.py's speed sets, benchmarks/stress.py)."""
     b = _impact(pr, q)
     return jnp.sign(w_end) * (b * b / (1 + b * jnp.abs(w_end))) * (f * pr.up)
 

@@ -385,7 +385,7 @@ def _compilation_cache() -> None:
         jax.config.update("jax_compilation_cache_dir", os.environ.get(
             "JAX_COMPILATION_CACHE_DIR") or str(cache_dir() / "jax"))
         jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
-    except Exception:   # an older JAX without the options: compile as before
+    except Exception:   # a JAX without the options: no persistent cache
         pass
 
 

@@ -62,10 +62,10 @@ class Renderer:
         """`all_tess` sends every triangle through the tessellator and `sub_check=False`
         skips the rule on generated triangles: both only to measure the alternatives
         (benchmarks/render_fps.py), as are `tessellator="stages"` (the tessellation list
-        through GL's tessellation stages, the way before the compute tessellator),
+        through GL's tessellation stages instead of the compute tessellator),
         `tessellator="geometry"` (cut by a geometry shader, at most depth 3) and
         `indirect=False` (the counts read back after the compute passes and the draws sized on
-        the host: the frame waits for the GPU once; the way before indirect draws).
+        the host: the frame waits for the GPU once, where indirect draws never wait).
         `polar=False` drops the primary-image triangles the axis pierces, as the paper does,
         instead of drawing them as polar patches round the axis (bhlut_polar.glsl). `cache`:
         the store's folder for the sky table (default: the user's cache). `light_time=True`:
