@@ -75,30 +75,40 @@ def _locked(path: Path):
 
 def table(layers, *, steps: int = TABLE_STEPS, quiet: bool = False, folder=None, info=None):
     """The table of `layers` (`bhlut.table.Layer`, any shape): read from the store, or built
-    (float64 nodes, `steps` RK4 steps) and stored, under the entry's lock. `info` is added to a
-    new table's info."""
+    (float64 nodes, `steps` RK4 steps) and stored under the entry's lock (read again once the
+    lock is held: another process may have built it). `info` is added to a new table's info."""
     layers = list(layers)
     path = table_path(layers, steps, folder)
+    tab = _stored(layers, path, quiet=True)
+    if tab is not None:
+        return tab
     with _locked(path):
-        return _table(layers, path, steps, quiet, info)
+        tab = _stored(layers, path, quiet)
+        if tab is not None:
+            return tab
+        if not quiet:
+            desc = ", ".join(f"order {lay.order} {lay.shape} {tuple(lay.grid)}"
+                             for lay in layers)
+            print(f"building a table ({desc}); stored in {path.parent}", file=sys.stderr)
+        tab = build_layers(layers, steps=steps, progress=not quiet)
+        tab.info.update(info or {})
+        save_table(tab, path)
+        tab.info["stored"] = str(path)
+        return tab
 
 
-def _table(layers, path: Path, steps: int, quiet: bool, info):
-    if path.is_file():
-        try:
-            tab = load_table(path)
-            if {o: lay for o, lay in tab.layers.items()} == {lay.order: lay for lay in layers}:
-                tab.info["stored"] = str(path)
-                return tab
-        except TableFileError as exc:
-            if not quiet:
-                print(f"rebuilding a damaged store entry ({exc})", file=sys.stderr)
-    if not quiet:
-        desc = ", ".join(f"order {lay.order} {lay.shape} {tuple(lay.grid)}" for lay in layers)
-        print(f"building a table ({desc}); stored in {path.parent}", file=sys.stderr)
-    tab = build_layers(layers, steps=steps, progress=not quiet)
-    tab.info.update(info or {})
-    save_table(tab, path)
+def _stored(layers, path: Path, quiet: bool):
+    """The stored table of `layers` at `path`, or None if it is missing, damaged or not theirs."""
+    if not path.is_file():
+        return None
+    try:
+        tab = load_table(path)
+    except TableFileError as exc:
+        if not quiet:
+            print(f"rebuilding a damaged store entry ({exc})", file=sys.stderr)
+        return None
+    if {o: lay for o, lay in tab.layers.items()} != {lay.order: lay for lay in layers}:
+        return None
     tab.info["stored"] = str(path)
     return tab
 
