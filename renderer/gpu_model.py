@@ -159,20 +159,22 @@ class GpuModel:
         self._tess_vao(order)
         return True
 
+    # the storage buffers of the compute passes: (contract name, attribute, per order)
+    CLASSIFY_BUFFERS = (("plain", "plain"), ("tess", "tess"), ("levels", "levels"),
+                        ("vimg", "vimg"), ("class", "marks"), ("blocks", "blocks"),
+                        ("levels_all", "levels_all"), ("polar", "polar"),
+                        ("polar_levels", "polar_levels"), ("edge_fails", "edge_fails"),
+                        ("vshade", "vshade"))
+    SUBDIVIDE_BUFFERS = (("vimg", "vimg"), ("sub", "sub_verts"), ("sub_index", "sub_index"))
+
     def sub_bindings(self, order: int) -> dict:
         """{binding: storage buffer} of scene_subdivide.glsl (its textures and images are
         those `bind_classify` bound)."""
-        return {BIND["vimg"]: self.vimg[order], BIND["sub"]: self.sub_verts[order],
-                BIND["sub_index"]: self.sub_index[order]}
+        return {BIND[k]: getattr(self, a)[order] for k, a in self.SUBDIVIDE_BUFFERS}
 
     def bindings(self, order: int) -> dict:
         """{binding: storage buffer} of scene_classify.glsl."""
-        names = {"plain": self.plain, "tess": self.tess, "levels": self.levels,
-                 "vimg": self.vimg, "class": self.marks, "blocks": self.blocks,
-                 "levels_all": self.levels_all, "polar": self.polar,
-                 "polar_levels": self.polar_levels, "edge_fails": self.edge_fails,
-                 "vshade": self.vshade}
-        return {BIND[k]: b[order] for k, b in names.items()}
+        return {BIND[k]: getattr(self, a)[order] for k, a in self.CLASSIFY_BUFFERS}
 
     def bind_classify(self, order: int) -> None:
         """The storage buffers, textures and images of scene_classify.glsl."""
