@@ -47,6 +47,9 @@ from scipy.ndimage import binary_dilation, binary_erosion, distance_transform_ed
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import RESULTS, write  # noqa: E402
 
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
+from gyoto_scenes import edge_pixels  # noqa: E402
+
 R_OBS = 25.0
 INCLINATION_DEG = 80.0
 FOV_DEG = 60.0
@@ -156,11 +159,6 @@ def run_gyoto(trace: np.ndarray, workdir: Path,
     inten = data[names.index("Intensity")][pad:pad + h][::-1]
     g = data[names.index("Redshift")][pad:pad + h][::-1]
     return inten, g, seconds
-
-
-def edge_pixels(mask: np.ndarray) -> np.ndarray:
-    """A mask's pixels next to a pixel outside it (4-neighbours)."""
-    return mask & ~binary_erosion(mask, border_value=0)
 
 
 def compare(ours_g: np.ndarray, gy_i: np.ndarray, gy_g: np.ndarray, band: np.ndarray,

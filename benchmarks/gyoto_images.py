@@ -34,8 +34,8 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "tests"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 from common import RESULTS, write  # noqa: E402
 from gyoto_disc import fits_read  # noqa: E402
-from gyoto_scenes import (DATA, SCENES, SIZE, compare, photon_ring_band, render,  # noqa: E402
-                          scenery_xml)
+from gyoto_scenes import (DATA, SCENES, SIZE, compare, frame, photon_ring_band,  # noqa: E402
+                          scene_renderer, scenery_xml)
 
 
 def run_gyoto(name: str, spec: dict, threads: int) -> tuple[np.ndarray, float]:
@@ -60,15 +60,8 @@ def run_gyoto(name: str, spec: dict, threads: int) -> tuple[np.ndarray, float]:
     return ref, seconds
 
 
-def bhlut_seconds(spec: dict, ctx) -> float:
-    """bhlut's time per frame of the scene (best of 3 x 5 frames after a first, the table
-    loaded from the cache)."""
-    from renderer import scene as scene_mod
-    from renderer.render import SceneRenderer
-
-    from gyoto_scenes import bhlut_scene
-
-    sr = SceneRenderer(scene_mod.from_dict(bhlut_scene(spec)), quiet=True, ctx=ctx)
+def bhlut_seconds(sr) -> float:
+    """bhlut's time per frame of the scene's renderer (best of 3 x 5 frames after a first)."""
     sr.frame(0.0, read=False)
     best = np.inf
     for _ in range(3):
@@ -149,11 +142,12 @@ def main(argv=None) -> int:
     for name in names:
         spec = SCENES[name]
         ref, gy_s = run_gyoto(name, spec, args.threads)
-        ours, ours_g = render(spec, ctx=ctx)
+        sr = scene_renderer(spec, ctx=ctx)
+        ours, ours_g = frame(spec, sr)
         ref_mask = ref > 0
         row = compare(ours, ref_mask, ours_g, ref.astype(np.float64) if ours_g is not None
                       else None, skip=photon_ring_band(spec))
-        row.update({"gyoto_s": gy_s, "bhlut_s": bhlut_seconds(spec, ctx)})
+        row.update({"gyoto_s": gy_s, "bhlut_s": bhlut_seconds(sr)})
         rows[name] = row
         images.append((name, ours, ref_mask))
         print(name, {k: round(v, 4) if isinstance(v, float) else v for k, v in row.items()},

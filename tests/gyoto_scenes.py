@@ -81,22 +81,33 @@ def bhlut_scene(spec: dict) -> dict:
             "ambient": 1.0, "colour_shift": False, "orders": [1, 2]}
 
 
-def render(spec: dict, ctx=None, table=None) -> tuple[np.ndarray, np.ndarray | None]:
-    """bhlut's frame of the scene: (mask of the pixels that show an object, g where the scene
-    is a disc, else None)."""
+def scene_renderer(spec: dict, ctx=None, table=None):
+    """bhlut's renderer of the scene (spheres of SPHERE_SEGMENTS)."""
     from renderer import models
     from renderer import scene as scene_mod
     from renderer.render import SceneRenderer
 
     scene = scene_mod.from_dict(bhlut_scene(spec), source="GYOTO comparison scene")
     sr = SceneRenderer(scene, quiet=True, ctx=ctx, table=table)
+    if "spheres" in spec:
+        fine = sr.renderer.upload(models.sphere(n_around=SPHERE_SEGMENTS[0],
+                                                n_rings=SPHERE_SEGMENTS[1]))
+        sr.items = [(obj, fine) for obj, _ in sr.items]
+    return sr
+
+
+def frame(spec: dict, sr) -> tuple[np.ndarray, np.ndarray | None]:
+    """A renderer's frame of the scene: (mask of the pixels that show an object, g where the
+    scene is a disc, else None)."""
     if "disc" in spec:
         g = sr.frame(0.0, quantity="g").image.astype(np.float64)
         return g > 0, g
-    fine = sr.renderer.upload(models.sphere(n_around=SPHERE_SEGMENTS[0],
-                                            n_rings=SPHERE_SEGMENTS[1]))
-    sr.items = [(obj, fine) for obj, _ in sr.items]
     return sr.frame(0.0).image.astype(np.float64).mean(-1) > 10, None
+
+
+def render(spec: dict, ctx=None, table=None) -> tuple[np.ndarray, np.ndarray | None]:
+    """bhlut's frame of the scene (`frame` of `scene_renderer`)."""
+    return frame(spec, scene_renderer(spec, ctx, table))
 
 
 def _gyoto_point(p) -> tuple:
