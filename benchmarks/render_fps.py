@@ -1,7 +1,5 @@
 """The paper's Table 3: frame rate of the built-in models orbiting the hole, 800x600, both ray
-orders, averaged over one orbit; and the pipeline choice measured (plain list + tessellation
-stages against everything through the tessellator, and the cost of the rule on generated
-triangles).
+orders, averaged over one orbit; the peer's scene; and where a frame's time goes, pass by pass.
 
 Writes benchmarks/results/render_fps.json and .md. Run: .venv/bin/python benchmarks/render_fps.py
 (--frames N per orbit, default 48; --quick: 12 frames, Apollo only).
@@ -92,7 +90,7 @@ def main(argv=None) -> int:
     from renderer.render import SceneRenderer
 
     ctx = create_context()
-    rows, variants = [], []
+    rows = []
     names = ["apollo"] if args.quick else ["apollo", "shuttle", "demo"]
     for name in names:
         for orders in ((1, 2), (1,)) if name != "demo" else ((1, 2),):
@@ -104,10 +102,6 @@ def main(argv=None) -> int:
             setup = time.perf_counter() - t0
             r = best_orbit(sr, frames, repeats)
             rb = orbit(sr, frames, read=True)
-            # GL's tessellation stages beside the compute tessellator, in the same run
-            r["fps_stages"] = best_orbit(SceneRenderer(sc, ctx=ctx, quiet=True,
-                                                       tessellator="stages"),
-                                         frames, repeats)["fps"]
             r.update(model=name, orders=list(orders), vertices=sr.vertices,
                      triangles=sr.triangles, setup_seconds=setup,
                      fps_with_readback=rb["fps"], size=list(sc.camera.size))
@@ -122,34 +116,11 @@ def main(argv=None) -> int:
         r = best_orbit(sr, frames, repeats)
         r.update(alpha_deg=alpha, peer_fps=PEER_FPS[alpha], triangles=sr.triangles,
                  profile_ms=pass_profile(sr, frames))
-        r["fps_stages"] = best_orbit(SceneRenderer(peer_scene(alpha), ctx=ctx, quiet=True,
-                                                   tessellator="stages"),
-                                     frames, repeats)["fps"]
         peers.append(r)
         print(f"peer scene alpha {alpha}: {r['fps']:.1f} fps (peer {PEER_FPS[alpha]})",
               flush=True)
-    # the pipeline choice, Apollo, both orders
-    sc = scene_mod.load("apollo")
-    for label, kw in [("plain list + compute tessellator + rule on generated triangles near "
-                       "the axis (default)", {}),
-                      ("plain list + compute tessellator, no rule on generated triangles",
-                       {"sub_check": False}),
-                      ("every triangle through the compute tessellator", {"all_tess": True}),
-                      ("plain list + GL tessellation stages + rule on generated triangles (the "
-                       "default before)", {"tessellator": "stages"}),
-                      ("plain list + GL tessellation stages, no rule on generated triangles",
-                       {"tessellator": "stages", "sub_check": False}),
-                      ("plain list + geometry-shader cutting (depth <= 3, no rule on the parts)",
-                       {"tessellator": "geometry"}),
-                      ("default, counts read back before the draws (no indirect draws: the "
-                       "frame waits for the compute passes)", {"indirect": False})]:
-        sr = SceneRenderer(sc, ctx=ctx, quiet=True, **kw)
-        r = best_orbit(sr, frames, repeats)
-        r["pipeline"] = label
-        variants.append(r)
-        print(f"pipeline: {label}: {r['fps']:.1f} fps", flush=True)
     payload = {"frames_per_orbit": frames, "repeats": repeats, "paper": PAPER, "rows": rows,
-               "peer": peers, "pipelines": variants,
+               "peer": peers,
                "renderer": ctx.info["GL_RENDERER"], "gl_version": ctx.info["GL_VERSION"]}
     write("render_fps", payload, markdown(payload))
     return 0
@@ -166,17 +137,16 @@ def markdown(p) -> str:
         "(glFinish), read-back apart. Table: the shipped 4 MB meshes solved at the viewer's "
         "distance (a viewer slice from the store, built once before the orbit).",
         "",
-        "| model | orders | vertices | triangles | fps (ours) | fps, GL tessellation stages "
-        "(before) | fps (paper, 2014 GPU) | "
+        "| model | orders | vertices | triangles | fps (ours) | fps (paper, 2014 GPU) | "
         "fps with read-back | M source tri/s | tessellated | mean depth | dropped | "
         "max frame ms |",
-        "|---|---|---|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in p["rows"]:
         pap = p["paper"].get(r["model"], {"fps": "-"})
         lines.append(
             f"| {r['model']} | {','.join(map(str, r['orders']))} | {r['vertices']} | "
-            f"{r['triangles']} | {r['fps']:.1f} | {r['fps_stages']:.1f} | "
+            f"{r['triangles']} | {r['fps']:.1f} | "
             f"{pap['fps'] if len(r['orders']) == 2 else '-'} "
             f"| {r['fps_with_readback']:.1f} | {r['source_triangles_per_s'] / 1e6:.2f} | "
             f"{100 * r['tessellated_share']:.2f}% | {r['mean_depth']:.2f} | "
@@ -190,12 +160,10 @@ def markdown(p) -> str:
               "alpha from the far axis through the hole, 25.2 deg field, 800x600, both orders); "
               "the peer's figures were measured on this machine's llvmpipe by the scene's author "
               "(not in this run). Target: twice the peer.", "",
-              "| alpha (deg) | triangles | fps (ours) | fps, GL tessellation stages (before) | "
-              "fps (peer) | ratio | target |",
-              "|---|---|---|---|---|---|---|"]
+              "| alpha (deg) | triangles | fps (ours) | fps (peer) | ratio | target |",
+              "|---|---|---|---|---|---|"]
     for r in p.get("peer", []):
         lines.append(f"| {r['alpha_deg']} | {r['triangles']} | {r['fps']:.1f} | "
-                     f"{r['fps_stages']:.1f} | "
                      f"{r['peer_fps']} | {r['fps'] / r['peer_fps']:.2f} | "
                      f"{2 * r['peer_fps']:.1f} |")
     lines += ["", "## Where a frame's time goes (ms a pass, mean over the orbit)", "",
@@ -212,22 +180,6 @@ def markdown(p) -> str:
     for k in names:
         lines.append(f"| {k} | " + " | ".join(f"{pr.get(k, 0.0):.2f}" for _, pr in prof_rows)
                      + " |")
-    lines += ["",
-              "## Pipeline choice (Apollo, both orders)", "",
-              "| pipeline | fps | ms mean | ms max | generated triangles a frame |",
-              "|---|---|---|---|---|"]
-    for r in p["pipelines"]:
-        lines.append(f"| {r['pipeline']} | {r['fps']:.1f} | {r['ms_mean']:.1f} | "
-                     f"{r['ms_max']:.0f} | {r['generated_per_frame']:.0f} |")
-    lines += ["", "A geometry shader cannot reach the rule's depth 6 in one pass (4^6 "
-              "triangles a patch; this driver's output limits allow depth 3 with 8 "
-              "colour-and-position components a vertex), so the geometry-shader variant cuts "
-              "at most to depth 3 and cannot apply the rule to its parts: it is faster on the "
-              "frames behind the hole but draws chords across the Einstein ring there (seen in "
-              "its images). The compute tessellator (`scene_subdivide.glsl`) cuts the list "
-              "in compute passes, which llvmpipe runs on every core (Mesa's tessellation "
-              "stages run on one thread, about 1.6 us a generated triangle), and draws the "
-              "result as one indexed list.", ""]
     return "\n".join(lines)
 
 

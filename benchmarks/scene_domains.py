@@ -4,7 +4,7 @@ Domains are drawn from a seeded generator (not chosen by hand): fly-ins (the obs
 from v_lo in [2, 5] to v_hi in [15, 40], the objects' from p_lo in [1.5, 6] over a span of
 [3, 20]), orbits (one radius in [3, 30], objects as for a fly-in) and near-horizon domains (the
 observer from 1 + [0.05, 0.3] to [2, 4], the objects from 1.05 to [5, 15]). For each, the scene
-table `renderer.scene_table` builds (a viewer slice for an orbit, else a slab with its split
+table `bhlut.domain` chooses (a viewer slice for an orbit, else a slab with its split
 searched and order 1's warps scanned on the domain's training samples) at 4 MB an order for
 the domains with v >= 2 and at 16 MB near the horizon, both orders. Its psi error against the
 float64 solver over held-out samples of the domain (seed 7, never seen by a search or an
@@ -67,14 +67,14 @@ def main(argv=None) -> int:
     ap.add_argument("--orbits", type=int, default=2)
     ap.add_argument("--near", type=int, default=2)
     args = ap.parse_args(argv)
-    from renderer import scene_table
+    from bhlut import domain
 
     rows = []
     for name, kind, viewer, vertex, mb in draw_domains(args.seed, args.fly_ins, args.orbits,
                                                        args.near):
-        dom = scene_table.Domain(viewer, vertex, (1, 2))
+        dom = domain.Domain(viewer, vertex, (1, 2))
         t0 = time.perf_counter()
-        layers = scene_table.scene_layers(scene_table.default_layers(mb << 20, (1, 2)), dom)
+        layers = domain.scene_layers(domain.default_layers(mb << 20, (1, 2)), dom)
         table = build_layers(layers, progress=False)
         secs = time.perf_counter() - t0
         box = accuracy.Box(viewer, vertex)

@@ -2,14 +2,14 @@
 the demo scene's own.
 
 For each domain (viewer radii, vertex radii) and memory (4, 16, 64 MB an order): the general 3D
-table on the shipped meshes, and the scene table `renderer.scene_table` builds for it (a viewer
+table on the shipped meshes, and the scene table `bhlut.domain` chooses for it (a viewer
 slice for a single radius, else a slab over the viewer range of the same memory, its split
 searched and order 1's warps scanned on training samples of the domain). Errors: psi against
 the float64
 solver over held-out samples of the domain (v, p log-uniform, theta uniform; seed 7, never
 seen by an optimiser), max and mean, and the max raised by a local ascent from the 32 worst
 (`bhlut.accuracy.ascend`); build seconds (the scene table's on an empty store: the slab search
-with its warp scan, `renderer.scene_table.search_slab`, and the build).
+with its warp scan, `bhlut.domain.search_slab`, and the build).
 Writes benchmarks/results/scene_tables.{json,md,png}.
 Usage: python benchmarks/scene_tables.py [--sizes 4,16,64] [--samples 200000]
 """
@@ -60,21 +60,21 @@ def main(argv=None) -> int:
     ap.add_argument("--samples", type=int, default=200_000)
     ap.add_argument("--orders", default="1,2")
     args = ap.parse_args(argv)
-    from renderer import scene_table
+    from bhlut import domain
 
     sizes = [int(x) for x in args.sizes.split(",")]
     orders = tuple(int(o) for o in args.orders.split(","))
     rows, general = [], {}
     for mb in sizes:
         t0 = time.perf_counter()
-        general[mb] = (build_layers(scene_table.default_layers(mb << 20, orders),
+        general[mb] = (build_layers(domain.default_layers(mb << 20, orders),
                                     progress=False), time.perf_counter() - t0)
         for name, (viewer, vertex) in DOMAINS.items():
-            dom = scene_table.Domain(viewer, vertex, orders)
+            dom = domain.Domain(viewer, vertex, orders)
             with fresh_store():   # what a user waits for the first time: search and build
                 t0 = time.perf_counter()
-                scene = build_layers(scene_table.scene_layers(
-                    scene_table.default_layers(mb << 20, orders), dom), progress=False)
+                scene = build_layers(domain.scene_layers(
+                    domain.default_layers(mb << 20, orders), dom), progress=False)
                 secs = time.perf_counter() - t0
             box = accuracy.Box(viewer, vertex)
             for order in orders:

@@ -29,7 +29,7 @@ from test_sky import closed_sweep, region  # noqa: E402
 import jax.numpy as jnp  # noqa: E402
 from scipy.optimize import minimize  # noqa: E402
 
-from bhlut import sky  # noqa: E402
+from bhlut import sky_table as sky  # noqa: E402
 from bhlut.constants import SKY_NV, SKY_NX, SKY_STEPS  # noqa: E402
 
 BANDS = [(1.001, 1.01), (1.01, 1.5), (1.5, 3.0), (3.0, 10.0), (10.0, 100.0), (100.0, 1000.0)]
@@ -65,13 +65,13 @@ def local_search(tab, v, psi, worst):
 
 def background_fps(frames=20):
     from bhlut import store
-    from renderer import scene_table
+    from bhlut import domain
     from renderer.camera import looking_at
     from renderer.pipeline import Renderer
     from renderer.sky import Sky
 
     size = (800, 600)
-    r = Renderer(store.table(scene_table.default_layers(), quiet=True), size)
+    r = Renderer(store.table(domain.default_layers(), quiet=True), size)
     cam = looking_at((0.0, 2.0, -25.0), fov_deg=40.0, size=size)
     h, w = 512, 1024
     yy, xx = np.mgrid[0:h, 0:w]

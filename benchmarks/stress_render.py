@@ -31,11 +31,12 @@ def peak_mb() -> float:
 
 def main():
     from bhlut import store
-    from renderer import models, scene_table
+    from bhlut import domain
+    from renderer import models
     from renderer.camera import looking_at
     from renderer.pipeline import DrawItem, Renderer
 
-    table = store.table(scene_table.default_layers(), quiet=True)
+    table = store.table(domain.default_layers(), quiet=True)
     size = (800, 600)
     r = Renderer(table, size)
     rss = {"table loaded": peak_mb()}

@@ -78,16 +78,16 @@ def _cmd_export(args) -> int:
     check_target(args.out)   # (before the build: an unwritable path fails at once)
     protocol = "paper"
     if args.scene is not None:
-        # a table for a scene's domain (renderer.scene_table): a viewer slice for a static
-        # observer, a slab over a moving one's radii; errors over the domain's samples
+        # a table for a scene's domain (bhlut.domain): a viewer slice for a static observer,
+        # a slab over a moving one's radii; errors over the domain's samples
         from renderer import scene as scene_mod, scene_table
 
+        from .domain import default_layers, scene_layers
+
         sc = scene_mod.load(args.scene)
-        sc.orders, sc.table_memory = orders, memory
-        dom = scene_table.domain(sc)
+        dom = scene_table.domain(sc, orders=orders)
         _check_has_objects(sc, args.scene)
-        base = scene_table.default_layers(memory, dom.orders)
-        layers = scene_table.scene_layers(base, dom)
+        layers = scene_layers(default_layers(memory, dom.orders), dom)
         if args.mesh is not None:   # a mesh tuned for the scene (bhlut optimize --scene)
             from .meshfile import load_mesh
 
@@ -157,14 +157,14 @@ def _cmd_optimize(args) -> int:
     viewer, protocol = FULL_VIEWER, "paper"
     if args.scene is not None:
         # the mesh of a moving observer's scene table: a slab over its radii, tuned on
-        # samples of its domain (renderer.scene_table)
+        # samples of its domain (bhlut.domain)
         from renderer import scene as scene_mod, scene_table
 
+        from .domain import scene_layers
         from .table import Layer
 
         sc = scene_mod.load(args.scene)
-        sc.orders, sc.table_memory = (args.order,), memory
-        dom = scene_table.domain(sc)
+        dom = scene_table.domain(sc, orders=(args.order,))
         _check_has_objects(sc, args.scene)
         if dom.static:
             raise ValueError(f"--scene {args.scene}: a static observer renders from a viewer "
@@ -173,7 +173,7 @@ def _cmd_optimize(args) -> int:
         if args.order not in dom.orders:
             raise ValueError(f"--scene {args.scene}: order {args.order}'s images cannot reach "
                              "the screen, so its table is not built")
-        lay = scene_table.scene_layers([Layer.of(args.order, grid, params)], dom)[0]
+        lay = scene_layers([Layer.of(args.order, grid, params)], dom)[0]
         grid, params, viewer = lay.grid, lay.params, lay.viewer
         protocol = accuracy.Box(dom.viewer, dom.vertex)
     print(f"optimising the order-{args.order} mesh for {args.memory} (grid {tuple(grid)}, "

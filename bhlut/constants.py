@@ -17,7 +17,7 @@ PHOTON_SPHERE = 1.5   # radius of the circular photon orbit
 B_CRIT = 1.5 * math.sqrt(3.0)   # critical impact parameter 3 sqrt(3) / 2
 NODE_BYTES = 16       # one RGBA32F texel (psi minus a base, gamma, d, e)
 
-# The lensed sky (bhlut.sky): its table's grid over log(v - 1) and over x = log(psi - psi_c)
+# The lensed sky (bhlut.sky_table): its table's grid over log(v - 1) and over x = log(psi - psi_c)
 SKY_NV = 256          # viewer radii, V_LO to R_MAX
 SKY_NX = 1024         # angles from the shadow's edge: psi - psi_c from SKY_DPSI_LO to pi - psi_c
 SKY_DPSI_LO = 1e-6    # the table's nearest angle to the shadow's edge (closer: extrapolated)

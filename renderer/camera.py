@@ -17,6 +17,13 @@ import numpy as np
 from bhlut.constants import R_MAX, V_LO
 
 
+def perpendicular(n):
+    """Unit vectors (..., 3) perpendicular to the unit vectors n."""
+    a = np.where(np.abs(n[..., :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
+    a = a - (a * n).sum(-1, keepdims=True) * n
+    return a / np.linalg.norm(a, axis=-1, keepdims=True)
+
+
 def _unit(x, name):
     x = np.asarray(x, np.float64)
     n = float(np.linalg.norm(x))

@@ -11,8 +11,6 @@ from __future__ import annotations
 BUFFERS = {
     "stats": 0,          # a draw's statistics block (STATS_BLOCK), also its indirect commands
     "plain": 3,          # the plain list: index triangles drawn by the vertex stage alone
-    "tess": 4,           # the tessellation list
-    "levels": 5,         # the tessellation list's edge and inner levels
     "vimg": 6,           # per vertex: clip position, (direction, ok), (emission, shift)
     "class": 10,         # per triangle: the list it goes to (LISTS)
     "blocks": 11,        # per block of BLOCK triangles: its lists' counts, then offsets

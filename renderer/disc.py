@@ -27,7 +27,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .colour import T_MAX, T_MIN, blackbody_rgb
-from .model import Model, make, merge
+from .triangle_model import Model, make, merge
 
 ISCO = 3.0
 PROFILES = ("novikov-thorne", "power")

@@ -8,7 +8,7 @@ import moderngl
 import numpy as np
 
 from . import colour, contract
-from .model import outward
+from .triangle_model import outward
 
 BIND, IMAGE, TEX = contract.BUFFERS, contract.IMAGES, contract.TEXTURES
 SUB_VERTEX_BYTES, SUB_TRIANGLE_BYTES = 48, 12   # a generated vertex (3 vec4), index triangle
@@ -53,10 +53,11 @@ def edge_lists(faces) -> tuple:
 class GpuModel:
     """A triangle model's vertex and index buffers, its edge lists, and per ray order the
     classifier's
-    outputs (plain and tessellation lists, edge levels, vertex images, edge depths) and the
+    outputs (plain and polar lists, edge levels, vertex images, edge depths, the compute
+    tessellator's generated triangles) and the
     vertex arrays drawing them."""
 
-    PER_ORDER = ("plain", "tess", "levels", "vimg", "marks", "blocks",
+    PER_ORDER = ("plain", "vimg", "marks", "blocks",
                  "levels_all", "polar", "polar_levels", "sub_verts", "sub_index",
                  "edge_fails", "vshade")
     # what the compute passes hand on as images (scene_classify.glsl: image unit, components,
@@ -98,13 +99,12 @@ class GpuModel:
                                                     np.zeros((size, comps), dtype))
                                  for o in renderer.orders})
         self.blocks_n = (n + contract.BLOCK - 1) // contract.BLOCK
-        sizes = {"plain": 12 * n, "tess": 12 * n, "levels": 16 * n, "vimg": 48 * self.vertices,
+        sizes = {"plain": 12 * n, "vimg": 48 * self.vertices,
                  "marks": 4 * n, "blocks": 24 * self.blocks_n,
                  "levels_all": 16 * n, "polar": 36 * n, "polar_levels": 16 * n,
                  "sub_verts": 0, "sub_index": 0, "edge_fails": 4 * self.edges,
                  "vshade": 16 * self.vertices}
-        self.compute_tess = renderer.tessellator == "compute"
-        start = SUB_START if self.compute_tess else 0
+        start = SUB_START
         self.sub_caps = {o: (start, start) for o in renderer.orders}   # vertices, triangles
         sizes["sub_verts"] = SUB_VERTEX_BYTES * start
         sizes["sub_index"] = SUB_TRIANGLE_BYTES * start
@@ -131,13 +131,11 @@ class GpuModel:
         ctx, progs = self._renderer.ctx, self._renderer.programs[o]
         if (o, "tess") in self.vaos:
             self.vaos[o, "tess"].release()
-        if self.compute_tess:   # a generated vertex's clip position, colour and facing
-            self.vaos[o, "tess"] = ctx.vertex_array(
-                progs["tess"], [(self.sub_verts[o], "4f 4f 1f 12x", "in_clip", "in_colour",
-                                 "in_facing")],
-                self.sub_index[o], index_element_size=4)
-        else:
-            self.vaos[o, "tess"] = ctx.vertex_array(progs["tess"], [self._fmt], self.tess[o])
+        # a generated vertex's clip position, colour and facing
+        self.vaos[o, "tess"] = ctx.vertex_array(
+            progs["tess"], [(self.sub_verts[o], "4f 4f 1f 12x", "in_clip", "in_colour",
+                             "in_facing")],
+            self.sub_index[o], index_element_size=4)
 
     def grow(self, order: int, vertices: int, triangles: int) -> bool:
         """Grow the compute tessellator's buffers of `order` to hold this many generated
@@ -160,8 +158,8 @@ class GpuModel:
         return True
 
     # the storage buffers of the compute passes: (contract name, attribute, per order)
-    CLASSIFY_BUFFERS = (("plain", "plain"), ("tess", "tess"), ("levels", "levels"),
-                        ("vimg", "vimg"), ("class", "marks"), ("blocks", "blocks"),
+    CLASSIFY_BUFFERS = (("plain", "plain"), ("vimg", "vimg"), ("class", "marks"),
+                        ("blocks", "blocks"),
                         ("levels_all", "levels_all"), ("polar", "polar"),
                         ("polar_levels", "polar_levels"), ("edge_fails", "edge_fails"),
                         ("vshade", "vshade"))

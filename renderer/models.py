@@ -17,7 +17,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .model import Model, make, merge
+from .triangle_model import Model, make, merge
 from .reader_3ds import load_3ds
 
 FILE_TYPES = (".obj", ".stl", ".ply", ".gltf", ".glb", ".3ds")

@@ -18,7 +18,7 @@ import time
 import moderngl
 import numpy as np
 
-from bhlut.sky import edge_split
+from bhlut.sky_table import edge_split
 
 from . import colour, contract, sky as sky_mod
 from .camera import Camera
@@ -26,7 +26,7 @@ from .frame import DrawItem, Frame, _PassTimer, mat3
 from .gl import create_context, flush, program_source, set_uniform
 from .gpu_model import GpuModel
 from .lookup_gpu import layer_defines, set_mesh_uniforms, upload_table
-from .programs import TESSELLATORS, _programs
+from .programs import _programs
 from .shadow import SHADOW_EDGE_POINTS, shadow_cos, shadow_polygons, shadow_scissor
 
 __all__ = ["DrawItem", "Frame", "Renderer"]   # (a frame's objects and result, renderer/frame.py)
@@ -56,17 +56,9 @@ class Renderer:
     the hole's shadow and the sky alone, no items)."""
 
     def __init__(self, table, size, *, orders=None, ctx=None, max_depth: int = MAX_DEPTH,
-                 tol_px: float = 1.0, cull: bool = True, all_tess: bool = False,
-                 sub_check: bool = True, tessellator: str = "compute", indirect: bool = True,
-                 polar: bool = True, cache=None, light_time: bool = False):
-        """`all_tess` sends every triangle through the tessellator and `sub_check=False`
-        skips the rule on generated triangles: both only to measure the alternatives
-        (benchmarks/render_fps.py), as are `tessellator="stages"` (the tessellation list
-        through GL's tessellation stages instead of the compute tessellator),
-        `tessellator="geometry"` (cut by a geometry shader, at most depth 3) and
-        `indirect=False` (the counts read back after the compute passes and the draws sized on
-        the host: the frame waits for the GPU once, where indirect draws never wait).
-        `polar=False` drops the primary-image triangles the axis pierces, as the paper does,
+                 tol_px: float = 1.0, cull: bool = True, polar: bool = True, cache=None,
+                 light_time: bool = False):
+        """`polar=False` drops the primary-image triangles the axis pierces, as the paper does,
         instead of drawing them as polar patches round the axis (bhlut_polar.glsl). `cache`:
         the store's folder for the sky table (default: the user's cache). `light_time=True`:
         each point of a moving object drawn where it was when its light left it (t_e = t - d,
@@ -81,11 +73,7 @@ class Renderer:
             raise ValueError(f"max_depth must be in [0, {MAX_DEPTH}], got {max_depth}")
         self.table = table
         ctx = self.ctx
-        if tessellator not in TESSELLATORS:
-            raise ValueError(f"tessellator must be one of {TESSELLATORS}, got {tessellator!r}")
-        self.tessellator = tessellator
-        self.indirect = bool(indirect)
-        self.programs = {o: _programs(ctx, tessellator, light_time, layer_defines(table, o))
+        self.programs = {o: _programs(ctx, light_time, layer_defines(table, o))
                          for o in self.orders}
         self.textures = {o: upload_table(ctx, table, o, linear=False) for o in self.orders}
         rgb, rng = colour.table()
@@ -98,9 +86,6 @@ class Renderer:
                 put(prog, "bhlut_max_depth", int(max_depth))
                 put(prog, "bhlut_tol_px", float(tol_px))
                 put(prog, "bhlut_cull", 1.0 if cull else 0.0)
-                put(prog, "bhlut_all_tess", 1.0 if all_tess else 0.0)
-                put(prog, "bhlut_sub_check", 1.0 if sub_check else 0.0)
-                put(prog, "bhlut_compute_tess", 1.0 if tessellator == "compute" else 0.0)
                 put(prog, "bhlut_polar_on", 1.0 if polar else 0.0)
                 put(prog, "bhlut_depth_log", float(np.log1p(D_MAX)))
                 put(prog, "bhlut_bb_log_range", rng)
@@ -310,16 +295,16 @@ class Renderer:
                         prog.run(group_x=(count + contract.GROUP - 1) // contract.GROUP
                                  if groups is None else groups)
                     ctx.memory_barrier()
-            if model.compute_tess:   # the compute tessellator, sized by pass 5 (indirect)
-                for k, b in model.sub_bindings(o).items():
-                    b.bind_to_storage_buffer(k)
-                model.sub_img[o].bind_to_image(IMAGE["sub"], read=True, write=True)
-                for k, at in ((7, SUB_VERTEX_GROUPS), (8, SUB_UNIT_GROUPS)):
-                    prog = progs[f"pass{k}"]
-                    set_object(prog, i)
-                    with timer(f"compute pass {k}"):
-                        prog.run_indirect(self.stats_buf, offset=s * stride + 4 * at)
-                        ctx.memory_barrier()
+            # the compute tessellator, sized by pass 5 (indirect)
+            for k, b in model.sub_bindings(o).items():
+                b.bind_to_storage_buffer(k)
+            model.sub_img[o].bind_to_image(IMAGE["sub"], read=True, write=True)
+            for k, at in ((7, SUB_VERTEX_GROUPS), (8, SUB_UNIT_GROUPS)):
+                prog = progs[f"pass{k}"]
+                set_object(prog, i)
+                with timer(f"compute pass {k}"):
+                    prog.run_indirect(self.stats_buf, offset=s * stride + 4 * at)
+                    ctx.memory_barrier()
         # The target cleared (the flat colour by the clear; the background pass then only
         # draws the shadow's box) after the compute passes: on llvmpipe the first pass's
         # barrier would otherwise wait for the clear's rasterisation, which now overlaps the
@@ -345,26 +330,19 @@ class Renderer:
         ctx.depth_func = "<"
         ctx.patch_vertices = 3
         per_slot = stride // COMMAND_BYTES
-        counts = None if self.indirect else \
-            np.frombuffer(self.stats_buf.read(), np.uint32).reshape(-1, stride // 4)
-        tess_mode = moderngl.PATCHES if self.tessellator == "stages" else moderngl.TRIANGLES
         for s, (o, i) in enumerate(slots):
             progs, model = self.programs[o], items[i].model
             self.textures[o].use(TEX["table"])
             self.stats_buf.bind_to_storage_buffer(BIND["stats"], offset=s * stride, size=stride)
-            model.levels[o].bind_to_storage_buffer(BIND["levels"])
             model.polar_levels[o].bind_to_storage_buffer(BIND["polar_levels"])
             for kind, mode, cmd in (("plain", moderngl.TRIANGLES, CMD_PLAIN),
-                                    ("tess", tess_mode, CMD_TESS),
+                                    ("tess", moderngl.TRIANGLES, CMD_TESS),
                                     ("polar", moderngl.PATCHES, CMD_POLAR)):
                 set_object(progs[kind], i)
                 with timer(f"draw {kind} (order {o})"):
-                    if counts is None:
-                        model.vaos[o, kind].render_indirect(
-                            self.stats_buf, mode, count=1,
-                            first=s * per_slot + 4 * cmd // COMMAND_BYTES)
-                    elif counts[s, cmd]:
-                        model.vaos[o, kind].render(mode, vertices=int(counts[s, cmd]))
+                    model.vaos[o, kind].render_indirect(
+                        self.stats_buf, mode, count=1,
+                        first=s * per_slot + 4 * cmd // COMMAND_BYTES)
             if s + 1 < len(slots) and slots[s + 1][0] != o:
                 # an order's draws handed to the rasteriser while the next order's are binned
                 # (interleaved in one process: the shuttle-like row 1.14x, Apollo-like 1.04x)
@@ -405,13 +383,13 @@ class Renderer:
         if err != "GL_NO_ERROR":
             raise RuntimeError(f"OpenGL error while rendering: {err}")
         totals = {}
-        if stats or any(it.model.compute_tess for it in items):   # after the frame: no wait
+        if items or stats:   # after the frame: no wait
             counts = np.frombuffer(self.stats_buf.read(), np.uint32).reshape(-1, stride // 4)
             counts = counts[:len(slots)].astype(np.int64)
             # the compute tessellator's buffers too small: grown, and the frame drawn again
             grown = [items[i].model.grow(o, counts[s, SUB_NEED_VERTICES],
                                          counts[s, SUB_NEED_TRIANGLES])
-                     for s, (o, i) in enumerate(slots) if items[i].model.compute_tess]
+                     for s, (o, i) in enumerate(slots)]
             if any(grown):
                 return self.render(camera, items, **options)
             # the list sizes are the draw commands' index counts (scene_classify.glsl)

@@ -1,19 +1,16 @@
 """The GL programs of one ray order: the classifier's compute passes, the compute
-tessellator's, and the draws of the plain, tessellation and polar lists; each stage's source is
-its shader file with its includes (`renderer.gl.program_source`)."""
+tessellator's, and the draws of the plain list, the tessellator's triangles and the polar
+list; each stage's source is its shader file with its includes
+(`renderer.gl.program_source`)."""
 
 from __future__ import annotations
 
 from .gl import program_source
 from .gpu_model import SUB_PER, TEX_WIDTH
 
-TESSELLATORS = ("compute", "stages", "geometry")
-
-
-def _programs(ctx, tessellator: str = "compute", light_time: bool = False,
-              layer: tuple = ()) -> dict:
+def _programs(ctx, light_time: bool = False, layer: tuple = ()) -> dict:
     """The programs of one ray order: the compute passes (1-6 classify, 7-8 the compute
-    tessellator), and the draws: "plain", "polar" and the tessellation list's "tess".
+    tessellator), and the draws: "plain", "polar" and the generated triangles' "tess".
     `layer`: the order's table layer compiled in (`lookup_gpu.layer_defines`)."""
     extra = (*layer, *(("BHLUT_LIGHT_TIME 1",) if light_time else ()))
 
@@ -21,16 +18,7 @@ def _programs(ctx, tessellator: str = "compute", light_time: bool = False,
         return program_source(name, *defines, *extra)
 
     frag = src("scene_frag.glsl")
-    if tessellator == "compute":
-        tess = ctx.program(vertex_shader=src("scene_sub_vert.glsl"), fragment_shader=frag)
-    elif tessellator == "stages":
-        tess = ctx.program(vertex_shader=src("scene_vert.glsl"),
-                           tess_control_shader=src("scene_tesc.glsl"),
-                           tess_evaluation_shader=src("scene_tese.glsl"),
-                           geometry_shader=src("scene_geom.glsl"), fragment_shader=frag)
-    else:
-        tess = ctx.program(vertex_shader=src("scene_vert.glsl"),
-                           geometry_shader=src("scene_gs_tess.glsl"), fragment_shader=frag)
+    tess = ctx.program(vertex_shader=src("scene_sub_vert.glsl"), fragment_shader=frag)
     progs = {
         "plain": ctx.program(vertex_shader=program_source("scene_vert.glsl", "BHLUT_PLAIN 1",
                                                           *extra),
@@ -45,7 +33,7 @@ def _programs(ctx, tessellator: str = "compute", light_time: bool = False,
         progs[f"pass{k}"] = ctx.compute_shader(src(
             "scene_classify.glsl", f"BHLUT_PASS {str(k)[0]}", f"BHLUT_SUB_PER {SUB_PER}",
             f"BHLUT_TEX_WIDTH {TEX_WIDTH}", *search))
-    for k in (7, 8) if tessellator == "compute" else ():
+    for k in (7, 8):
         progs[f"pass{k}"] = ctx.compute_shader(src(
             "scene_subdivide.glsl", f"BHLUT_PASS {k}", f"BHLUT_SUB_PER {SUB_PER}",
             f"BHLUT_TEX_WIDTH {TEX_WIDTH}"))

@@ -15,7 +15,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .model import Model, make, merge
+from .triangle_model import Model, make, merge
 
 MAIN, EDITOR, OBJECT, TRIMESH = 0x4D4D, 0x3D3D, 0x4000, 0x4100
 VERTICES, FACES, FACE_MATERIAL = 0x4110, 0x4120, 0x4130

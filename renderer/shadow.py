@@ -10,8 +10,7 @@ import numpy as np
 
 from bhlut.geodesic import shadow_psi
 
-from .camera import Camera
-from .project import perpendicular
+from .camera import Camera, perpendicular
 
 
 def shadow_cos(camera: Camera) -> float:

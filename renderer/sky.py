@@ -1,5 +1,5 @@
 """The sky behind the scene: which backdrop (`Sky`), its image, and the sky table it is seen
-through (`bhlut.sky`, kept in the store).
+through (`bhlut.sky_table`, kept in the store).
 
 Kinds: "none" (the flat background colour), "grid" (lines of latitude and longitude every
 15 deg of the world's axes, z up: the clearest picture of the lensing; the equator yellow, the
@@ -13,7 +13,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from bhlut import sky as sky_table, store
+from bhlut import sky_table, store
 
 KINDS = ("none", "grid", "stars", "image")
 

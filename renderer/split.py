@@ -19,7 +19,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from .model import Model
+from .triangle_model import Model
 
 K = 0.5            # largest edge length over its distance from the hole
 FLOOR = 1.0        # distances below this count as this (the horizon's radius)

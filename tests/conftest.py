@@ -55,9 +55,9 @@ def render_cache(tmp_path_factory):
 def render_table(render_cache):
     """The renderer's default 3D table (4 MB an order, the shipped meshes), built once."""
     from bhlut import store
-    from renderer import scene_table
+    from bhlut import domain
 
-    return store.table(scene_table.default_layers(), quiet=True, folder=render_cache)
+    return store.table(domain.default_layers(), quiet=True, folder=render_cache)
 
 
 @pytest.fixture(scope="session")

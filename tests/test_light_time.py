@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from renderer.model import Model
+from renderer.triangle_model import Model
 
 
 def face_cube() -> Model:

@@ -125,6 +125,7 @@ def test_moving_observer_gets_a_slab_covering_its_domain(tmp_path, monkeypatch):
     lookup clamped to a range that missed an edge would be off by degrees there); a table file
     that does not cover the domain is refused, naming the radii."""
     import bhlut
+    from bhlut import domain
 
     monkeypatch.setenv("BHLUT_CACHE_DIR", str(tmp_path))
     doc = {"fall": {"from": 30, "end": 2.0}}
@@ -135,7 +136,7 @@ def test_moving_observer_gets_a_slab_covering_its_domain(tmp_path, monkeypatch):
     assert table.shape == "slab" and lay.viewer[0] <= 2.0 and lay.viewer[1] >= 30.0
     rng = np.random.default_rng(4)
     p, t = np.exp(rng.uniform(np.log(5.0), np.log(9.0), 400)), rng.uniform(0, np.pi, 400)
-    full = bhlut.build_layers(scene_table.default_layers(256 << 10, (1,)), progress=False)
+    full = bhlut.build_layers(domain.default_layers(256 << 10, (1,)), progress=False)
     for v in (2.0, 30.0):
         ref = np.asarray(bhlut.solve(v, p, t, order=1, dtype="float64", steps=128).psi)
         err = [np.max(np.abs(np.asarray(tab.sample(np.full(400, v), p, t, 1)[0]) - ref))

@@ -15,7 +15,8 @@ import pytest
 from scipy.integrate import solve_ivp
 from scipy.ndimage import binary_dilation
 
-from renderer import models, project, scene as scene_mod
+import project
+from renderer import models, scene as scene_mod
 from renderer.camera import Camera, looking_at
 from renderer.gpu_model import edge_lists
 from renderer.pipeline import DrawItem, Renderer
@@ -213,7 +214,7 @@ def test_far_model_matches_flat_perspective(gl, renderers, viewer, look):
 
 # ---------------------------------------------------------------- GLSL against host twins
 def test_glsl_projection_matches_host_twin(gl, renderers, render_table):
-    """bhlut_image (GLSL, compute pass 1) against renderer.project.image (Table.sample):
+    """bhlut_image (GLSL, compute pass 1) against project.image (tests/project.py, Table.sample):
     pixel positions within 0.02 px for points all round the hole, next to the horizon and out to
     r = 1e5, both orders (float32 rounding of the same formulas; 0.02 px = 0.0015 deg)."""
     size = (640, 480)
@@ -249,7 +250,7 @@ def test_glsl_projection_matches_host_twin(gl, renderers, render_table):
 
 
 def host_edge_depth(table, order, cam, A, B, max_depth=6, tol=1.0):
-    """The paper's edge rule on the host (renderer.project), all edges at once."""
+    """The paper's edge rule on the host (tests/project.py), all edges at once."""
     depth = np.full(len(A), max_depth + 1)
     open_ = np.ones(len(A), bool)
     for k in range(max_depth + 1):
@@ -701,16 +702,15 @@ def arcs_scene(r, size):
     return cam, [DrawItem(mesh, place((3 * np.cos(a), 3 * np.sin(a), 0.0), 0.5))]
 
 
-@pytest.mark.parametrize("tessellator", ["compute"])
-def test_tessellated_arcs_have_no_cracks(renderers, tessellator):
+def test_tessellated_arcs_have_no_cracks(renderers):
     """The arc of a sphere near alignment, 800x600: no background pixel inside the lit image
     (a hole of the filled mask). The arc is simply connected, so a hole is a crack between
     patches: with generated edges on a patch's boundary cut (and the neighbour's not), the
-    compute tessellator opened 6 such pixels here, the tessellation stages' geometry stage 3."""
+    compute tessellator opens 6 such pixels here."""
     from scipy.ndimage import binary_fill_holes
 
     size = (800, 600)
-    r = renderers(size, tessellator=tessellator)
+    r = renderers(size)
     cam, items = arcs_scene(r, size)
     frame = r.render(cam, items, background=(0.0, 0.0, 1.0), stats=True)
     assert frame.stats["tessellated"] > 100 and frame.stats["sub_cut"] > 0

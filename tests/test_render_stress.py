@@ -10,7 +10,7 @@ import pytest
 from scipy.ndimage import binary_erosion
 
 from reference import sphere_on_axis_image
-from renderer import model as model_mod, models
+from renderer import models, triangle_model as model_mod
 from renderer.camera import looking_at
 from renderer.pipeline import DrawItem
 from renderer.split import split_large

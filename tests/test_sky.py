@@ -1,4 +1,4 @@
-"""The lensed sky (bhlut.sky, renderer/sky.py, bhlut_sky.glsl): the swept angle against the
+"""The lensed sky (bhlut.sky_table, renderer/sky.py, bhlut_sky.glsl): the swept angle against the
 elliptic-integral closed form (tests/reference.py: Carlson R_F, shares no code with bhlut) and
 the weak-field deflection; the table's lookup over the target region; the GLSL lookup against
 its host twin; the sky drawn (stars stay points, the grid's lines where they belong); scene
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 from scipy.ndimage import binary_dilation, label
 
-from bhlut import sky
+from bhlut import sky_table as sky
 from reference import cubic_roots, sweep_between
 
 
@@ -91,7 +91,7 @@ def test_glsl_sky_lookup_matches_host_twin(gl, table):
     formulas, within 1e-4 rad, 0.3 of the 0.02-deg target (measured 4e-5 rad: llvmpipe's log
     and the rounding of the texel coordinates, times the sweep's slope of up to 0.03 rad a
     column next to the edge)."""
-    from bhlut.sky import edge_split
+    from bhlut.sky_table import edge_split
     from renderer.gl import header, shader_source
 
     v, psi = region(2000, 13)

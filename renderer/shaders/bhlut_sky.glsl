@@ -1,7 +1,7 @@
 // bhlut sky lookup: the angle an escaping ray sweeps round the hole, from the sky table
-// (bhlut/sky.py, a 2D R32F texture: rows log(v - 1), columns x = log(psi - psi_c)), by manual
+// (bhlut/sky_table.py, a 2D R32F texture: rows log(v - 1), columns x = log(psi - psi_c)), by manual
 // bilinear interpolation of texel values (texelFetch: the hardware's 8-bit weights would cost
-// accuracy). Twin of bhlut.sky.coords and SkyTable.sample (tested to agree).
+// accuracy). Twin of bhlut.sky_table.coords and SkyTable.sample (tested to agree).
 //
 // beta = pi - psi is the ray's angle from the viewer's outward radial direction; the shadow's
 // edge pi - psi_c comes from the host in float64 as two float32 parts (hi, lo), and the

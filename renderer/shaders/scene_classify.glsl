@@ -58,8 +58,6 @@ uvec3 bhlut_face(uint t) {
 }
 #if BHLUT_PASS == 6
 layout(std430, binding = BHLUT_BIND_PLAIN) writeonly buffer BhlutPlain { uint bhlut_plain[]; };
-layout(std430, binding = BHLUT_BIND_TESS) writeonly buffer BhlutTess { uint bhlut_tess[]; };
-layout(std430, binding = BHLUT_BIND_LEVELS) writeonly buffer BhlutLevels { vec4 bhlut_levels[]; };
 #endif
 layout(std430, binding = BHLUT_BIND_VIMG) buffer BhlutVimg { vec4 bhlut_vimg[]; };  // clip, (dir, ok), (emit, shift)
 layout(std430, binding = BHLUT_BIND_CLASS) buffer BhlutClass { uint bhlut_class[]; };   // a triangle's list
@@ -95,13 +93,10 @@ const uint BHLUT_V_SIDES = 1920u;   // strictly on the + / - side of the planes 
 uniform mat4 bhlut_model;
 uniform uint bhlut_count;     // vertices, edges or triangles of the pass
 uniform float bhlut_cull;     // 1: cull triangles wholly outside the view
-uniform float bhlut_all_tess; // 1: every drawn triangle through the tessellator (for comparison)
-uniform float bhlut_sub_check; // 1: generated triangles near the axis checked by the rule again
-uniform float bhlut_compute_tess;  // 1: the compute tessellator draws the tessellation list
 uniform uint bhlut_sub_vcap;  // its buffers' capacity: vertices and index triangles
 uniform uint bhlut_sub_tcap;
 // a tessellated triangle closer to the axis than this many times its size has its generated
-// triangles checked by the geometry stage
+// triangles checked by the edge rule again (scene_subdivide_triangles.glsl)
 const float BHLUT_NEAR_AXIS = 16.0;
 
 vec3 bhlut_vertex(uint i) {
@@ -198,7 +193,7 @@ void main() {
     // facing, which scene_frag.glsl discards where negative) facing away at all three corners:
     // a plain triangle that would draw nothing.
     bool unseen = bhlut_cull > 0.5 && (all3 & (BHLUT_V_OUT | BHLUT_V_BACK)) != 0u;
-    if (kmax == 0 && bhlut_all_tess < 0.5 && (all3 & BHLUT_V_SIDES) != 0u) {
+    if (kmax == 0 && (all3 & BHLUT_V_SIDES) != 0u) {
         // (the common case: straight edges and clear of the axis, no position needed)
         bhlut_class[t] = unseen ? BHLUT_CULLED : BHLUT_PLAIN_LIST;
         return;
@@ -220,12 +215,12 @@ void main() {
         bhlut_class[t] = BHLUT_DROPPED;
         return;
     }
-    if (kmax == 0 && bhlut_all_tess < 0.5) {
+    if (kmax == 0) {
         bhlut_class[t] = unseen ? BHLUT_CULLED : BHLUT_PLAIN_LIST;
         return;
     }
     // Near the axis the map bends faster inside a triangle than along its edges: only there
-    // does the geometry stage check the generated triangles (inner level stored negative).
+    // does the compute tessellator check the generated triangles (inner level stored negative).
     float size = max(length(A - B), max(length(B - C), length(C - A)));
     vec3 Q[7] = vec3[7](A, B, C, 0.5 * (A + B), 0.5 * (B + C), 0.5 * (C + A), (A + B + C) / 3.0);
     float near = 1e30;
@@ -234,7 +229,7 @@ void main() {
         if (bhlut_order == 2) near = min(near, bhlut_ray_distance(Q[q], axis));
     }
     bhlut_class[t] = BHLUT_TESS_LIST;
-    bool check = bhlut_sub_check > 0.5 && near < BHLUT_NEAR_AXIS * size;
+    bool check = near < BHLUT_NEAR_AXIS * size;
     float inner = float(1 << kmax) * (check ? -1.0 : 1.0);
     bhlut_levels_all[t] = vec4(float(1 << k0), float(1 << k1), float(1 << k2), inner);
 #endif

@@ -1,7 +1,7 @@
 // Passes 4-6 of the classifier (scene_classify.glsl): the lists compacted in triangle order
 // (4: marks counted per block of BHLUT_BLOCK triangles, 5: the blocks' offsets and the draw
-// counts, 6: each block's triangles written at their offsets), and with the compute
-// tessellator its output laid out in the same order.
+// counts, 6: each block's triangles written at their offsets), and the compute
+// tessellator's output laid out in the same order.
 uint bhlut_sat_add(uint a, uint b) {   // sums of sizes saturate instead of wrapping
     uint c = a + b;
     return c < a ? 0xFFFFFFFFu : c;
@@ -33,8 +33,8 @@ void bhlut_compact(uint t) {
         nc += m == BHLUT_CULLED ? 1u : 0u;
         nd += m == BHLUT_DROPPED ? 1u : 0u;
         // the largest edge depth: the inner level is 2^kmax (its sign: checked near the axis)
-        if (m == BHLUT_TESS_LIST) ds += uint(findMSB(uint(abs(bhlut_levels_all[k].w))));
-        if (m == BHLUT_TESS_LIST && bhlut_compute_tess > 0.5) {
+        if (m == BHLUT_TESS_LIST) {
+            ds += uint(findMSB(uint(abs(bhlut_levels_all[k].w))));
             uvec3 z = bhlut_sub_sizes(k);
             sizes = uvec3(bhlut_sat_add(sizes.x, z.x), bhlut_sat_add(sizes.y, z.y),
                           bhlut_sat_add(sizes.z, z.z));
@@ -78,14 +78,11 @@ void bhlut_compact(uint t) {
     n_tessellated = nt;
     sub_need_vertices = sizes.x;
     sub_need_triangles = sizes.y;
-    if (bhlut_compute_tess < 0.5) {
-        tess_cmd[0] = 3u * nt;
-        sizes = uvec3(0u);
-    } else if (sizes.x > bhlut_sub_vcap || sizes.y > bhlut_sub_tcap) {
+    if (sizes.x > bhlut_sub_vcap || sizes.y > bhlut_sub_tcap) {
         // too many for the buffers: not drawn (the host grows them and draws the frame again)
         sizes = uvec3(0u);
     }
-    if (bhlut_compute_tess > 0.5) tess_cmd[0] = 3u * sizes.y;
+    tess_cmd[0] = 3u * sizes.y;
     sub_units = sizes.z;
     n_sub_drawn = sizes.z;   // less those the rule drops (scene_subdivide.glsl)
     uint per = uint(BHLUT_GROUP * BHLUT_SUB_PER);   // (scene_subdivide.glsl: that many a workgroup)
@@ -119,19 +116,13 @@ void bhlut_compact(uint t) {
             bhlut_polar_levels[nq] = bhlut_levels_all[k];
             ++nq;
         } else {
-            if (bhlut_compute_tess > 0.5) {
-                imageStore(bhlut_patch_img, bhlut_texel(3u * nt), uvec4(i0, i1, i2, 0u));
-                imageStore(bhlut_patch_img, bhlut_texel(3u * nt + 1u),
-                           floatBitsToUint(bhlut_levels_all[k]));
-                imageStore(bhlut_patch_img, bhlut_texel(3u * nt + 2u), uvec4(base, 0u));
-                uvec3 z = bhlut_sub_sizes(k);
-                base = uvec3(bhlut_sat_add(base.x, z.x), bhlut_sat_add(base.y, z.y),
-                             bhlut_sat_add(base.z, z.z));
-            }
-            bhlut_tess[3u * nt] = i0;
-            bhlut_tess[3u * nt + 1u] = i1;
-            bhlut_tess[3u * nt + 2u] = i2;
-            bhlut_levels[nt] = bhlut_levels_all[k];
+            imageStore(bhlut_patch_img, bhlut_texel(3u * nt), uvec4(i0, i1, i2, 0u));
+            imageStore(bhlut_patch_img, bhlut_texel(3u * nt + 1u),
+                       floatBitsToUint(bhlut_levels_all[k]));
+            imageStore(bhlut_patch_img, bhlut_texel(3u * nt + 2u), uvec4(base, 0u));
+            uvec3 z = bhlut_sub_sizes(k);
+            base = uvec3(bhlut_sat_add(base.x, z.x), bhlut_sat_add(base.y, z.y),
+                         bhlut_sat_add(base.z, z.z));
             ++nt;
         }
     }

@@ -10,11 +10,11 @@
 // triangles squeezed to nothing there draw nothing). Edge points are found from the edge's ends
 // in the order of their vertex numbers, so both triangles along an edge compute them alike.
 // Near the axis (inner level stored negative) every generated triangle is checked again by
-// the edge rule, as the tessellation stages' geometry stage did (scene_geom.glsl): each of its
-// edges bending by 0.5-4 px (BHLUT_SUB_CUT) is cut in 2 at its midpoint (looked up once per generated edge, so
-// the triangles on both sides use the same point: no cracks) and the triangle drawn in 2, 3
-// or 4 parts (red-green refinement: 4 index triangles each, unused ones empty; the geometry
-// stage drew a fan from the centroid, a lookup more); beyond 4 px it is dropped.
+// the edge rule: each of its edges bending by 0.5-4 px (BHLUT_SUB_CUT) is cut in 2 at its
+// midpoint (looked up once per generated edge, so the triangles on both sides use the same
+// point: no cracks) and the triangle drawn in 2, 3 or 4 parts (red-green refinement: 4 index
+// triangles each, unused ones empty; no centroid, so no extra lookup); beyond 4 px it is
+// dropped.
 // Pass 7, one invocation a generated vertex: the point looked up, projected and shaded. Pass 8,
 // one a generated triangle: its index triangles (and near the axis the rule, and the extra
 // points' colours). The layout (offsets per list triangle) comes from passes 4-6, the
@@ -43,10 +43,9 @@ layout(std430, binding = BHLUT_BIND_SUB_INDEX) writeonly buffer BhlutSubIndex { 
 
 // A generated edge near the axis bending by this share of the rule's tolerance or more is cut
 // in 2. The uniform grid samples a patch more thinly than GL's tessellator (about 2/3 of its
-// points) and the cut adds no centroid, so cutting from 1 px (the geometry stage's threshold)
-// drew the sphere's thin secondary ring 2 px wide where the reference's is under 1
-// (tests/test_render_stress.py); the midpoints are looked up anyway, so cutting from 0.5 px
-// costs only the extra triangles.
+// points) and the cut adds no centroid, so cutting from the rule's 1 px draws the sphere's
+// thin secondary ring 2 px wide where the reference's is under 1 (tests/test_render_stress.py);
+// the midpoints are looked up anyway, so cutting from 0.5 px costs only the extra triangles.
 const float BHLUT_SUB_CUT = 0.5;
 
 uniform mat4 bhlut_model;

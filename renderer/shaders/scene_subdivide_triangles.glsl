@@ -28,7 +28,7 @@ void bhlut_generated_triangle(BhlutPatch T, uint g, inout uvec2 counts) {
         bhlut_sub_index[at + 2u] = c[2];
         return;
     }
-    // near the axis: the rule on each edge of the generated triangle (scene_geom.glsl's)
+    // near the axis: the rule on each edge of the generated triangle
     uint x = T.base.x + bhlut_grid_count(T.n);   // the generated edges' midpoints
     BhlutPoint p[3];
     for (int i = 0; i < 3; ++i)
@@ -59,7 +59,7 @@ void bhlut_generated_triangle(BhlutPatch T, uint g, inout uvec2 counts) {
         tri[2] = c[2];
     } else {
         counts.x += 1u;
-        // the cut edges' midpoints: colour and facing interpolated as the geometry stage did
+        // the cut edges' midpoints: colour and facing interpolated from the edge's ends
         // (the triangles on both sides of an edge write the same values)
         uint m[3];
         for (int i = 0; i < 3; ++i) {

@@ -1,8 +1,8 @@
 // Vertex stage: model to world and the vertex's image. Two variants: with BHLUT_PLAIN defined
 // (the plain list: triangles whose edges stay straight on screen) it takes the image and the
 // shading the first compute pass stored (scene_classify.glsl) as its attributes and feeds the
-// fragment stage; without it it looks the vertex up itself
-// and feeds the tessellation stages, which reuse the lookup at the triangle's corners.
+// fragment stage; without it it looks the vertex up itself and feeds the polar patches'
+// tessellation stages (scene_polar_tesc.glsl, scene_polar_tese.glsl).
 #include "bhlut_project.glsl"
 in vec3 in_pos;
 in vec3 in_normal;

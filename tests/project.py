@@ -1,7 +1,7 @@
-"""Where the viewer sees a point: the host-side twin of `bhlut_image` in
+"""Where the viewer sees a point: the tests' host-side twin of `bhlut_image` in
 renderer/shaders/bhlut_project.glsl (table lookup through `Table.sample`, the same float32
-path as the shader; the weak-field branch for far vertices of order 1). Used by the tests to
-check the shader and by tools that need image positions without drawing."""
+path as the shader; the weak-field branch for far vertices of order 1), the oracle the
+shader's projection and edge depths are checked against."""
 
 from __future__ import annotations
 
@@ -10,14 +10,8 @@ import numpy as np
 from bhlut.constants import B_WEAK, P_MAX, P_MIN
 from bhlut.geodesic import flat_psi
 
-from .observer import aberrate
-
-
-def perpendicular(n):
-    """Unit vectors (..., 3) perpendicular to the unit vectors n."""
-    a = np.where(np.abs(n[..., :1]) < 0.9, [[1.0, 0.0, 0.0]], [[0.0, 1.0, 0.0]])
-    a = a - (a * n).sum(-1, keepdims=True) * n
-    return a / np.linalg.norm(a, axis=-1, keepdims=True)
+from renderer.camera import perpendicular
+from renderer.observer import aberrate
 
 
 def _unit_or(x, fallback):

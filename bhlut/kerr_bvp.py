@@ -1,0 +1,195 @@
+"""The Kerr point-to-point problem: where a ZAMO at (r_o, theta_o) sees a point (r, theta,
+delta phi) round a hole of spin chi, for the direct image (order 1) and the first image round
+the hole (order 2).
+
+The unknowns of each ray are the screen direction in tangent-plane coordinates (x, y) =
+psi (cos xi, sin xi) about the direction of the hole (psi the angle from it, xi the azimuth
+from e_theta towards e_phi in the ZAMO's frame; regular at psi = 0, where the Einstein ring is)
+and the Mino span of the ray from the observer to the point. Newton's method (optimistix, a
+3 x 3 Jacobian per ray by forward differentiation through the RK4 ray) drives the traced ray's
+end onto the point in Cartesian form (`kerr.cartesian`, continuous through the poles). The
+orders are those of Schwarzschild continued in spin: each ray starts from the Schwarzschild
+solution (`bhlut.solve` in the plane of hole, observer and point) and is followed through a
+few spins up to chi, Newton's method at each.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optimistix as optx
+
+from . import kerr
+from .jit import jit
+
+
+class KerrSolution(NamedTuple):
+    """Per ray: `direction` (..., 3) the unit screen direction in the ZAMO's (e_r, e_theta,
+    e_phi) (towards the sky the light arrives from), `psi` and `xi` (radians: the angle from
+    the hole's direction -e_r and the azimuth from e_theta towards e_phi), `time` the
+    coordinate travel time from the point to the observer, `L` and `Q` the photon's constants
+    (E = 1), `ur` and `uth` its dr/dlambda and dtheta/dlambda at the point (their signs are
+    those of the photon's motion there), `e_obs` the photon's energy in the ZAMO's frame over
+    E, `span` the Mino span, `miss` the distance from the traced end to the point, and
+    `converged`."""
+
+    direction: jax.Array
+    psi: jax.Array
+    xi: jax.Array
+    time: jax.Array
+    L: jax.Array
+    Q: jax.Array
+    ur: jax.Array
+    uth: jax.Array
+    e_obs: jax.Array
+    span: jax.Array
+    miss: jax.Array
+    converged: jax.Array
+
+
+def screen_direction(x, y):
+    """The unit direction of tangent-plane coordinates (x, y): psi = |(x, y)| from -e_r."""
+    psi = jnp.sqrt(x * x + y * y)
+    small = psi < 1e-4
+    ps = jnp.where(small, 1.0, psi)
+    sinc = jnp.where(small, 1.0 - psi * psi / 6.0, jnp.sin(ps) / ps)
+    return jnp.stack([-jnp.cos(psi), x * sinc, y * sinc], -1)
+
+
+def _end(z, chi, r_o, theta_o, steps):
+    """The traced ray's end state, its constants and e_obs for unknowns z = (x, y, span)."""
+    n = screen_direction(z[..., 0], z[..., 1])
+    k, y0, e_loc = kerr.zamo_constants(chi, r_o, theta_o, n)
+    return kerr.trace(y0, k, z[..., 2], steps), k, e_loc
+
+
+def _residual(z, args):
+    chi, r_o, theta_o, target, steps = args
+    end, k, _ = _end(z, chi, r_o, theta_o, steps)
+    return kerr.cartesian(k.j, end.r, end.theta, end.phi) - target
+
+
+def _start(r_o, theta_o, r, theta, dphi, order: int, dtype):
+    """Schwarzschild's solution of the same positions: (x, y, span) per ray (float64 host
+    arrays; the ray in the plane of hole, observer and point, `bhlut.solve`)."""
+    from .bvp import solve
+
+    o = np.array([np.sin(theta_o), 0.0, np.cos(theta_o)])
+    e_th = np.array([np.cos(theta_o), 0.0, -np.sin(theta_o)])
+    e_ph = np.array([0.0, 1.0, 0.0])
+    ph = np.stack([np.sin(theta) * np.cos(dphi), np.sin(theta) * np.sin(dphi), np.cos(theta)], -1)
+    cos_sep = np.clip(ph @ o, -1.0, 1.0)
+    sep = np.arccos(cos_sep)
+    side = ph - cos_sep[..., None] * o
+    ns = np.linalg.norm(side, axis=-1)
+    side = np.where(ns[..., None] > 1e-12, side / np.where(ns > 0, ns, 1.0)[..., None], e_th)
+    sol = solve(np.broadcast_to(r_o, r.shape), r, sep, order=order, dtype="float64")
+    psi = np.asarray(sol.psi, np.float64)
+    s = 1.0 if order == 1 else -1.0
+    x, y = s * psi * (side @ e_th), s * psi * (side @ e_ph)
+    b = r_o * np.sin(psi) / math.sqrt(1.0 - 1.0 / r_o)
+    sweep = sep if order == 1 else 2.0 * np.pi - sep
+    radial = np.abs(1.0 / r - 1.0 / r_o)
+    span = np.where(b > 1e-9, sweep / np.where(b > 1e-9, b, 1.0), radial)
+    return np.stack([x, y, span], -1).astype(dtype)
+
+
+def validate(chi, r_o, theta_o, r, theta, dphi) -> None:
+    """ValueError naming the first value outside the problem's domain."""
+    if not (np.isfinite(chi) and 0.0 <= chi <= kerr.SPIN_MAX):
+        raise ValueError(f"spin chi must be in [0, {kerr.SPIN_MAX}], got chi={chi!r}")
+    rh = float(kerr.horizon(chi))
+    for name, x in (("r_o", r_o), ("theta_o", theta_o), ("r", r), ("theta", theta),
+                    ("dphi", dphi)):
+        a = np.asarray(x, np.float64)
+        if not np.all(np.isfinite(a)):
+            raise ValueError(f"{name} must be finite, got {name}={a[~np.isfinite(a)].flat[0]!r}")
+    for name, x in (("r_o", r_o), ("r", r)):
+        a = np.asarray(x, np.float64)
+        if np.any(a <= rh):
+            bad = a[a <= rh].flat[0]
+            what = "the observer" if name == "r_o" else "a vertex"
+            raise ValueError(f"{name}={bad!r}: {what} inside the horizon r+ = {rh:.6g} "
+                             f"(chi = {chi:g})")
+    for name, x in (("theta_o", theta_o), ("theta", theta)):
+        a = np.asarray(x, np.float64)
+        if np.any((a < 0) | (a > np.pi)):
+            bad = a[(a < 0) | (a > np.pi)].flat[0]
+            raise ValueError(f"{name} must be in [0, pi], got {name}={bad!r}")
+    t_o = float(np.asarray(theta_o))
+    if min(t_o, np.pi - t_o) < 1e-3:
+        raise ValueError(f"theta_o={t_o!r}: an observer on the spin axis is not supported "
+                         "(its frame's azimuth is undefined); take theta_o >= 1e-3")
+
+
+# spins the rays are continued through on the way to chi (shares of chi)
+CONTINUATION = (0.5, 0.8, 0.95, 1.0)
+
+
+def solve_kerr(chi: float, r_o: float, theta_o: float, r, theta, dphi, order: int = 1, *,
+               steps: int = 256, dtype="float64", newton_steps: int = 12,
+               throw: bool = True) -> KerrSolution:
+    """Solve the point-to-point problem for rays of one order (module doc).
+
+    **Arguments:**
+    - `chi`: the spin in [0, 0.999]; `r_o`, `theta_o`: the ZAMO's radius and polar angle
+      (radians, not on the axis).
+    - `r`, `theta`, `dphi`: the points' radii, polar angles and azimuths from the observer's
+      (radians), broadcast against each other.
+    - `order`: 1 (direct image) or 2 (the first image round the hole).
+    - `steps`: RK4 steps per ray; `dtype`: "float64" (default) or "float32".
+    - `newton_steps`: most Newton iterations at each spin of the continuation.
+    - `throw`: if True, input outside the domain raises `ValueError` naming the value (one
+      line); if False no check is made and such rays come back with `converged = False`.
+
+    **Returns:** a `KerrSolution`.
+    """
+    if order not in (1, 2):
+        raise ValueError(f"order must be 1 or 2, got order={order!r}")
+    if throw:
+        validate(chi, r_o, theta_o, r, theta, dphi)
+    dt = jnp.dtype(dtype)
+    if dt not in (jnp.float32, jnp.float64):
+        raise ValueError(f"dtype must be float32 or float64, got dtype={dtype!r}")
+    r, theta, dphi = np.broadcast_arrays(*(np.asarray(a, np.float64) for a in (r, theta, dphi)))
+    shape = r.shape
+    r, theta, dphi = (a.ravel() for a in (r, theta, dphi))
+    z0 = _start(float(r_o), float(theta_o), r, theta, dphi, order, np.float64)
+    ok_start = np.all(np.isfinite(z0), -1)
+    z0 = np.where(ok_start[:, None], z0, np.array([0.1, 0.0, 0.1]))
+    target = np.asarray(kerr.cartesian(spin_length64(chi), r, theta, dphi))
+    out = _solve(jnp.asarray(z0, dt), jnp.asarray(target, dt), jnp.asarray(chi, dt),
+                 jnp.asarray(r_o, dt), jnp.asarray(theta_o, dt), int(steps), int(newton_steps),
+                 tol=1e-11 if dt == jnp.float64 else 1e-5)
+    out = out._replace(converged=out.converged & jnp.asarray(ok_start))
+    return jax.tree_util.tree_map(lambda a: a.reshape(shape + a.shape[1:]), out)
+
+
+def spin_length64(chi):
+    return np.float64(chi) * kerr.M
+
+
+@jit(static_argnames=("steps", "newton_steps", "tol"))
+def _solve(z0, target, chi, r_o, theta_o, steps: int, newton_steps: int, tol: float):
+    solver = optx.Newton(rtol=tol, atol=tol)
+
+    def one(z, tgt, c):
+        sol = optx.root_find(_residual, solver, z, args=(c, r_o, theta_o, tgt, steps),
+                             max_steps=newton_steps, throw=False)
+        return sol.value
+
+    z = z0
+    for share in CONTINUATION:
+        z = jax.vmap(one, in_axes=(0, 0, None))(z, target, chi * share)
+    end, k, e_loc = _end(z, chi, r_o, theta_o, steps)
+    miss = jnp.linalg.norm(kerr.cartesian(k.j, end.r, end.theta, end.phi) - target, axis=-1)
+    scale = jnp.linalg.norm(target, axis=-1)
+    n = screen_direction(z[:, 0], z[:, 1])
+    psi = jnp.sqrt(z[:, 0] ** 2 + z[:, 1] ** 2)
+    converged = jnp.isfinite(miss) & (miss <= 100 * tol * (1.0 + scale)) & (z[:, 2] > 0)
+    return KerrSolution(n, psi, jnp.arctan2(z[:, 1], z[:, 0]), -end.t, k.L, k.Q, end.ur, end.uth,
+                        e_loc, z[:, 2], miss, converged)
