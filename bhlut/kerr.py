@@ -11,11 +11,13 @@ momentum L and Carter's constant Q moves, in Mino time lambda (d lambda = d tau 
     dphi/dlambda = j P / Delta - j + L / sin^2(theta),
     dt/dlambda = (r^2 + j^2) P / Delta - j (j sin^2(theta) - L).
 
-The square roots change sign at the radial and polar turning points; the state here carries
-the velocities dr/dlambda and dtheta/dlambda and integrates their derivatives R'(r) / 2 and
-Theta'(theta) / 2 instead, which are smooth through the turning points. R = (dr/dlambda)^2
-and Theta = (dtheta/dlambda)^2 hold along the ray (`constraints`: the null condition and
-Carter's constant, checked by the tests). With chi = 0 these are Schwarzschild's rays.
+The square roots change sign at the radial and polar turning points. The state here is
+u = 1/r and mu = cos(theta) with their velocities, integrated through their second-order
+equations, whose right-hand sides (`radial_u`, `polar`) are polynomials: smooth through the
+turning points, the poles and out to u = 0, where dr/dlambda grows like r^2 (with chi = 0 the
+radial one is Binet's equation). (du/dlambda)^2 = u^4 R and (dmu/dlambda)^2 = sin^2 Theta hold
+along the ray (`constraints`: the null condition and Carter's constant, checked by the tests).
+With chi = 0 these are Schwarzschild's rays.
 
 The observer is a ZAMO (zero angular momentum observer) at (r_o, theta_o): its local frame
 (e_r, e_theta, e_phi) gives a screen direction, and `constants` the ray's (L, Q) and its start
@@ -84,20 +86,49 @@ def metric(j, r, theta) -> Metric:
 
 
 class Ray(NamedTuple):
-    """A ray's state in Mino time: position (r, theta, phi, t) and the velocities
-    dr/dlambda, dtheta/dlambda."""
+    """A ray's state in Mino time: u = 1/r and w = du/dlambda; the angular point m (a unit
+    3-vector, the polar angle's cos its z) with its velocity dm, whose azimuth is phi less the
+    frame-dragging part phi_drag; and the coordinate time t."""
 
-    r: jax.Array
-    ur: jax.Array
-    theta: jax.Array
-    uth: jax.Array
-    phi: jax.Array
+    u: jax.Array
+    w: jax.Array
+    mx: jax.Array
+    my: jax.Array
+    mz: jax.Array
+    dmx: jax.Array
+    dmy: jax.Array
+    dmz: jax.Array
+    phi_drag: jax.Array
     t: jax.Array
+
+    @property
+    def m(self):
+        return jnp.stack([self.mx, self.my, self.mz], -1)
+
+    @property
+    def dm(self):
+        return jnp.stack([self.dmx, self.dmy, self.dmz], -1)
+
+    @property
+    def r(self):
+        return 1.0 / self.u
+
+    @property
+    def mu(self):
+        return self.m[..., 2]
+
+    @property
+    def theta(self):
+        return jnp.arccos(jnp.clip(self.mu, -1.0, 1.0))
+
+    @property
+    def phi(self):
+        return jnp.arctan2(self.m[..., 1], self.m[..., 0]) + self.phi_drag
 
 
 class Constants(NamedTuple):
-    """The spin length and a ray's constants of motion (E = 1): axial angular momentum L
-    and Carter's constant Q."""
+    """The spin length j (J / M) and a ray's constants of motion (E = 1): axial angular
+    momentum L and Carter's constant Q."""
 
     j: jax.Array
     L: jax.Array
@@ -105,7 +136,7 @@ class Constants(NamedTuple):
 
 
 def radial(k: Constants, r):
-    """R(r) and R'(r) / 2."""
+    """R(r) = P^2 - Delta K and R'(r) / 2, with P = r^2 + j^2 - j L, K = Q + (L - j)^2."""
     j, L, Q = k
     P = r * r + j * j - j * L
     K = Q + (L - j) ** 2
@@ -113,41 +144,67 @@ def radial(k: Constants, r):
     return P * P - delta * K, 2.0 * r * P - (r - M) * K
 
 
-def polar(k: Constants, theta):
-    """Theta(theta) and Theta'(theta) / 2."""
+def radial_u(k: Constants, u):
+    """In u = 1/r: U(u) = u^4 R(1/u) = (du/dlambda)^2 = (1 + A u^2)^2 - K (u^2 - 2 M u^3 +
+    j^2 u^4), A = j^2 - j L, and U'(u) / 2 (polynomials: regular at u -> 0 and at turning
+    points; with j = 0 this is Binet's equation, lambda = phi / b)."""
     j, L, Q = k
-    s, c = jnp.sin(theta), jnp.cos(theta)
-    s2 = s * s
-    return Q + j * j * c * c - L * L * c * c / s2, c * (L * L / (s2 * s) - j * j * s)
+    A = j * j - j * L
+    K = Q + (L - j) ** 2
+    u2 = u * u
+    B = 1.0 + A * u2
+    return B * B - K * u2 * (1.0 - 2.0 * M * u + j * j * u2), \
+        2.0 * A * u * B - K * u * (1.0 - 3.0 * M * u + 2.0 * j * j * u2)
+
+
+def polar(k: Constants, mu):
+    """In mu = cos(theta): Theta_mu(mu) = (dmu/dlambda)^2 = (Q + j^2 mu^2)(1 - mu^2) - L^2
+    mu^2 and Theta_mu'(mu) / 2."""
+    j, L, Q = k
+    m2 = mu * mu
+    return (Q + j * j * m2) * (1.0 - m2) - L * L * m2, \
+        mu * (j * j - Q - L * L) - 2.0 * j * j * m2 * mu
+
+
+def _dot(a, b):
+    return jnp.sum(a * b, -1)
 
 
 def rhs(y: Ray, k: Constants) -> Ray:
-    """d/dlambda of the state."""
+    """d/dlambda of the state. The angular motion in Mino time is that of a point on the unit
+    sphere in the potential -j^2 cos^2(theta) / 2 (Hamilton's equations of p_theta^2 / 2 +
+    L^2 / (2 sin^2) - j^2 cos^2 / 2 are the polar equation and dphi/dlambda = L / sin^2):
+    d^2m/dlambda^2 = j^2 m_z (z - m_z m) - |dm|^2 m, with no coordinate singularity at the
+    poles; the rest of dphi/dlambda, j P / Delta - j, depends on r alone."""
     j, L, _ = k
-    _, r_acc = radial(k, y.r)
-    _, th_acc = polar(k, y.theta)
-    s = jnp.sin(y.theta)
-    s2 = s * s
-    r2j2 = y.r * y.r + j * j
-    P = r2j2 - j * L
-    delta = y.r * y.r - 2.0 * M * y.r + j * j
-    return Ray(y.ur, r_acc, y.uth, th_acc, j * P / delta - j + L / s2,
-               r2j2 * P / delta - j * (j * s2 - L))
+    _, u_acc = radial_u(k, y.u)
+    z = y.mz
+    v2 = y.dmx * y.dmx + y.dmy * y.dmy + y.dmz * y.dmz
+    c = -(j * j * z * z + v2)          # d^2m/dlambda^2 = c m + j^2 z e_z
+    u2 = y.u * y.u
+    r2j2 = 1.0 + j * j * u2                  # (r^2 + j^2) / r^2
+    dl = 1.0 - 2.0 * M * y.u + j * j * u2    # Delta / r^2
+    P = r2j2 - j * L * u2                    # P / r^2
+    return Ray(y.w, u_acc, y.dmx, y.dmy, y.dmz, c * y.mx, c * y.my, c * z + j * j * z,
+               j * P / dl - j, r2j2 * P / (dl * u2) - j * (j * (1.0 - z * z) - L))
 
 
 def constraints(y: Ray, k: Constants):
-    """(dr/dlambda)^2 - R(r) and (dtheta/dlambda)^2 - Theta(theta): zero along a ray (the null
-    condition and Carter's constant)."""
-    R, _ = radial(k, y.r)
-    T, _ = polar(k, y.theta)
-    return y.ur * y.ur - R, y.uth * y.uth - T
+    """Along a ray, zero: (du/dlambda)^2 - U(u) (the null condition), |dm|^2 - (Q + L^2 +
+    j^2 m_z^2) (Carter's constant), (m x dm)_z - L (the axial angular momentum) and
+    |m|^2 - 1."""
+    U, _ = radial_u(k, y.u)
+    z = y.m[..., 2]
+    lz = y.m[..., 0] * y.dm[..., 1] - y.m[..., 1] * y.dm[..., 0]
+    return (y.w * y.w - U, _dot(y.dm, y.dm) - (k.Q + k.L * k.L + k.j * k.j * z * z),
+            lz - k.L, _dot(y.m, y.m) - 1.0)
 
 
 def zamo_constants(chi, r_o, theta_o, n):
     """A ray seen by the ZAMO at (r_o, theta_o) in the direction n = (n_r, n_theta, n_phi)
     (unit, its local frame; the ray arrives from there, its momentum along -n): its
-    constants (E = 1) and its start (r_o, dr/dlambda, theta_o, dtheta/dlambda, 0, 0), and the
-    ratio E_local / E of the photon's energy in the ZAMO's frame to its conserved energy."""
+    constants (E = 1), its start state at the observer (phi = t = 0), and the ratio
+    E_local / E of the photon's energy in the ZAMO's frame to its conserved energy."""
     j = spin_length(chi)
     g = metric(j, r_o, theta_o)
     rho = jnp.sqrt(g.big_a / g.sigma) * g.sin     # g_phiphi^(1/2)
@@ -159,8 +216,14 @@ def zamo_constants(chi, r_o, theta_o, n):
     Q = p_th * p_th + c * c * (L * L / (g.sin * g.sin) - j * j)
     k = Constants(jnp.broadcast_to(j, L.shape), L, Q)
     zero = jnp.zeros_like(L)
-    y0 = Ray(jnp.broadcast_to(r_o, L.shape) + zero, g.delta * p_r,
-             jnp.broadcast_to(theta_o, L.shape) + zero, p_th, zero, zero)
+    u_o = 1.0 / r_o
+    # dr/dlambda = Delta p_r, du = -u^2 dr; dtheta/dlambda = p_theta along e_theta, and
+    # sin(theta) dphi_L/dlambda = L / sin(theta) along e_phi
+    e_th = jnp.stack([c, 0.0 * c, -g.sin])
+    e_ph = jnp.array([0.0, 1.0, 0.0], dtype=e_th.dtype)
+    dm0 = p_th[..., None] * e_th + (L / g.sin)[..., None] * e_ph
+    y0 = Ray(u_o + zero, -u_o * u_o * g.delta * p_r, g.sin + zero, zero, c + zero,
+             dm0[..., 0], dm0[..., 1], dm0[..., 2], zero, zero)
     return k, y0, e_loc
 
 
@@ -181,12 +244,24 @@ def trace_path(y0: Ray, k: Constants, span, n: int) -> Ray:
     return jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), y0, ys)
 
 
-def cartesian(j, r, theta, phi):
-    """Boyer-Lindquist (r, theta, phi) as the Kerr-Schild-like Cartesian point
-    (sqrt(r^2 + j^2) sin(theta) cos(phi), sqrt(r^2 + j^2) sin(theta) sin(phi), r cos(theta)),
-    continuous through the poles."""
-    rho = jnp.sqrt(r * r + j * j) * jnp.sin(theta)
-    return jnp.stack([rho * jnp.cos(phi), rho * jnp.sin(phi), r * jnp.cos(theta)], -1)
+def cartesian(j, u, mu, phi):
+    """Boyer-Lindquist (r = 1/u, cos(theta) = mu, phi) as the Kerr-Schild-like Cartesian
+    point (sqrt(r^2 + j^2) sin(theta) cos(phi), sqrt(r^2 + j^2) sin(theta) sin(phi),
+    r cos(theta)), continuous through the poles."""
+    r = 1.0 / u
+    rho = jnp.sqrt((r * r + j * j) * jnp.maximum(1.0 - mu * mu, 0.0))
+    return jnp.stack([rho * jnp.cos(phi), rho * jnp.sin(phi), r * mu], -1)
+
+
+def ray_cartesian(j, y: Ray):
+    """A ray state's point as `cartesian` gives it, from m and phi_drag without an angle's
+    wrap: m's (x, y) scaled by sqrt(r^2 + j^2) / |m| and turned by phi_drag."""
+    r = 1.0 / y.u
+    nm = jnp.sqrt(_dot(y.m, y.m))
+    sc = jnp.sqrt(r * r + j * j) / nm
+    c, s = jnp.cos(y.phi_drag), jnp.sin(y.phi_drag)
+    x0, y0 = y.m[..., 0] * sc, y.m[..., 1] * sc
+    return jnp.stack([c * x0 - s * y0, s * x0 + c * y0, r * y.m[..., 2] / nm], -1)
 
 
 def shadow_edge(chi, r_o, theta_o, n: int = 256):
@@ -210,7 +285,8 @@ def shadow_edge(chi, r_o, theta_o, n: int = 256):
         L = jnp.sqrt(b2) * jnp.cos(ang)
         Q = b2 - L * L
     k = Constants(jnp.full_like(L, j), L, Q)
-    T, _ = polar(k, jnp.full_like(L, theta_o))
+    T, _ = polar(k, jnp.full_like(L, jnp.cos(theta_o)))
+    T = T / jnp.sin(theta_o) ** 2      # Theta(theta_o) = Theta_mu / sin^2
     ok = T >= 0
     g = metric(j, r_o, theta_o)
     R, _ = radial(k, jnp.full_like(L, r_o))

@@ -25,6 +25,7 @@ import optimistix as optx
 
 from . import kerr
 from .jit import jit
+from .rootfind import BlockNewton
 
 
 class KerrSolution(NamedTuple):
@@ -70,7 +71,13 @@ def _end(z, chi, r_o, theta_o, steps):
 def _residual(z, args):
     chi, r_o, theta_o, target, steps = args
     end, k, _ = _end(z, chi, r_o, theta_o, steps)
-    return kerr.cartesian(k.j, end.r, end.theta, end.phi) - target
+    return kerr.ray_cartesian(k.j, end) - target, None
+
+
+def _max_step(z):
+    """Newton's steps limited to 0.2 rad on screen and half the span."""
+    return jnp.stack([jnp.full_like(z[..., 0], 0.2), jnp.full_like(z[..., 0], 0.2),
+                      0.5 * jnp.abs(z[..., 2])], -1)
 
 
 def _start(r_o, theta_o, r, theta, dphi, order: int, dtype):
@@ -161,7 +168,7 @@ def solve_kerr(chi: float, r_o: float, theta_o: float, r, theta, dphi, order: in
     z0 = _start(float(r_o), float(theta_o), r, theta, dphi, order, np.float64)
     ok_start = np.all(np.isfinite(z0), -1)
     z0 = np.where(ok_start[:, None], z0, np.array([0.1, 0.0, 0.1]))
-    target = np.asarray(kerr.cartesian(spin_length64(chi), r, theta, dphi))
+    target = np.asarray(kerr.cartesian(spin_length64(chi), 1.0 / r, np.cos(theta), dphi))
     out = _solve(jnp.asarray(z0, dt), jnp.asarray(target, dt), jnp.asarray(chi, dt),
                  jnp.asarray(r_o, dt), jnp.asarray(theta_o, dt), int(steps), int(newton_steps),
                  tol=1e-11 if dt == jnp.float64 else 1e-5)
@@ -175,21 +182,23 @@ def spin_length64(chi):
 
 @jit(static_argnames=("steps", "newton_steps", "tol"))
 def _solve(z0, target, chi, r_o, theta_o, steps: int, newton_steps: int, tol: float):
-    solver = optx.Newton(rtol=tol, atol=tol)
-
-    def one(z, tgt, c):
-        sol = optx.root_find(_residual, solver, z, args=(c, r_o, theta_o, tgt, steps),
-                             max_steps=newton_steps, throw=False)
-        return sol.value
-
+    solver = BlockNewton(rtol=tol, atol=tol, max_step=_max_step)
     z = z0
     for share in CONTINUATION:
-        z = jax.vmap(one, in_axes=(0, 0, None))(z, target, chi * share)
+        z = optx.root_find(_residual, solver, z, args=(chi * share, r_o, theta_o, target, steps),
+                           max_steps=newton_steps, throw=False, has_aux=True).value
     end, k, e_loc = _end(z, chi, r_o, theta_o, steps)
-    miss = jnp.linalg.norm(kerr.cartesian(k.j, end.r, end.theta, end.phi) - target, axis=-1)
+    miss = jnp.linalg.norm(kerr.ray_cartesian(k.j, end) - target, axis=-1)
     scale = jnp.linalg.norm(target, axis=-1)
     n = screen_direction(z[:, 0], z[:, 1])
     psi = jnp.sqrt(z[:, 0] ** 2 + z[:, 1] ** 2)
     converged = jnp.isfinite(miss) & (miss <= 100 * tol * (1.0 + scale)) & (z[:, 2] > 0)
-    return KerrSolution(n, psi, jnp.arctan2(z[:, 1], z[:, 0]), -end.t, k.L, k.Q, end.ur, end.uth,
+    # the photon's dr/dlambda and dtheta/dlambda at the point (the state's are d/dlambda
+    # already: the trace steps lambda backwards): dr = -r^2 du, dtheta = dm . e_theta
+    r = end.r
+    mz = end.m[..., 2]
+    sin_th = jnp.sqrt(jnp.maximum(1.0 - mz * mz, 0.0))
+    ur = -end.w * r * r
+    uth = -end.dm[..., 2] / jnp.where(sin_th > 0, sin_th, 1.0)
+    return KerrSolution(n, psi, jnp.arctan2(z[:, 1], z[:, 0]), -end.t, k.L, k.Q, ur, uth,
                         e_loc, z[:, 2], miss, converged)

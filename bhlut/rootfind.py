@@ -135,3 +135,54 @@ def unrolled_steps(solver: SafeguardedNewton, fn: Callable, y, n: int, options):
     for _ in range(n):
         y, state, _aux = solver.step(f, y, None, options, state, frozenset())
     return y
+
+
+class _BlockState(eqx.Module):
+    done: jax.Array
+
+
+class BlockNewton(optx.AbstractRootFinder):
+    """Newton's method for independent small systems: y (..., k), f(y) (..., k), element i's
+    f depending on element i's y alone. One forward pass with k tangents (one-hot along the
+    last axis for every element at once) gives every element's k x k Jacobian; each element
+    takes its own Newton step, its length limited to `max_step(y)` (element-wise, same shape
+    as y: a trust region in the unknowns' own scales), and is frozen once its step is below
+    `atol + rtol |y|` in every component.
+
+    **Stats:** `converged` (per element, (...)).
+    """
+
+    rtol: float
+    atol: float
+    max_step: Optional[Callable] = None
+    norm: ClassVar[Callable] = optx.max_norm
+
+    def init(self, fn, y, args, options, f_struct, aux_struct, tags):
+        return _BlockState(done=jnp.zeros(y.shape[:-1], bool))
+
+    def step(self, fn, y, args, options, state, tags):
+        k = y.shape[-1]
+        basis = jnp.broadcast_to(jnp.eye(k, dtype=y.dtype)[:, None], (k, *y.shape)) \
+            if y.ndim > 1 else jnp.eye(k, dtype=y.dtype)
+        f_of = lambda yy: fn(yy, args)
+        f, cols, aux = jax.vmap(lambda t: jax.jvp(f_of, (y,), (t,), has_aux=True),
+                                out_axes=(None, 0, None))(basis)
+        jac = jnp.moveaxis(cols, 0, -1)            # (..., k equations, k unknowns)
+        dy = -jnp.linalg.solve(jac, f[..., None])[..., 0]
+        ok = jnp.all(jnp.isfinite(dy), -1, keepdims=True)
+        dy = jnp.where(ok, dy, 0.0)
+        if self.max_step is not None:
+            lim = self.max_step(y)
+            shrink = jnp.min(jnp.where(jnp.abs(dy) > lim, lim / jnp.abs(dy), 1.0), -1,
+                             keepdims=True)
+            dy = dy * shrink
+        small = jnp.all(jnp.abs(dy) <= self.atol + self.rtol * jnp.abs(y), -1)
+        frozen = state.done[..., None]
+        y_new = jnp.where(frozen, y, y + dy)
+        return y_new, _BlockState(done=state.done | (small & ok[..., 0])), aux
+
+    def terminate(self, fn, y, args, options, state, tags):
+        return jnp.all(state.done), optx.RESULTS.successful
+
+    def postprocess(self, fn, y, aux, args, options, state, tags, result):
+        return y, aux, {"converged": state.done}
