@@ -10,7 +10,8 @@ and the Mino span of the ray from the observer to the point. Newton's method (op
 end onto the point in Cartesian form (`kerr.cartesian`, continuous through the poles). The
 orders are those of Schwarzschild continued in spin: each ray starts from the Schwarzschild
 solution (`bhlut.solve` in the plane of hole, observer and point) and is followed through a
-few spins up to chi, Newton's method at each.
+few spins up to chi, Newton's method at each (`PASSES`: all rays first straight to chi; those
+left unconverged through spins ever closer together).
 """
 
 from __future__ import annotations
@@ -75,9 +76,10 @@ def _residual(z, args):
 
 
 def _max_step(z):
-    """Newton's steps limited to 0.2 rad on screen and half the span."""
-    return jnp.stack([jnp.full_like(z[..., 0], 0.2), jnp.full_like(z[..., 0], 0.2),
-                      0.5 * jnp.abs(z[..., 2])], -1)
+    """Newton's steps limited on screen to a quarter of the angle from the hole's direction
+    (at least 0.005 rad: the order-2 images lie in a thin annulus) and to half the span."""
+    lim = jnp.maximum(0.25 * jnp.sqrt(z[..., 0] ** 2 + z[..., 1] ** 2), 0.005)
+    return jnp.stack([lim, lim, 0.5 * jnp.abs(z[..., 2])], -1)
 
 
 def _start(r_o, theta_o, r, theta, dphi, order: int, dtype):
@@ -94,15 +96,32 @@ def _start(r_o, theta_o, r, theta, dphi, order: int, dtype):
     side = ph - cos_sep[..., None] * o
     ns = np.linalg.norm(side, axis=-1)
     side = np.where(ns[..., None] > 1e-12, side / np.where(ns > 0, ns, 1.0)[..., None], e_th)
-    sol = solve(np.broadcast_to(r_o, r.shape), r, sep, order=order, dtype="float64")
+    sol = solve(np.broadcast_to(r_o, r.shape), np.maximum(r, START_RADIUS), sep, order=order,
+                dtype="float64", throw=False)
     psi = np.asarray(sol.psi, np.float64)
     s = 1.0 if order == 1 else -1.0
     x, y = s * psi * (side @ e_th), s * psi * (side @ e_ph)
     b = r_o * np.sin(psi) / math.sqrt(1.0 - 1.0 / r_o)
     sweep = sep if order == 1 else 2.0 * np.pi - sep
-    radial = np.abs(1.0 / r - 1.0 / r_o)
+    radial = np.abs(1.0 / np.maximum(r, START_RADIUS) - 1.0 / r_o)
     span = np.where(b > 1e-9, sweep / np.where(b > 1e-9, b, 1.0), radial)
     return np.stack([x, y, span], -1).astype(dtype)
+
+
+# Points closer than this start from Schwarzschild's ray to this radius (the Schwarzschild
+# horizon is r = 1), and the continuation in spin brings the target in to them.
+START_RADIUS = 1.05
+
+
+def _target(chi, r, theta, dphi, share):
+    """The point aimed at when the spin is share * chi: the point itself, or for points inside
+    START_RADIUS one whose height above the horizon of spin share * chi moves linearly from
+    START_RADIUS - 1 (at chi = 0) to the point's own."""
+    j = kerr.spin_length(chi * share)
+    gap0 = START_RADIUS - 1.0
+    gap1 = r - kerr.horizon(chi)
+    r_s = jnp.where(r < START_RADIUS, kerr.horizon(chi * share) + gap0 + share * (gap1 - gap0), r)
+    return kerr.cartesian(j, 1.0 / r_s, jnp.cos(theta), dphi)
 
 
 def validate(chi, r_o, theta_o, r, theta, dphi) -> None:
@@ -114,32 +133,37 @@ def validate(chi, r_o, theta_o, r, theta, dphi) -> None:
                     ("dphi", dphi)):
         a = np.asarray(x, np.float64)
         if not np.all(np.isfinite(a)):
-            raise ValueError(f"{name} must be finite, got {name}={a[~np.isfinite(a)].flat[0]!r}")
+            bad = float(a[~np.isfinite(a)].flat[0])
+            raise ValueError(f"{name} must be finite, got {name}={bad!r}")
     for name, x in (("r_o", r_o), ("r", r)):
         a = np.asarray(x, np.float64)
         if np.any(a <= rh):
-            bad = a[a <= rh].flat[0]
+            bad = float(a[a <= rh].flat[0])
             what = "the observer" if name == "r_o" else "a vertex"
             raise ValueError(f"{name}={bad!r}: {what} inside the horizon r+ = {rh:.6g} "
                              f"(chi = {chi:g})")
     for name, x in (("theta_o", theta_o), ("theta", theta)):
         a = np.asarray(x, np.float64)
         if np.any((a < 0) | (a > np.pi)):
-            bad = a[(a < 0) | (a > np.pi)].flat[0]
+            bad = float(a[(a < 0) | (a > np.pi)].flat[0])
             raise ValueError(f"{name} must be in [0, pi], got {name}={bad!r}")
+    if float(r_o) < START_RADIUS:
+        raise ValueError(f"r_o={float(r_o)!r}: observers closer than {START_RADIUS} to the hole "
+                         "are not supported (the solver starts from Schwarzschild's rays)")
     t_o = float(np.asarray(theta_o))
     if min(t_o, np.pi - t_o) < 1e-3:
         raise ValueError(f"theta_o={t_o!r}: an observer on the spin axis is not supported "
                          "(its frame's azimuth is undefined); take theta_o >= 1e-3")
 
 
-# spins the rays are continued through on the way to chi (shares of chi)
-CONTINUATION = (0.5, 0.8, 0.95, 1.0)
+# The passes: the spins each ray is continued through on the way to chi (shares of chi) and
+# the most Newton iterations at each; a pass takes the rays the one before left unconverged.
+PASSES = (((1.0,), 6), ((0.5, 1.0), 16), (tuple(np.linspace(0.1, 1.0, 10)), 16),
+          (tuple(np.linspace(0.025, 1.0, 40)), 16))
 
 
 def solve_kerr(chi: float, r_o: float, theta_o: float, r, theta, dphi, order: int = 1, *,
-               steps: int = 256, dtype="float64", newton_steps: int = 12,
-               throw: bool = True) -> KerrSolution:
+               steps: int = 256, dtype="float64", throw: bool = True) -> KerrSolution:
     """Solve the point-to-point problem for rays of one order (module doc).
 
     **Arguments:**
@@ -149,7 +173,6 @@ def solve_kerr(chi: float, r_o: float, theta_o: float, r, theta, dphi, order: in
       (radians), broadcast against each other.
     - `order`: 1 (direct image) or 2 (the first image round the hole).
     - `steps`: RK4 steps per ray; `dtype`: "float64" (default) or "float32".
-    - `newton_steps`: most Newton iterations at each spin of the continuation.
     - `throw`: if True, input outside the domain raises `ValueError` naming the value (one
       line); if False no check is made and such rays come back with `converged = False`.
 
@@ -168,25 +191,43 @@ def solve_kerr(chi: float, r_o: float, theta_o: float, r, theta, dphi, order: in
     z0 = _start(float(r_o), float(theta_o), r, theta, dphi, order, np.float64)
     ok_start = np.all(np.isfinite(z0), -1)
     z0 = np.where(ok_start[:, None], z0, np.array([0.1, 0.0, 0.1]))
-    target = np.asarray(kerr.cartesian(spin_length64(chi), 1.0 / r, np.cos(theta), dphi))
-    out = _solve(jnp.asarray(z0, dt), jnp.asarray(target, dt), jnp.asarray(chi, dt),
-                 jnp.asarray(r_o, dt), jnp.asarray(theta_o, dt), int(steps), int(newton_steps),
-                 tol=1e-11 if dt == jnp.float64 else 1e-5)
-    out = out._replace(converged=out.converged & jnp.asarray(ok_start))
+    kw = dict(steps=int(steps), tol=1e-11 if dt == jnp.float64 else 1e-5)
+    args = (jnp.asarray(chi, dt), jnp.asarray(r_o, dt), jnp.asarray(theta_o, dt))
+    out = None
+    todo = np.arange(len(r))
+    for shares, newton_steps in PASSES:
+        # (padded to a power of two, so that the passes' sizes compile once each)
+        size = max(64, 1 << int(len(todo) - 1).bit_length())
+        pad = np.concatenate([todo, np.full(size - len(todo), todo[0])])
+        pts = tuple(jnp.asarray(a[pad], dt) for a in (r, theta, dphi))
+        got = _solve(jnp.asarray(z0[pad], dt), pts, *args,
+                     jnp.asarray(shares, dt), newton_steps=newton_steps, **kw)
+        got = jax.tree_util.tree_map(lambda a: a[:len(todo)], got)
+        if out is None:
+            out = jax.tree_util.tree_map(np.array, got)
+        else:
+            for field, a in zip(out, got):
+                field[todo] = np.asarray(a)
+        todo = todo[~np.asarray(got.converged)]
+        if len(todo) == 0:
+            break
+    inside = (r <= float(kerr.horizon(chi))) | ~np.isfinite(r) | (float(r_o) < START_RADIUS)
+    out = out._replace(converged=out.converged & ok_start & ~inside)
+    out = jax.tree_util.tree_map(jnp.asarray, out)
     return jax.tree_util.tree_map(lambda a: a.reshape(shape + a.shape[1:]), out)
 
 
-def spin_length64(chi):
-    return np.float64(chi) * kerr.M
-
-
 @jit(static_argnames=("steps", "newton_steps", "tol"))
-def _solve(z0, target, chi, r_o, theta_o, steps: int, newton_steps: int, tol: float):
+def _solve(z0, points, chi, r_o, theta_o, shares, steps: int, newton_steps: int, tol: float):
     solver = BlockNewton(rtol=tol, atol=tol, max_step=_max_step)
-    z = z0
-    for share in CONTINUATION:
-        z = optx.root_find(_residual, solver, z, args=(chi * share, r_o, theta_o, target, steps),
-                           max_steps=newton_steps, throw=False, has_aux=True).value
+    def stage(z, share):
+        target = _target(chi, *points, share)
+        return optx.root_find(_residual, solver, z, args=(chi * share, r_o, theta_o, target,
+                                                          steps),
+                              max_steps=newton_steps, throw=False, has_aux=True).value, None
+
+    z, _ = jax.lax.scan(stage, z0, shares)
+    target = _target(chi, *points, 1.0)
     end, k, e_loc = _end(z, chi, r_o, theta_o, steps)
     miss = jnp.linalg.norm(kerr.ray_cartesian(k.j, end) - target, axis=-1)
     scale = jnp.linalg.norm(target, axis=-1)
@@ -202,3 +243,19 @@ def _solve(z0, target, chi, r_o, theta_o, steps: int, newton_steps: int, tol: fl
     uth = -end.dm[..., 2] / jnp.where(sin_th > 0, sin_th, 1.0)
     return KerrSolution(n, psi, jnp.arctan2(z[:, 1], z[:, 0]), -end.t, k.L, k.Q, ur, uth,
                         e_loc, z[:, 2], miss, converged)
+
+
+def direction(chi, r_o, theta_o, r, theta, dphi, z, steps: int = 256):
+    """The unit screen directions (..., 3) of the rays to points (r, theta, dphi) whose
+    solution lies near z ((..., 3): (x, y, span) of a converged `solve_kerr`, e.g.
+    `stack([psi cos(xi), psi sin(xi), span])`), differentiable in chi, r_o, theta_o and the
+    points by the implicit derivative of the point-to-point problem (the solve's own
+    iterations are not differentiated)."""
+    j = kerr.spin_length(chi)
+    target = kerr.cartesian(j, 1.0 / r, jnp.cos(theta), dphi)
+    tol = 1e-11 if jnp.result_type(z) == jnp.float64 else 1e-5
+    solver = BlockNewton(rtol=tol, atol=tol, max_step=_max_step)
+    sol = optx.root_find(_residual, solver, jax.lax.stop_gradient(z),
+                         args=(chi, r_o, theta_o, target, steps), max_steps=8, throw=False,
+                         has_aux=True, adjoint=optx.ImplicitAdjoint())
+    return screen_direction(sol.value[..., 0], sol.value[..., 1])

@@ -139,6 +139,7 @@ def unrolled_steps(solver: SafeguardedNewton, fn: Callable, y, n: int, options):
 
 class _BlockState(eqx.Module):
     done: jax.Array
+    last: jax.Array     # the last point whose f was finite
 
 
 class BlockNewton(optx.AbstractRootFinder):
@@ -147,7 +148,9 @@ class BlockNewton(optx.AbstractRootFinder):
     last axis for every element at once) gives every element's k x k Jacobian; each element
     takes its own Newton step, its length limited to `max_step(y)` (element-wise, same shape
     as y: a trust region in the unknowns' own scales), and is frozen once its step is below
-    `atol + rtol |y|` in every component.
+    `atol + rtol |y|` in every component. An element whose f is not finite (for a ray: one
+    that fell into the hole) goes back half way to the last point where it was (a
+    backtracking line search at no extra evaluation).
 
     **Stats:** `converged` (per element, (...)).
     """
@@ -158,7 +161,7 @@ class BlockNewton(optx.AbstractRootFinder):
     norm: ClassVar[Callable] = optx.max_norm
 
     def init(self, fn, y, args, options, f_struct, aux_struct, tags):
-        return _BlockState(done=jnp.zeros(y.shape[:-1], bool))
+        return _BlockState(done=jnp.zeros(y.shape[:-1], bool), last=y)
 
     def step(self, fn, y, args, options, state, tags):
         k = y.shape[-1]
@@ -168,8 +171,11 @@ class BlockNewton(optx.AbstractRootFinder):
         f, cols, aux = jax.vmap(lambda t: jax.jvp(f_of, (y,), (t,), has_aux=True),
                                 out_axes=(None, 0, None))(basis)
         jac = jnp.moveaxis(cols, 0, -1)            # (..., k equations, k unknowns)
-        dy = -jnp.linalg.solve(jac, f[..., None])[..., 0]
-        ok = jnp.all(jnp.isfinite(dy), -1, keepdims=True)
+        finite = jnp.all(jnp.isfinite(f), -1, keepdims=True) & \
+            jnp.all(jnp.isfinite(jac), (-2, -1))[..., None]
+        safe = jnp.where(finite[..., None], jac, jnp.eye(k, dtype=y.dtype))
+        dy = -jnp.linalg.solve(safe, jnp.where(finite, f, 0.0)[..., None])[..., 0]
+        ok = finite & jnp.all(jnp.isfinite(dy), -1, keepdims=True)
         dy = jnp.where(ok, dy, 0.0)
         if self.max_step is not None:
             lim = self.max_step(y)
@@ -178,8 +184,10 @@ class BlockNewton(optx.AbstractRootFinder):
             dy = dy * shrink
         small = jnp.all(jnp.abs(dy) <= self.atol + self.rtol * jnp.abs(y), -1)
         frozen = state.done[..., None]
-        y_new = jnp.where(frozen, y, y + dy)
-        return y_new, _BlockState(done=state.done | (small & ok[..., 0])), aux
+        back = 0.5 * (y + state.last)              # f not finite here: half way back
+        y_new = jnp.where(frozen, y, jnp.where(finite, y + dy, back))
+        last = jnp.where(finite, y, state.last)
+        return y_new, _BlockState(done=state.done | (small & ok[..., 0]), last=last), aux
 
     def terminate(self, fn, y, args, options, state, tags):
         return jnp.all(state.done), optx.RESULTS.successful
