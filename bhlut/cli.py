@@ -18,6 +18,8 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _cmd_solve(args) -> int:
+    if args.spin is not None:
+        return _solve_kerr(args)
     from .bvp import solve
 
     theta = math.radians(args.theta_deg)
@@ -26,6 +28,28 @@ def _cmd_solve(args) -> int:
         "v": args.v, "p": args.p, "theta_deg": args.theta_deg, "order": args.order,
         "psi_deg": math.degrees(float(sol.psi)), "gamma_deg": math.degrees(float(sol.gamma)),
         "d": float(sol.d), "e": float(sol.e), "converged": bool(sol.converged),
+    }
+    print(json.dumps(out, indent=2))
+    return 0 if out["converged"] else 1
+
+
+def _solve_kerr(args) -> int:
+    """`bhlut solve --spin`: V is the ZAMO's radius, P the vertex's, THETA_DEG the vertex's
+    polar angle from the spin axis; the observer's polar angle and the vertex's azimuth from
+    the observer's are options."""
+    from .kerr_bvp import solve_kerr
+
+    sol = solve_kerr(args.spin, args.v, math.radians(args.observer_theta), args.p,
+                     math.radians(args.theta_deg), math.radians(args.dphi), order=args.order,
+                     dtype=args.dtype, steps=args.steps)
+    out = {
+        "spin": args.spin, "r_o": args.v, "theta_o_deg": args.observer_theta, "r": args.p,
+        "theta_deg": args.theta_deg, "dphi_deg": args.dphi, "order": args.order,
+        "psi_deg": math.degrees(float(sol.psi)), "xi_deg": math.degrees(float(sol.xi)),
+        "direction": [float(x) for x in sol.direction], "time": float(sol.time),
+        "L": float(sol.L), "Q": float(sol.Q), "dr_dlambda": float(sol.ur),
+        "dtheta_dlambda": float(sol.uth), "e_obs": float(sol.e_obs),
+        "converged": bool(sol.converged),
     }
     print(json.dumps(out, indent=2))
     return 0 if out["converged"] else 1
@@ -286,6 +310,16 @@ def build_parser() -> argparse.ArgumentParser:
                    help="1: primary ray (sweeps theta), 2: secondary (sweeps 360 - theta)")
     s.add_argument("--dtype", choices=("float32", "float64"), default="float64")
     s.add_argument("--steps", type=int, default=256, help="RK4 steps per ray")
+    s.add_argument("--spin", type=float, default=None, metavar="CHI",
+                   help="the hole's spin chi = J/M^2 in [0, 0.999] (default: none, "
+                   "Schwarzschild): V is then a ZAMO's radius, P the vertex's radius and "
+                   "THETA_DEG its polar angle from the spin axis")
+    s.add_argument("--observer-theta", type=float, default=90.0, metavar="DEG",
+                   help="with --spin: the observer's polar angle from the spin axis "
+                   "(default 90, the equatorial plane)")
+    s.add_argument("--dphi", type=float, default=180.0, metavar="DEG",
+                   help="with --spin: the vertex's azimuth from the observer's about the spin "
+                   "axis (default 180, the far side)")
     s.set_defaults(func=_cmd_solve)
     e = sub.add_parser("export", help="build a lookup table and write it to a .bhlut file")
     e.add_argument("--memory", default="4MB", help="memory per order, e.g. 64MB (default 4MB)")

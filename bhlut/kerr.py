@@ -185,6 +185,9 @@ def rhs(y: Ray, k: Constants) -> Ray:
     r2j2 = 1.0 + j * j * u2                  # (r^2 + j^2) / r^2
     dl = 1.0 - 2.0 * M * y.u + j * j * u2    # Delta / r^2
     P = r2j2 - j * L * u2                    # P / r^2
+    # past u = 0 (infinity) and inside the horizon (Delta <= 0; a coarse step can jump over
+    # it) no ray that reaches the observer goes on: NaN, which the solver backs away from
+    u_acc = jnp.where((y.u > 0) & (dl > 0), u_acc, jnp.nan)
     return Ray(y.w, u_acc, y.dmx, y.dmy, y.dmz, c * y.mx, c * y.my, c * z + j * j * z,
                j * P / dl - j, r2j2 * P / (dl * u2) - j * (j * (1.0 - z * z) - L))
 
@@ -230,6 +233,33 @@ def zamo_constants(chi, r_o, theta_o, n):
 def trace(y0: Ray, k: Constants, span, n: int) -> Ray:
     """The ray traced back from y0 over a Mino span `span` (> 0) in n RK4 steps."""
     return rk4(rhs, y0, -span / n, n, k)
+
+
+def sweep(y0: Ray, k: Constants, span, n: int):
+    """The angle the ray's position swept round the hole over the trace (the arc length of its
+    direction from the centre: with chi = 0 the angle in the ray's plane, theta for the direct
+    image and 2 pi - theta for the one round the hole), and the least u = 1/r at the steps
+    (u's equation continues through u = 0, where the ray reaches infinity, to negative u: a
+    trace whose least u is not positive is no physical ray)."""
+    def f(ya, kk):
+        y, _ = ya
+        d = rhs(y, kk)
+        s2 = 1.0 - y.mz * y.mz
+        v2 = y.dmx * y.dmx + y.dmy * y.dmy + y.dmz * y.dmz
+        lz = y.mx * y.dmy - y.my * y.dmx
+        w = d.phi_drag
+        return d, jnp.sqrt(jnp.maximum(v2 + w * w * s2 + 2.0 * w * lz, 0.0))
+
+    h = -span / n
+
+    def step(carry, _):
+        ya, u_min = carry
+        ya = rk4_step(f, ya, h, k)
+        return (ya, jnp.minimum(u_min, ya[0].u)), None
+
+    ((_, s), u_min), _ = jax.lax.scan(step, ((y0, jnp.zeros_like(y0.u)), y0.u), None,
+                                      length=n)
+    return jnp.abs(s), u_min
 
 
 def trace_path(y0: Ray, k: Constants, span, n: int) -> Ray:

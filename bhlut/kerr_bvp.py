@@ -201,7 +201,7 @@ def solve_kerr(chi: float, r_o: float, theta_o: float, r, theta, dphi, order: in
         pad = np.concatenate([todo, np.full(size - len(todo), todo[0])])
         pts = tuple(jnp.asarray(a[pad], dt) for a in (r, theta, dphi))
         got = _solve(jnp.asarray(z0[pad], dt), pts, *args,
-                     jnp.asarray(shares, dt), newton_steps=newton_steps, **kw)
+                     jnp.asarray(shares, dt), newton_steps=newton_steps, order=order, **kw)
         got = jax.tree_util.tree_map(lambda a: a[:len(todo)], got)
         if out is None:
             out = jax.tree_util.tree_map(np.array, got)
@@ -217,8 +217,14 @@ def solve_kerr(chi: float, r_o: float, theta_o: float, r, theta, dphi, order: in
     return jax.tree_util.tree_map(lambda a: a.reshape(shape + a.shape[1:]), out)
 
 
-@jit(static_argnames=("steps", "newton_steps", "tol"))
-def _solve(z0, points, chi, r_o, theta_o, shares, steps: int, newton_steps: int, tol: float):
+# The angle an order's rays sweep round the hole: Schwarzschild's theta in [0, pi] and
+# 2 pi - theta in [pi, 2 pi], with room for the spin's bending.
+ORDER_SWEEP = {1: (-1.0, 1.5 * np.pi), 2: (0.5 * np.pi, 2.5 * np.pi)}
+
+
+@jit(static_argnames=("steps", "newton_steps", "tol", "order"))
+def _solve(z0, points, chi, r_o, theta_o, shares, steps: int, newton_steps: int, tol: float,
+           order: int):
     solver = BlockNewton(rtol=tol, atol=tol, max_step=_max_step)
     def stage(z, share):
         target = _target(chi, *points, share)
@@ -231,9 +237,16 @@ def _solve(z0, points, chi, r_o, theta_o, shares, steps: int, newton_steps: int,
     end, k, e_loc = _end(z, chi, r_o, theta_o, steps)
     miss = jnp.linalg.norm(kerr.ray_cartesian(k.j, end) - target, axis=-1)
     scale = jnp.linalg.norm(target, axis=-1)
-    n = screen_direction(z[:, 0], z[:, 1])
     psi = jnp.sqrt(z[:, 0] ** 2 + z[:, 1] ** 2)
-    converged = jnp.isfinite(miss) & (miss <= 100 * tol * (1.0 + scale)) & (z[:, 2] > 0)
+    # the order by the angle swept round the hole (Schwarzschild: theta or 2 pi - theta): a
+    # ray that converged onto another image (one more or one less turn) is not this order's;
+    # nor one that passed through u = 0 (`kerr.sweep`)
+    n = screen_direction(z[:, 0], z[:, 1])
+    k0, y0, _ = kerr.zamo_constants(chi, r_o, theta_o, n)
+    swept, u_min = kerr.sweep(y0, k0, z[:, 2], steps)
+    lo, hi = ORDER_SWEEP[order]
+    converged = (jnp.isfinite(miss) & (miss <= 100 * tol * (1.0 + scale)) & (z[:, 2] > 0)
+                 & (swept > lo) & (swept < hi) & (u_min > 0))
     # the photon's dr/dlambda and dtheta/dlambda at the point (the state's are d/dlambda
     # already: the trace steps lambda backwards): dr = -r^2 du, dtheta = dm . e_theta
     r = end.r
