@@ -35,22 +35,19 @@ def _cmd_solve(args) -> int:
 
 def _solve_kerr(args) -> int:
     """`bhlut solve --spin`: V is the ZAMO's radius, P the vertex's, THETA_DEG the vertex's
-    polar angle from the spin axis; the observer's polar angle and the vertex's azimuth from
-    the observer's are options."""
+    polar angle from the spin axis (the observer's and the azimuth are options)."""
     from .kerr_bvp import solve_kerr
 
     sol = solve_kerr(args.spin, args.v, math.radians(args.observer_theta), args.p,
                      math.radians(args.theta_deg), math.radians(args.dphi), order=args.order,
                      dtype=args.dtype, steps=args.steps)
-    out = {
-        "spin": args.spin, "r_o": args.v, "theta_o_deg": args.observer_theta, "r": args.p,
-        "theta_deg": args.theta_deg, "dphi_deg": args.dphi, "order": args.order,
-        "psi_deg": math.degrees(float(sol.psi)), "xi_deg": math.degrees(float(sol.xi)),
-        "direction": [float(x) for x in sol.direction], "time": float(sol.time),
-        "L": float(sol.L), "Q": float(sol.Q), "dr_dlambda": float(sol.ur),
-        "dtheta_dlambda": float(sol.uth), "e_obs": float(sol.e_obs),
-        "converged": bool(sol.converged),
-    }
+    out = {"spin": args.spin, "r_o": args.v, "theta_o_deg": args.observer_theta, "r": args.p,
+           "theta_deg": args.theta_deg, "dphi_deg": args.dphi, "order": args.order,
+           "psi_deg": math.degrees(float(sol.psi)), "xi_deg": math.degrees(float(sol.xi)),
+           "direction": [float(x) for x in sol.direction],
+           **{k: float(getattr(sol, f)) for k, f in (("time", "time"), ("L", "L"), ("Q", "Q"),
+              ("dr_dlambda", "ur"), ("dtheta_dlambda", "uth"), ("e_obs", "e_obs"))},
+           "converged": bool(sol.converged)}
     print(json.dumps(out, indent=2))
     return 0 if out["converged"] else 1
 
@@ -402,27 +399,6 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _compilation_cache() -> None:
-    """JAX's persistent compilation cache in the bhlut cache folder: a second run of a command
-    reuses the compiled solver (most of a viewer slice's 12 s is compilation). BHLUT_JAX_CACHE=0
-    turns it off (the process's own compilations are then kept in memory only); a
-    JAX_COMPILATION_CACHE_DIR in the environment is used instead of the folder."""
-    import os
-
-    if os.environ.get("BHLUT_JAX_CACHE", "1") == "0":
-        return
-    import jax
-
-    from .store import cache_dir
-
-    try:
-        jax.config.update("jax_compilation_cache_dir", os.environ.get(
-            "JAX_COMPILATION_CACHE_DIR") or str(cache_dir() / "jax"))
-        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
-    except Exception:   # a JAX without the options: no persistent cache
-        pass
-
-
 def _distributed(parser) -> None:
     """Join JAX's multi-process runtime when BHLUT_COORDINATOR (host:port of process 0) is
     set, with BHLUT_PROCESSES and BHLUT_PROCESS_ID: `bhlut export` then builds each process's
@@ -452,7 +428,9 @@ def main(argv=None) -> int:
         parser.error(f"--steps must be at least 1, got {args.steps}")
     if args.command == "solve" and not (0.0 <= args.theta_deg <= 180.0):
         parser.error(f"THETA_DEG must be in [0, 180], got {args.theta_deg:g}")
-    _compilation_cache()
+    from .store import use_compilation_cache
+
+    use_compilation_cache()
     try:
         return args.func(args)
     except ValueError as exc:

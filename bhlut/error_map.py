@@ -61,11 +61,8 @@ def error_map(table, orders, path, *, samples: int = 40_000, k: int = 4) -> list
     """Write the heat map of the held-out max psi error of each of `orders` (a row each) to
     `path` (PNG); returns per order {"order", "panels": [{"v", "psi_max_deg", "worst":
     [(p, theta, err), ...]}]}."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
     from matplotlib.colors import LogNorm
+    from matplotlib.figure import Figure   # (no pyplot: no global backend)
 
     p_range = vertex_range(table)
     rows = []
@@ -80,8 +77,8 @@ def error_map(table, orders, path, *, samples: int = 40_000, k: int = 4) -> list
                                      for i in worst]})
         rows.append({"order": order, "panels": panels})
     cols = max(len(r["panels"]) for r in rows)
-    fig, axes = plt.subplots(len(rows), cols, figsize=(3.4 * cols + 1.4, 3.1 * len(rows) + 0.5),
-                             squeeze=False, constrained_layout=True)
+    fig = Figure(figsize=(3.4 * cols + 1.4, 3.1 * len(rows) + 0.5), layout="constrained")
+    axes = fig.subplots(len(rows), cols, squeeze=False)
     extent = (np.log10(p_range[0]), np.log10(p_range[1]), 0.0, 180.0)
     for row, ax_row in zip(rows, axes):
         lay = table.layer(row["order"])
@@ -103,7 +100,6 @@ def error_map(table, orders, path, *, samples: int = 40_000, k: int = 4) -> list
     fig.suptitle(f"held-out max psi error by (p, theta) bin ({samples:,} samples a panel, "
                  f"seed {HELD_OUT_SEED})", fontsize=10)
     atomic_write(path, lambda f: fig.savefig(f, format="png", dpi=100))
-    plt.close(fig)
     for row in rows:
         for pn in row["panels"]:
             del pn["grid"]

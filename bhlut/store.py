@@ -155,3 +155,20 @@ def save_array(name: str, spec: dict, arr, folder=None) -> None:
     atomic_write(path.with_suffix(".json"), lambda f: json.dump(
         {"sha256": hashlib.sha256(arr.tobytes()).hexdigest(), "shape": list(arr.shape),
          "dtype": str(arr.dtype), "spec": spec}, f), "w")
+
+
+def use_compilation_cache() -> None:
+    """JAX's persistent compilation cache in the store's folder: a second run of a command
+    reuses the compiled solver (most of a viewer slice's 12 s is compilation). BHLUT_JAX_CACHE=0
+    turns it off (the process's own compilations are then kept in memory only); a
+    JAX_COMPILATION_CACHE_DIR in the environment is used instead of the folder."""
+    if os.environ.get("BHLUT_JAX_CACHE", "1") == "0":
+        return
+    import jax
+
+    try:
+        jax.config.update("jax_compilation_cache_dir", os.environ.get(
+            "JAX_COMPILATION_CACHE_DIR") or str(cache_dir() / "jax"))
+        jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.5)
+    except Exception:   # a JAX without the options: no persistent cache
+        pass

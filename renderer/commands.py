@@ -140,9 +140,9 @@ def cmd_view(args) -> int:
         raise ValueError(f"--frames must be at least 1, got {args.frames}")
     sc = _scene(args)
     import glfw
-    import moderngl
 
     from . import scene_table
+    from .gl import window_context
     from .render import SceneRenderer, write_png
 
     # every view from one table: the scene's 3D table (moving in and out needs no new solve)
@@ -164,7 +164,7 @@ def cmd_view(args) -> int:
         if not win:
             raise ValueError("could not create an OpenGL 4.3 core window on this display")
         glfw.make_context_current(win)
-        ctx = moderngl.create_context(require=430)
+        ctx = window_context(require=430)
         sr = SceneRenderer(sc, ctx=ctx, quiet=args.quiet, table=table)
         _bind_controls(glfw, win, state)
         period = sc.period()

@@ -27,6 +27,11 @@ def create_context(require: int = 430) -> moderngl.Context:
                            f"through EGL: {exc}") from exc
 
 
+def window_context(require: int = 430) -> moderngl.Context:
+    """The OpenGL context of the window current on this thread (`bhlut view`'s GLFW window)."""
+    return moderngl.create_context(require=require)
+
+
 def shader_source(name: str) -> str:
     """Text of a packaged shader file (renderer/shaders/NAME), as it is."""
     return resources.files("renderer").joinpath("shaders", name).read_text()

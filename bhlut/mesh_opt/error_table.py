@@ -128,12 +128,10 @@ def markdown(rows, title="Error table") -> str:
 
 
 def plot(rows, path) -> None:
-    import matplotlib
+    from matplotlib.figure import Figure   # (no pyplot: no global backend)
 
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, axes = plt.subplots(1, 2, figsize=(10, 4), sharex=True)
+    fig = Figure(figsize=(10, 4))
+    axes = fig.subplots(1, 2, sharex=True)
     for ax, order in zip(axes, (1, 2)):
         rs = [r for r in rows if r["order"] == order]
         if not rs:
@@ -154,4 +152,3 @@ def plot(rows, path) -> None:
         ax.legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(path, dpi=120)
-    plt.close(fig)

@@ -219,13 +219,11 @@ def refine(grid: Grid):
 
 def plot_history(history, path, title="") -> None:
     """Objective (real max and mean |psi error|) per table build, log scale."""
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
+    from matplotlib.figure import Figure   # (no pyplot: no global backend)
 
     it = [h["iter"] for h in history]
-    fig, ax = plt.subplots(figsize=(5, 3.2))
+    fig = Figure(figsize=(5, 3.2))
+    ax = fig.subplots()
     ax.semilogy(it, [h["psi_max_deg"] for h in history], "o-", label="max")
     ax.semilogy(it, [h["psi_mean_deg"] for h in history], "s--", label="mean")
     ax.set_xlabel("table build")
@@ -234,4 +232,3 @@ def plot_history(history, path, title="") -> None:
     ax.legend()
     fig.tight_layout()
     fig.savefig(path, dpi=110)
-    plt.close(fig)
