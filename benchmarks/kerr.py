@@ -71,6 +71,7 @@ def row(chi: float, order: int, n: int) -> dict:
             "err_deg_p50": float(np.median(err[far])),
             "err_deg_p99": float(np.quantile(err[far], 0.99)),
             "err_deg_max": float(err[far].max()),
+            "share_over_1e-4_deg": float(np.mean(err[far] > 1e-4)),
             "near_err_deg_max": float(err[ok & near].max()) if np.any(ok & near) else None}
     pick = np.nonzero(np.asarray(ref.converged) & (np.abs(np.cos(th)) < 0.6))[0][:4]
     misses = [dop853_miss(chi, R_O, THETA_O, np.asarray(ref.direction)[i], r[i], th[i], dp[i])
@@ -93,11 +94,16 @@ def main(argv=None) -> int:
     for chi in spins:
         for order in (1, 2):
             rows.append(row(chi, order, n))
+            report(rows, n)   # (after each row: a long run keeps what it measured)
             r = rows[-1]
             print(f"chi {chi} order {order}: float32 {r['float32']['solves_per_s']:.0f}/s "
                   f"(conv {r['float32']['converged']:.4f}, max {r['float32']['err_deg_max']:.2e}"
                   f" deg), float64 {r['float64']['solves_per_s']:.0f}/s, DOP853 miss/r "
                   f"{r['dop853_miss_over_r_max']:.1e}", flush=True)
+    return 0
+
+
+def report(rows: list, n: int) -> None:
     md = ["# The Kerr point-to-point solver", "",
           f"ZAMO at r_o = {R_O:g}, theta_o = 60 deg; {n} vertices per row, r log-uniform from "
           "r+ + 0.05 to 30 (seed 2014). Errors: the screen direction's angle from the float64 "
@@ -106,19 +112,20 @@ def main(argv=None) -> int:
           "from the vertex over r, on 4 rays a row (clear of the poles). Throughput: wall time "
           "on this machine's 2 cores, the second call.", "",
           "| chi | order | float32 solves/s (64 steps) | converged | p50 deg | p99 deg | max deg "
-          "| near max deg | float64 solves/s (256 steps) | converged | max deg | DOP853 miss / r |",
-          "|---|---|---|---|---|---|---|---|---|---|---|---|"]
+          "| share > 1e-4 deg | near max deg | float64 solves/s (256 steps) | converged | max deg "
+          "| DOP853 miss / r |",
+          "|---|---|---|---|---|---|---|---|---|---|---|---|---|"]
     for r in rows:
         a, b = r["float32"], r["float64"]
         near = "-" if a["near_err_deg_max"] is None else f"{a['near_err_deg_max']:.1e}"
         md.append(f"| {r['chi']} | {r['order']} | {a['solves_per_s']:.0f} | {a['converged']:.4f} "
                   f"| {a['err_deg_p50']:.1e} | {a['err_deg_p99']:.1e} | {a['err_deg_max']:.1e} "
-                  f"| {near} | {b['solves_per_s']:.0f} | {b['converged']:.4f} | "
+                  f"| {100 * a['share_over_1e-4_deg']:.2f} % | {near} | {b['solves_per_s']:.0f} "
+                  f"| {b['converged']:.4f} | "
                   f"{b['err_deg_max']:.1e} | {r['dop853_miss_over_r_max']:.1e} |")
     md += ["", "Targets: float32 >= 300,000 solves a second per order; float32 within 1e-4 deg "
            "of float64; DOP853 misses <= 1e-8 r.", ""]
     write("kerr", {"rows": rows, "observer": [R_O, 60.0]}, "\n".join(md) + "\n")
-    return 0
 
 
 if __name__ == "__main__":
