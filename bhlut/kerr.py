@@ -115,7 +115,7 @@ class Ray(NamedTuple):
 
     @property
     def mu(self):
-        return self.m[..., 2]
+        return self.mz
 
     @property
     def theta(self):
@@ -235,12 +235,13 @@ def trace(y0: Ray, k: Constants, span, n: int) -> Ray:
     return rk4(rhs, y0, -span / n, n, k)
 
 
-def sweep(y0: Ray, k: Constants, span, n: int):
-    """The angle the ray's position swept round the hole over the trace (the arc length of its
-    direction from the centre: with chi = 0 the angle in the ray's plane, theta for the direct
-    image and 2 pi - theta for the one round the hole), and the least u = 1/r at the steps
-    (u's equation continues through u = 0, where the ray reaches infinity, to negative u: a
-    trace whose least u is not positive is no physical ray)."""
+def trace_sweep(y0: Ray, k: Constants, span, n: int):
+    """As `trace` (the end state), with the angle the ray's position swept round the hole
+    over the trace (the arc length of its direction from the centre: with chi = 0 the angle
+    in the ray's plane, theta for the direct image and 2 pi - theta for the one round the
+    hole) and the least u = 1/r at the steps (u's equation continues through u = 0, where the
+    ray reaches infinity, to negative u: a trace whose least u is not positive is no physical
+    ray)."""
     def f(ya, kk):
         y, _ = ya
         d = rhs(y, kk)
@@ -257,9 +258,9 @@ def sweep(y0: Ray, k: Constants, span, n: int):
         ya = rk4_step(f, ya, h, k)
         return (ya, jnp.minimum(u_min, ya[0].u)), None
 
-    ((_, s), u_min), _ = jax.lax.scan(step, ((y0, jnp.zeros_like(y0.u)), y0.u), None,
-                                      length=n)
-    return jnp.abs(s), u_min
+    ((end, s), u_min), _ = jax.lax.scan(step, ((y0, jnp.zeros_like(y0.u)), y0.u), None,
+                                        length=n)
+    return end, jnp.abs(s), u_min
 
 
 def trace_path(y0: Ray, k: Constants, span, n: int) -> Ray:
@@ -324,7 +325,7 @@ def shadow_edge(chi, r_o, theta_o, n: int = 256):
     p_th = jnp.sqrt(jnp.maximum(T, 0.0))
     rho = jnp.sqrt(g.big_a / g.sigma) * g.sin
     e_loc = (1.0 - g.omega * L) / g.lapse
-    # the arriving photon moves inwards... traced back it goes in; its momentum's local parts
+    # the photon's momentum in the ZAMO's frame (e_r, e_theta, e_phi)
     pr_loc = jnp.sqrt(g.delta / g.sigma) * p_r
     pth_loc = p_th / jnp.sqrt(g.sigma)
     pph_loc = L / rho

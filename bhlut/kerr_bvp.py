@@ -69,6 +69,11 @@ def _end(z, chi, r_o, theta_o, steps):
     return kerr.trace(y0, k, z[..., 2], steps), k, e_loc
 
 
+def _tol(dtype) -> float:
+    """Newton's step tolerance of a working precision."""
+    return 1e-11 if jnp.dtype(dtype) == jnp.float64 else 1e-5
+
+
 def _residual(z, args):
     chi, r_o, theta_o, target, steps = args
     end, k, _ = _end(z, chi, r_o, theta_o, steps)
@@ -191,7 +196,7 @@ def solve_kerr(chi: float, r_o: float, theta_o: float, r, theta, dphi, order: in
     z0 = _start(float(r_o), float(theta_o), r, theta, dphi, order, np.float64)
     ok_start = np.all(np.isfinite(z0), -1)
     z0 = np.where(ok_start[:, None], z0, np.array([0.1, 0.0, 0.1]))
-    kw = dict(steps=int(steps), tol=1e-11 if dt == jnp.float64 else 1e-5)
+    kw = dict(steps=int(steps), tol=_tol(dt))
     args = (jnp.asarray(chi, dt), jnp.asarray(r_o, dt), jnp.asarray(theta_o, dt))
     out = None
     todo = np.arange(len(r))
@@ -234,26 +239,25 @@ def _solve(z0, points, chi, r_o, theta_o, shares, steps: int, newton_steps: int,
 
     z, _ = jax.lax.scan(stage, z0, shares)
     target = _target(chi, *points, 1.0)
-    end, k, e_loc = _end(z, chi, r_o, theta_o, steps)
+    # the solution traced once more, with the angle it sweeps round the hole: the order by
+    # that angle (Schwarzschild: theta or 2 pi - theta), so that a ray that converged onto
+    # another image (one more or one less turn) is not this order's; nor one that passed
+    # through u = 0 (`kerr.trace_sweep`)
+    n = screen_direction(z[:, 0], z[:, 1])
+    k, y0, e_loc = kerr.zamo_constants(chi, r_o, theta_o, n)
+    end, swept, u_min = kerr.trace_sweep(y0, k, z[:, 2], steps)
     miss = jnp.linalg.norm(kerr.ray_cartesian(k.j, end) - target, axis=-1)
     scale = jnp.linalg.norm(target, axis=-1)
     psi = jnp.sqrt(z[:, 0] ** 2 + z[:, 1] ** 2)
-    # the order by the angle swept round the hole (Schwarzschild: theta or 2 pi - theta): a
-    # ray that converged onto another image (one more or one less turn) is not this order's;
-    # nor one that passed through u = 0 (`kerr.sweep`)
-    n = screen_direction(z[:, 0], z[:, 1])
-    k0, y0, _ = kerr.zamo_constants(chi, r_o, theta_o, n)
-    swept, u_min = kerr.sweep(y0, k0, z[:, 2], steps)
     lo, hi = ORDER_SWEEP[order]
     converged = (jnp.isfinite(miss) & (miss <= 100 * tol * (1.0 + scale)) & (z[:, 2] > 0)
                  & (swept > lo) & (swept < hi) & (u_min > 0))
     # the photon's dr/dlambda and dtheta/dlambda at the point (the state's are d/dlambda
     # already: the trace steps lambda backwards): dr = -r^2 du, dtheta = dm . e_theta
     r = end.r
-    mz = end.m[..., 2]
-    sin_th = jnp.sqrt(jnp.maximum(1.0 - mz * mz, 0.0))
+    sin_th = jnp.sqrt(jnp.maximum(1.0 - end.mz * end.mz, 0.0))
     ur = -end.w * r * r
-    uth = -end.dm[..., 2] / jnp.where(sin_th > 0, sin_th, 1.0)
+    uth = -end.dmz / jnp.where(sin_th > 0, sin_th, 1.0)
     return KerrSolution(n, psi, jnp.arctan2(z[:, 1], z[:, 0]), -end.t, k.L, k.Q, ur, uth,
                         e_loc, z[:, 2], miss, converged)
 
@@ -266,7 +270,7 @@ def direction(chi, r_o, theta_o, r, theta, dphi, z, steps: int = 256):
     iterations are not differentiated)."""
     j = kerr.spin_length(chi)
     target = kerr.cartesian(j, 1.0 / r, jnp.cos(theta), dphi)
-    tol = 1e-11 if jnp.result_type(z) == jnp.float64 else 1e-5
+    tol = _tol(jnp.result_type(z))
     solver = BlockNewton(rtol=tol, atol=tol, max_step=_max_step)
     sol = optx.root_find(_residual, solver, jax.lax.stop_gradient(z),
                          args=(chi, r_o, theta_o, target, steps), max_steps=8, throw=False,
