@@ -18,38 +18,9 @@ class _Parser(argparse.ArgumentParser):
 
 
 def _cmd_solve(args) -> int:
-    if args.spin is not None:
-        return _solve_kerr(args)
-    from .bvp import solve
+    from .cli_solve import cmd_solve
 
-    theta = math.radians(args.theta_deg)
-    sol = solve(args.v, args.p, theta, order=args.order, dtype=args.dtype, steps=args.steps)
-    out = {
-        "v": args.v, "p": args.p, "theta_deg": args.theta_deg, "order": args.order,
-        "psi_deg": math.degrees(float(sol.psi)), "gamma_deg": math.degrees(float(sol.gamma)),
-        "d": float(sol.d), "e": float(sol.e), "converged": bool(sol.converged),
-    }
-    print(json.dumps(out, indent=2))
-    return 0 if out["converged"] else 1
-
-
-def _solve_kerr(args) -> int:
-    """`bhlut solve --spin`: V is the ZAMO's radius, P the vertex's, THETA_DEG the vertex's
-    polar angle from the spin axis (the observer's and the azimuth are options)."""
-    from .kerr_bvp import solve_kerr
-
-    sol = solve_kerr(args.spin, args.v, math.radians(args.observer_theta), args.p,
-                     math.radians(args.theta_deg), math.radians(args.dphi), order=args.order,
-                     dtype=args.dtype, steps=args.steps)
-    out = {"spin": args.spin, "r_o": args.v, "theta_o_deg": args.observer_theta, "r": args.p,
-           "theta_deg": args.theta_deg, "dphi_deg": args.dphi, "order": args.order,
-           "psi_deg": math.degrees(float(sol.psi)), "xi_deg": math.degrees(float(sol.xi)),
-           "direction": [float(x) for x in sol.direction],
-           **{k: float(getattr(sol, f)) for k, f in (("time", "time"), ("L", "L"), ("Q", "Q"),
-              ("dr_dlambda", "ur"), ("dtheta_dlambda", "uth"), ("e_obs", "e_obs"))},
-           "converged": bool(sol.converged)}
-    print(json.dumps(out, indent=2))
-    return 0 if out["converged"] else 1
+    return cmd_solve(args)
 
 
 def _cmd_demo(args) -> int:
@@ -96,7 +67,7 @@ def _cmd_export(args) -> int:
     orders = parse_orders(args.orders)
     if args.errors != 0:
         check_samples(args.errors, "--errors")
-    check_target(args.out)   # (before the build: an unwritable path fails at once)
+    targets = _export_targets(args, orders)   # (before the build: unwritable paths fail now)
     protocol = "paper"
     if args.scene is not None:
         # a table for a scene's domain (bhlut.domain): a viewer slice for a static observer,
@@ -143,6 +114,13 @@ def _cmd_export(args) -> int:
 
     if jax.process_index() != 0:   # under BHLUT_COORDINATOR: the file is written once
         return 0
+    if args.format != "bhlut":
+        from .engine_formats import write
+
+        written = write(table, args.out, args.format, "float16" if args.half else "float32")
+        assert [p.name for p in written] == [p.name for p in targets]
+        print(f"wrote {', '.join(map(str, written))}")
+        return 0
     path = save_table(table, args.out)
     print(f"wrote {path} ({path.stat().st_size / 2**20:.1f} MiB): orders {orders}, "
           f"{table.shape} table, grids {[tuple(table.mesh(o)[0]) for o in orders]}, built in "
@@ -152,6 +130,17 @@ def _cmd_export(args) -> int:
               f"{e['psi_max_ascended_deg']:.4g} deg ascended, mean {e['psi_mean_deg']:.4g} deg "
               f"({e['samples']} samples, {e['protocol']} protocol, seed {e['seed']})")
     return 0
+
+
+def _export_targets(args, orders) -> list:
+    """The files `export` writes (each checked writable): the .bhlut file, or the engine
+    format's files of the stem --out (`bhlut.engine_formats`)."""
+    if args.format == "bhlut":
+        return [check_target(args.out)]
+    from .engine_formats import paths
+
+    return [check_target(p) for p in paths(args.out, args.format, orders,
+                                           "float16" if args.half else "float32")]
 
 
 def _cmd_optimize(args) -> int:
@@ -330,7 +319,10 @@ def build_parser() -> argparse.ArgumentParser:
     e.add_argument("--scene", default=None, help="a table for this scene's domain only (a "
                    "viewer slice for a static observer, a slab over a moving one's radii)")
     e.add_argument("--quiet", action="store_true", help="no progress bars")
-    e.add_argument("--out", required=True, help="output file")
+    e.add_argument("--format", choices=("bhlut", "ktx2", "exr", "raw"), default="bhlut",
+                   help="bhlut (default), or for engines: ktx2 / exr / raw files of the stem --out")
+    e.add_argument("--half", action="store_true", help="float16 texels (ktx2, exr, raw)")
+    e.add_argument("--out", required=True, help="output file (the stem of an engine format's)")
     e.set_defaults(func=_cmd_export)
     o = sub.add_parser("optimize", help="optimise the mesh density for a memory and order")
     o.add_argument("--memory", default="4MB", help="memory per order, e.g. 64MB (default 4MB)")

@@ -87,9 +87,12 @@ def _max_step(z):
     return jnp.stack([lim, lim, 0.5 * jnp.abs(z[..., 2])], -1)
 
 
-def _start(r_o, theta_o, r, theta, dphi, order: int, dtype):
+def start(r_o, theta_o, r, theta, dphi, order: int, dtype, beta=None):
     """Schwarzschild's solution of the same positions: (x, y, span) per ray (float64 host
-    arrays; the ray in the plane of hole, observer and point, `bhlut.solve`)."""
+    arrays; the ray in the plane of hole, observer and point, `bhlut.solve`). `beta`: the
+    plane's azimuth about the observer's direction where it is known (a point on the line
+    through hole and observer, where Schwarzschild's image is a ring, then starts at that
+    azimuth); default from the points (e_theta on that line)."""
     from .bvp import solve
 
     o = np.array([np.sin(theta_o), 0.0, np.cos(theta_o)])
@@ -101,6 +104,9 @@ def _start(r_o, theta_o, r, theta, dphi, order: int, dtype):
     side = ph - cos_sep[..., None] * o
     ns = np.linalg.norm(side, axis=-1)
     side = np.where(ns[..., None] > 1e-12, side / np.where(ns > 0, ns, 1.0)[..., None], e_th)
+    if beta is not None:
+        beta = np.broadcast_to(beta, ns.shape)
+        side = np.cos(beta)[..., None] * e_th + np.sin(beta)[..., None] * e_ph
     sol = solve(np.broadcast_to(r_o, r.shape), np.maximum(r, START_RADIUS), sep, order=order,
                 dtype="float64", throw=False)
     psi = np.asarray(sol.psi, np.float64)
@@ -168,7 +174,8 @@ PASSES = (((1.0,), 6), ((0.5, 1.0), 16), (tuple(np.linspace(0.1, 1.0, 10)), 16),
 
 
 def solve_kerr(chi: float, r_o: float, theta_o: float, r, theta, dphi, order: int = 1, *,
-               steps: int = 256, dtype="float64", throw: bool = True) -> KerrSolution:
+               steps: int = 256, dtype="float64", throw: bool = True, z0=None,
+               passes=PASSES) -> KerrSolution:
     """Solve the point-to-point problem for rays of one order (module doc).
 
     **Arguments:**
@@ -180,6 +187,10 @@ def solve_kerr(chi: float, r_o: float, theta_o: float, r, theta, dphi, order: in
     - `steps`: RK4 steps per ray; `dtype`: "float64" (default) or "float32".
     - `throw`: if True, input outside the domain raises `ValueError` naming the value (one
       line); if False no check is made and such rays come back with `converged = False`.
+    - `z0`: the unknowns (x, y, span) to start from ((..., 3), e.g. a neighbouring ray's
+      solution); default Schwarzschild's solution of the same positions (`start`).
+    - `passes`: the spin shares and Newton iterations of each pass (`PASSES`; with a `z0`
+      already at chi, `((1.0,), n)` is Newton's method at chi alone).
 
     **Returns:** a `KerrSolution`.
     """
@@ -193,14 +204,17 @@ def solve_kerr(chi: float, r_o: float, theta_o: float, r, theta, dphi, order: in
     r, theta, dphi = np.broadcast_arrays(*(np.asarray(a, np.float64) for a in (r, theta, dphi)))
     shape = r.shape
     r, theta, dphi = (a.ravel() for a in (r, theta, dphi))
-    z0 = _start(float(r_o), float(theta_o), r, theta, dphi, order, np.float64)
+    if z0 is None:
+        z0 = start(float(r_o), float(theta_o), r, theta, dphi, order, np.float64)
+    else:
+        z0 = np.broadcast_to(np.asarray(z0, np.float64), shape + (3,)).reshape(-1, 3)
     ok_start = np.all(np.isfinite(z0), -1)
     z0 = np.where(ok_start[:, None], z0, np.array([0.1, 0.0, 0.1]))
     kw = dict(steps=int(steps), tol=_tol(dt))
     args = (jnp.asarray(chi, dt), jnp.asarray(r_o, dt), jnp.asarray(theta_o, dt))
     out = None
     todo = np.arange(len(r))
-    for shares, newton_steps in PASSES:
+    for shares, newton_steps in passes:
         # (padded to a power of two, so that the passes' sizes compile once each)
         size = max(64, 1 << int(len(todo) - 1).bit_length())
         pad = np.concatenate([todo, np.full(size - len(todo), todo[0])])
