@@ -27,8 +27,8 @@ photon's axial angular momentum L (E = 1), from which g follows in closed form f
 that move round the axis (ZAMOs, static emitters, circular orbits: g = 1 / (u^t (1 - Omega L))).
 Without spin (a, b) = (psi minus the base, 0), the Schwarzschild texel. Interpolation is
 trilinear from texelFetch values with float32 weights, the texel-centre convention of
-`bhlut.mesh`; `KerrTable.sample` is the float32 lookup the GLSL twin
-(`renderer/shaders/kerr_lookup.glsl`) computes.
+`bhlut.mesh` (`KerrTable.sample`, float32, in JAX; the renderer does not read Kerr tables,
+and they are not written to files).
 
 Building (`build_kerr`): every node starts from Schwarzschild's ray of the same position and
 takes Newton's method at the full spin; a node left unconverged starts from a converged
