@@ -67,7 +67,7 @@ def _cmd_export(args) -> int:
     orders = parse_orders(args.orders)
     if args.errors != 0:
         check_samples(args.errors, "--errors")
-    targets = _export_targets(args, orders)   # (before the build: unwritable paths fail now)
+    _export_targets(args, orders)   # (before the build: unwritable paths fail now)
     protocol = "paper"
     if args.scene is not None:
         # a table for a scene's domain (bhlut.domain): a viewer slice for a static observer,
@@ -118,7 +118,6 @@ def _cmd_export(args) -> int:
         from .engine_formats import write
 
         written = write(table, args.out, args.format, "float16" if args.half else "float32")
-        assert [p.name for p in written] == [p.name for p in targets]
         print(f"wrote {', '.join(map(str, written))}")
         return 0
     path = save_table(table, args.out)

@@ -84,26 +84,23 @@ def write(table: Table, stem, fmt: str, dtype: str = "float32") -> list:
     if fmt not in FORMATS:
         raise ValueError(f"format must be one of {', '.join(FORMATS)}, got {fmt!r}")
     check_dtype(dtype)
-    stem = Path(stem)
+    targets = paths(stem, fmt, table.orders, dtype)
     out = []
-    for o in table.orders:
+    for o, path in zip(table.orders, targets):
         data, meta = texels(table, o, dtype), describe(table, o, dtype)
         if fmt == KTX2:
             body = ktx2_bytes(data, dtype, meta)
-            out.append(atomic_write(stem.with_name(f"{stem.name}.order{o}.ktx2"),
-                                    lambda f, b=body: f.write(b)))
+            out.append(atomic_write(path, lambda f, b=body: f.write(b)))
         elif fmt == EXR:
-            out.append(write_exr_atlas(data, meta, stem.with_name(f"{stem.name}.order{o}.exr")))
+            out.append(write_exr_atlas(data, meta, path))
         else:
-            ext = "f32" if dtype == "float32" else "f16"
-            path = stem.with_name(f"{stem.name}.order{o}.{ext}")
             out.append(atomic_write(path, lambda f, d=data: f.write(d.tobytes())))
     if fmt == RAW:
         doc = {"format": "bhlut-raw", "byte_order": "little", "files": [
             {"file": p.name, "order": o, **describe(table, o, dtype)}
             for p, o in zip(out, table.orders)]}
         text = json.dumps(doc, indent=1).encode()
-        out.append(atomic_write(stem.with_name(stem.name + ".json"), lambda f: f.write(text)))
+        out.append(atomic_write(targets[-1], lambda f: f.write(text)))
     return out
 
 

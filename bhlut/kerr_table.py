@@ -350,10 +350,12 @@ def _build_layer(obs: Observer, lay: KerrLayer, steps, dtype, bar):
     vals = np.full((*grid, 5), np.nan)
     ok = np.zeros(grid, bool)
     counts = {}
+    # (A.1 theta_c of the nodes: the plane's second axis)
+    th_c = np.broadcast_to(np.asarray(mesh.axis_unit(np.arange(grid[2]), grid[2], lay.params,
+                                                     "t")) * np.pi, grid)
     if lay.mapping is Mapping.A1:   # the observer's own point: the limit along the circle
         edge = u == 0.0
-        th_c = np.asarray(mesh.axis_unit(np.arange(grid[2]), grid[2], lay.params, "t")) * np.pi
-        n = viewer_edge(obs, np.broadcast_to(th_c, grid)[edge], beta[edge])
+        n = viewer_edge(obs, th_c[edge], beta[edge])
         psi = np.arccos(np.clip(-n[:, 0], -1.0, 1.0))
         xi = np.arctan2(n[:, 2], n[:, 1])
         a, b = _turned(lay.order, beta[edge], psi * np.cos(xi), psi * np.sin(xi))
@@ -371,15 +373,9 @@ def _build_layer(obs: Observer, lay: KerrLayer, steps, dtype, bar):
     flood = 0
     for _ in range(FLOOD_ROUNDS):
         start = np.full((*grid, 5), np.nan)
-        for axis in range(3):
-            for shift in (1, -1):
-                nb = np.roll(vals, shift, axis)
-                nok = np.roll(ok, shift, axis)
-                edge = [slice(None)] * 3
-                edge[axis] = 0 if shift == 1 else -1
-                nok[tuple(edge)] = False
-                take = ~ok & nok & ~np.all(np.isfinite(start), -1)
-                start[take] = nb[take]
+        for nb, nok in _neighbours(vals, ok):
+            take = ~ok & nok & ~np.all(np.isfinite(start), -1)
+            start[take] = nb[take]
         front = ~ok & np.all(np.isfinite(start), -1)
         if not front.any():
             break
@@ -413,12 +409,22 @@ def _build_layer(obs: Observer, lay: KerrLayer, steps, dtype, bar):
     out = vals[..., :4].copy()
     base = np.asarray(lay.base.psi(obs.r_o, p, theta_s), np.float64)
     if lay.mapping is Mapping.A1:
-        base = np.where(u == 0.0, np.asarray(lay.base.at_nodes(
-            obs.r_o, p, theta_s, u, np.broadcast_to(
-                np.asarray(mesh.axis_unit(np.arange(grid[2]), grid[2], lay.params, "t"))
-                * np.pi, grid))), base)
+        base = np.where(u == 0.0, np.asarray(lay.base.at_nodes(obs.r_o, p, theta_s, u, th_c)),
+                        base)
     out[..., 0] -= base
     return out.astype(np.float32), counts
+
+
+def _neighbours(vals, ok):
+    """(values, ok) of each node's neighbour one index along each axis, both ways (no wrap:
+    a node on an edge has no neighbour past it, ok False there)."""
+    for axis in range(3):
+        for shift in (1, -1):
+            nok = np.roll(ok, shift, axis)
+            edge = [slice(None)] * 3
+            edge[axis] = 0 if shift == 1 else -1
+            nok[tuple(edge)] = False
+            yield np.roll(vals, shift, axis), nok
 
 
 def _fill(vals, ok):
@@ -427,14 +433,9 @@ def _fill(vals, ok):
     while not ok.all():
         acc = np.zeros_like(vals)
         cnt = np.zeros(ok.shape)
-        for axis in range(3):
-            for shift in (1, -1):
-                nok = np.roll(ok, shift, axis)
-                edge = [slice(None)] * 3
-                edge[axis] = 0 if shift == 1 else -1
-                nok[tuple(edge)] = False
-                acc += np.where(nok[..., None], np.roll(vals, shift, axis), 0.0)
-                cnt += nok
+        for nb, nok in _neighbours(vals, ok):
+            acc += np.where(nok[..., None], nb, 0.0)
+            cnt += nok
         new = ~ok & (cnt > 0)
         if not new.any():
             break
